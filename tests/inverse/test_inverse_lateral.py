@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from forceinv.inverse.guess import fiala_slip
+from forceinv.inverse.guess import fiala_slip, pacejka_slip
 from forceinv.inverse import (algebraic_steer, steer_for_curvature, steer_for_front_force,
                               steer_for_lateral_accel)
-from forceinv.vehicle import dynamic, enhanced, kinematic_body, planar
+from forceinv.vehicle import dynamic, enhanced, kinematic_body, planar, tires
 
 from .conftest import ENHANCED_CONFIGS, SEDAN, dynamic_state, enhanced_state
 
@@ -103,3 +103,22 @@ def test_lateral_inverse_input_checks(p_dynamic):
                               100.0)
     result = steer_for_front_force(dynamic, p_dynamic, dynamic_state(0.1), 100.0)
     assert result.reason == "low_speed" and np.isfinite(result.steer)
+
+
+@given(st.floats(0.0, 0.2), st.floats(1000.0, 12000.0), st.floats(0.0, 1.0), st.floats(1.2, 2.2),
+       st.floats(0.0, 0.5))
+def test_pacejka_slip_inverts_the_rising_branch(slip, load, curvature, shape, exponent):
+    stiffness, mu, nominal = 80000.0, 0.9, 7000.0
+    peak_slip = pacejka_slip(mu * load, load, stiffness, mu, nominal, shape, curvature, exponent)
+    slip = min(slip, peak_slip)  # the inverse covers the rising branch only
+    force = tires.pacejka_lateral(slip, load, stiffness, mu, nominal, shape, curvature,
+                                  exponent)[0]
+    for sign in (1.0, -1.0):
+        recovered = pacejka_slip(sign * force, load, stiffness, mu, nominal, shape, curvature,
+                                 exponent)
+        again = tires.pacejka_lateral(recovered, load, stiffness, mu, nominal, shape, curvature,
+                                      exponent)[0]
+        assert again == pytest.approx(sign * force, rel=1e-6, abs=1e-6 * mu * load)
+    # beyond the peak force the peak slip comes back
+    assert pacejka_slip(2.0 * mu * load, load, stiffness, mu, nominal, shape, curvature,
+                        exponent) == pytest.approx(peak_slip)

@@ -148,20 +148,34 @@ def test_accel_limits_shrink_the_force_box(p_dynamic):
 
 
 def test_warm_start_reduces_iterations_along_a_smooth_sequence(p_enhanced):
+    """Starting from the previous solution beats starting from rest (sec. 5.1).
+
+    The tire-law guess inverts the Magic Formula itself, so on smooth
+    achievable sequences it is as good a start as the previous solution
+    (often better: it already accounts for the new state); the thesis'
+    point - a start near the solution saves iterations - is checked against
+    a start that knows nothing, the car at rest (u0 = 0).
+    """
     times = np.linspace(0.0, 4.0, 80)
-    cold_iterations = warm_iterations = 0
+    rest_iterations = warm_iterations = guess_iterations = 0
     previous = None
     for t in times:
         state = enhanced_state(15.0 + t, 0.05 * math.sin(t), 0.2 * math.sin(t))
         target = Target(0.8 * math.cos(t), 4.0 * math.sin(t), 0.0)
-        cold = solve(enhanced, p_enhanced, state, target, weights=FREE_YAW)
-        warm = solve(enhanced, p_enhanced, state, target, weights=FREE_YAW, u0=previous)
-        assert cold.converged and warm.converged
-        np.testing.assert_allclose(warm.u, cold.u, rtol=1e-5, atol=1e-5)
-        cold_iterations += cold.iterations
+        guess = solve(enhanced, p_enhanced, state, target, weights=FREE_YAW)
+        rest = solve(enhanced, p_enhanced, state, target, weights=FREE_YAW, u0=(0.0, 0.0))
+        warm = solve(enhanced, p_enhanced, state, target, weights=FREE_YAW,
+                     u0=previous if previous is not None else (0.0, 0.0))
+        assert guess.converged and rest.converged and warm.converged
+        np.testing.assert_allclose(warm.u, guess.u, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(rest.u, guess.u, rtol=1e-5, atol=1e-5)
+        rest_iterations += rest.iterations
         warm_iterations += warm.iterations
-        previous = warm.u
-    assert warm_iterations < cold_iterations
+        guess_iterations += guess.iterations
+        previous = warm.u.copy()
+    assert warm_iterations < rest_iterations
+    # the guess needs about one iteration per demand on this sequence
+    assert guess_iterations <= 1.5 * len(times)
 
 
 @pytest.mark.parametrize("v_x", [0.3, 0.0, -2.0])

@@ -299,3 +299,16 @@ def test_response_jacobian_matches_finite_differences(tire):
         exact_s = base[[planar.R_DVX_DSTEER, planar.R_DVY_DSTEER, planar.R_DR_DSTEER]]
         np.testing.assert_allclose(exact_f, d_f, rtol=1e-5, atol=1e-9)
         np.testing.assert_allclose(exact_s, d_s, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("tire", ["linear", "fiala", "pacejka", "dugoff"])
+@pytest.mark.parametrize("drive_force", [-9000.0, 0.0, 2500.0, 12000.0])
+def test_equal_sides_shortcut_equals_the_two_tire_sum(tire, drive_force):
+    """With no side transfer an axle is evaluated as one tire (homogeneity); a
+    vanishing transfer goes through the per-tire sum and must agree, partials
+    included."""
+    p = enhanced.pack(SEDAN, ModelConfig(tire=tire))
+    for steer in (-0.3, 0.02, 0.12):
+        shortcut = planar.planar_forces(12.0, 0.3, 0.2, drive_force, steer, 0.0, p)
+        summed = planar.planar_forces(12.0, 0.3, 0.2, drive_force, steer, 1e-9, p)
+        np.testing.assert_allclose(shortcut, summed, rtol=1e-9, atol=1e-9)

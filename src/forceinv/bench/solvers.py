@@ -24,7 +24,8 @@ Metrics per method (``summary.json`` -> ``methods``):
 * ``iters_mean``/``iters_median``, ``residual_median``/``residual_mean``:
   over achievable demands (``*_all`` variants: over every demand);
 * ``time_us_median``/``time_us_p95``: wall time of one ``solve()`` call from
-  Python (the fastest of ``--repeat`` calls of the same demand), over every
+  Python and reading ``u`` and ``converged`` from its result (the fastest of
+  ``--repeat`` calls of the same demand), over every
   demand (``time_us_median_achievable``: achievable demands only;
   ``cpu_us_mean``: this thread's CPU time per solve, mean over every demand);
 * ``optimal_rate``: share of unachievable demands where the method's final
@@ -76,8 +77,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``forceinv bench solvers``."""
     parser.add_argument("--preset", default="thesis_sedan",
                         help="vehicle preset (default %(default)s)")
-    parser.add_argument("--model", default="dynamic", choices=MODEL_CHOICES,
-                        help="internal model (default %(default)s: Fiala tires)")
+    parser.add_argument("--model", default="enhanced", choices=MODEL_CHOICES,
+                        help="internal model (default %(default)s: the enhanced bicycle with "
+                             "Pacejka tires, as in the thesis; dynamic: Fiala tires)")
     parser.add_argument("--speed", type=float, default=7.0,
                         help="forward speed v_x of the fixed state [m/s] (default %(default)s)")
     parser.add_argument("--yaw-rate", type=float, default=0.0,
@@ -537,6 +539,7 @@ def run(args) -> int:
                 start = time.perf_counter_ns()
                 res = solve(model, p, state, target, method=name, max_iter=max_iter, tol=tol,
                             weights=weights)
+                _ = res.u, res.converged  # what every caller reads, inside the timing
                 elapsed = min(elapsed, (time.perf_counter_ns() - start) / 1e3)
             rows.append({"index": k, "method": name, "converged": res.converged,
                          "reason": res.reason, "residual": res.residual_norm,

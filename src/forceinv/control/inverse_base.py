@@ -51,20 +51,22 @@ class InverseController(Controller):
 
     def __init__(self, internal_model: str = "enhanced", internal_params: VehicleParams | None = None,
                  method: str = "lm_scaled", max_iter: int = 10, tol: float = 1e-3,
-                 yaw_weight: float = 0.0, speed_gain: float = 1.0, fallback_speed: float = inverse.MIN_SPEED):
+                 yaw_weight: float = 0.0, speed_gain: float = 1.0, fallback_speed: float = inverse.MIN_SPEED,
+                 longitudinal_weight: float = 1.0):
         if internal_model not in INTERNAL_MODELS:
             raise ValueError(f"unknown internal model {internal_model!r}; choose one of "
                              f"{', '.join(INTERNAL_MODELS)}")
         if internal_params is not None and not isinstance(internal_params, VehicleParams):
             raise ValueError("internal_params must be VehicleParams")
-        if speed_gain <= 0 or max_iter < 1 or tol <= 0 or yaw_weight < 0:
-            raise ValueError("speed_gain, max_iter and tol must be positive, yaw_weight >= 0")
+        if speed_gain <= 0 or max_iter < 1 or tol <= 0 or yaw_weight < 0 or not longitudinal_weight > 0:
+            raise ValueError("speed_gain, max_iter, tol and longitudinal_weight must be positive, "
+                             "yaw_weight >= 0")
         self.internal_model_name = internal_model
         self.internal_params = internal_params
         self.method = method
         self.max_iter = int(max_iter)
         self.tol = float(tol)
-        self.weights = (1.0, 1.0, float(yaw_weight))
+        self.weights = (float(longitudinal_weight), 1.0, float(yaw_weight))
         self.speed_gain = float(speed_gain)
         self.fallback_speed = float(fallback_speed)
 

@@ -11,15 +11,17 @@ no model evaluation:
 2. the rear axle's lateral force at its current slip (the actual tire law at
    the load-transferred axle load);
 3. the front lateral force ``F_yf = (Y - F_yr - F_xf sin d) / cos d``, capped
-   at 98 % of ``mu F_zf``, turned into a slip angle with the closed-form
-   inverse of the Fiala law ``tan(alpha) = 3 P / C (1 - (1 - |F|/P)^(1/3))``
-   (``P = mu F_zf``; exact for the Fiala tire, close for the others) and
+   at 98 % of ``mu F_zf``, turned into a slip angle with the inverse of the
+   axle's tire law: for Pacejka tires the rising branch of the Magic Formula
+   (:func:`pacejka_slip`), otherwise the closed-form Fiala inverse
+   ``tan(alpha) = 3 P / C (1 - (1 - |F|/P)^(1/3))`` (``P = mu F_zf``; exact
+   for the Fiala tire, close for the linear and Dugoff ones) and
    ``delta = alpha_f + atan2(v_y + a r, v_x)``;
 4. the drive force from ``F_xf cos d - F_yf sin d + F_xr = X`` with the
    per-axle friction-circle limits of the drive force (eq. 19-20) taken into
    account;
 
-repeated three times (steps 2-4 depend on each other through the load
+repeated twice (steps 2-4 depend on each other through the load
 transfer and the steer angle), and projected into the input box.  For the
 kinematic body model (no tires) the steer inverts a_y = v_x^2 tan(delta) / L.
 """
@@ -34,7 +36,7 @@ from forceinv.inverse.jacobian import (MODEL_KINEMATIC_BODY, Q_HI0, Q_HI1, Q_LO0
                                        Q_MODEL, Q_R, Q_VX, Q_VY, Q_Y0, Q_Y1)
 from forceinv.vehicle import parameter_vector as pv
 from forceinv.vehicle import planar
-from forceinv.vehicle.tires import lateral_force
+from forceinv.vehicle.tires import PACEJKA, lateral_force
 
 PEAK_SHARE = 0.98
 """Share of the front peak force mu F_zf the guess asks for at most."""
@@ -53,6 +55,39 @@ def fiala_slip(force, stiffness, peak):
     share = min(abs(force) / peak, 1.0)
     tan_slip = 3.0 * peak / stiffness * (1.0 - (1.0 - share) ** (1.0 / 3.0))
     slip = math.atan(tan_slip)
+    return slip if force >= 0.0 else -slip
+
+
+PACEJKA_NEWTON_STEPS = 4
+"""Newton steps of the Magic Formula inverse (it converges monotonically from below)."""
+
+
+@njit(cache=True)
+def pacejka_slip(force, load, stiffness, mu, nominal_load, shape, curvature, load_exponent):
+    """Pre-peak slip angle at which the Magic Formula (eq. 33-34) gives ``force``.
+
+    With D = mu F_z and B(F_z) as in :func:`forceinv.vehicle.tires.pacejka_lateral`:
+    phi = asin(|F| / D) on the rising branch, u = tan(phi / C), then
+    x - E (x - atan x) = u is solved for x = B alpha by Newton's method (the
+    left side is increasing and concave for 0 <= E <= 1, so the iteration
+    started at x = u approaches the root from below).  Forces at or beyond
+    the peak give the peak slip; E outside [0, 1] falls back to x = u.
+    """
+    if load <= 0.0 or stiffness <= 0.0 or mu <= 0.0 or shape <= 0.0:
+        return 0.0
+    peak = mu * load
+    top = math.pi / 2.0 if shape >= 1.0 else shape * math.pi / 2.0
+    phi = min(math.asin(min(abs(force) / peak, 1.0)), top)
+    u = math.tan(phi / shape)
+    x = u
+    if 0.0 <= curvature <= 1.0:
+        for _ in range(PACEJKA_NEWTON_STEPS):
+            h = (1.0 - curvature) * x + curvature * math.atan(x) - u
+            if h >= -1e-12 * (1.0 + u):
+                break
+            x -= h / ((1.0 - curvature) + curvature / (1.0 + x * x))
+    b = stiffness / (shape * mu * nominal_load) * (nominal_load / load) ** load_exponent
+    slip = x / b
     return slip if force >= 0.0 else -slip
 
 
@@ -112,7 +147,7 @@ def initial_guess(p, q):
     steer = 0.0
     if q[Q_MODEL] == MODEL_KINEMATIC_BODY:
         return force, _kinematic_steer(p, v_x, need_y / m)
-    for _ in range(3):
+    for _ in range(2):
         load_front = p[pv.P_LOAD_FRONT] - dload * force
         load_rear = p[pv.P_LOAD_REAR] + dload * force
         fy_rear = lateral_force(tire, slip_rear, load_rear, p[pv.P_STIFFNESS_REAR], mu,
@@ -124,7 +159,12 @@ def initial_guess(p, q):
         fy_front = (need_y - fy_rear - fx_front * math.sin(steer)) / math.cos(steer)
         cap = PEAK_SHARE * peak_front
         fy_front = min(max(fy_front, -cap), cap)
-        slip_front = fiala_slip(fy_front, p[pv.P_STIFFNESS_FRONT], peak_front)
+        if tire == PACEJKA:
+            slip_front = pacejka_slip(fy_front, load_front, p[pv.P_STIFFNESS_FRONT], mu,
+                                      p[pv.P_LOAD_FRONT], p[pv.P_PACEJKA_SHAPE],
+                                      p[pv.P_PACEJKA_CURVATURE], p[pv.P_LOAD_EXPONENT])
+        else:
+            slip_front = fiala_slip(fy_front, p[pv.P_STIFFNESS_FRONT], peak_front)
         steer = min(max(slip_front + flow_front, q[Q_LO1]), q[Q_HI1])
         room_front = math.sqrt(max(peak_front * peak_front - fy_front * fy_front, 0.0))
         room_rear = math.sqrt(max(peak_rear * peak_rear - fy_rear * fy_rear, 0.0))

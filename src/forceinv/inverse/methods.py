@@ -115,7 +115,7 @@ STALL = 1e-14
 SINGULAR_RCOND = 1e-13
 """det(H) below this share of H_00 H_11 counts as singular (Newton)."""
 
-STAGNATION_WINDOW = 3
+STAGNATION_WINDOW = 2
 """Accepted steps over which the best residual norm must fall by STAGNATION_SHARE ..."""
 STAGNATION_WINDOW_FIRST_ORDER = 10
 """... the same for the first-order rules (slower by nature) ..."""

@@ -35,7 +35,6 @@ the returned point is the best one the method visited.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from types import ModuleType
 
 import numpy as np
@@ -83,7 +82,6 @@ BOUND_SHARE = 1e-9
 N_OUT = 14
 
 
-@dataclass(frozen=True, eq=False)
 class InverseResult:
     """Outcome of one inverse solve (see the module docstring for ``reason``).
 
@@ -97,21 +95,85 @@ class InverseResult:
     ``friction_usage`` is the largest axle ratio sqrt(F_x^2 + F_y^2)/(mu F_z)
     at ``u``; ``ellipse_violations`` counts the accepted iterates (the start
     point included) that violated the ellipse.
+
+    The result wraps the compiled solver's output vector (layout ``O_*``):
+    building it costs one object, and each field is a read-only property
+    read from that vector when asked for (``u`` and ``residual`` are views
+    of it; copy them before changing them).
     """
 
-    u: np.ndarray
-    residual_norm: float
-    iterations: int
-    converged: bool
-    reason: str
-    residual_ok: bool
-    force_ok: bool
-    steer_ok: bool
-    friction_ellipse_ok: bool
-    friction_usage: float
-    ellipse_violations: int
-    residual: np.ndarray
-    method: str
+    __slots__ = ("_out", "_tol", "_method")
+
+    def __init__(self, out, tol: float, method: str):
+        values = np.array(out, dtype=float).ravel()
+        if values.shape != (N_OUT,):
+            raise ValueError(f"an InverseResult wraps the {N_OUT} solver outputs, "
+                             f"got shape {values.shape}")
+        self._out = values
+        self._tol = float(tol)
+        self._method = method
+
+    @property
+    def method(self) -> str:
+        return self._method
+
+    @property
+    def u(self) -> np.ndarray:
+        """[F_in, delta]: a view of this result's output vector (copy it to modify it)."""
+        return self._out[:2]
+
+    @property
+    def drive_force(self) -> float:
+        return float(self._out[O_FORCE])
+
+    @property
+    def steer(self) -> float:
+        return float(self._out[O_STEER])
+
+    @property
+    def residual(self) -> np.ndarray:
+        """The unweighted residual (3 values): a view of this result's output vector."""
+        return self._out[O_RES0:O_RES2 + 1]
+
+    @property
+    def residual_norm(self) -> float:
+        return float(self._out[O_NORM])
+
+    @property
+    def iterations(self) -> int:
+        return int(self._out[O_ITER])
+
+    @property
+    def reason(self) -> str:
+        return REASONS[int(self._out[O_REASON])]
+
+    @property
+    def converged(self) -> bool:
+        return int(self._out[O_REASON]) == R_CONVERGED
+
+    @property
+    def residual_ok(self) -> bool:
+        return float(self._out[O_NORM]) <= self._tol
+
+    @property
+    def force_ok(self) -> bool:
+        return bool(self._out[O_FORCE_OK] > 0.5)
+
+    @property
+    def steer_ok(self) -> bool:
+        return bool(self._out[O_STEER_OK] > 0.5)
+
+    @property
+    def friction_usage(self) -> float:
+        return float(self._out[O_USAGE])
+
+    @property
+    def friction_ellipse_ok(self) -> bool:
+        return float(self._out[O_USAGE]) <= _ELLIPSE_LIMIT
+
+    @property
+    def ellipse_violations(self) -> int:
+        return int(self._out[O_VIOLATIONS])
 
     @property
     def feasible(self) -> bool:
@@ -119,13 +181,22 @@ class InverseResult:
         return (self.residual_ok and self.force_ok and self.steer_ok
                 and self.friction_ellipse_ok)
 
-    @property
-    def drive_force(self) -> float:
-        return float(self.u[0])
+    def as_dict(self) -> dict:
+        """Every field as plain Python values (``u`` and ``residual`` as lists)."""
+        return {"u": self.u.tolist(), "residual_norm": self.residual_norm,
+                "iterations": self.iterations, "converged": self.converged,
+                "reason": self.reason, "residual_ok": self.residual_ok,
+                "force_ok": self.force_ok, "steer_ok": self.steer_ok,
+                "friction_ellipse_ok": self.friction_ellipse_ok,
+                "friction_usage": self.friction_usage,
+                "ellipse_violations": self.ellipse_violations,
+                "residual": self.residual.tolist(), "method": self.method}
 
-    @property
-    def steer(self) -> float:
-        return float(self.u[1])
+    def __repr__(self) -> str:
+        force, steer = self._out[:2].tolist()
+        return (f"InverseResult(u=[{force:.6g}, {steer:.6g}], reason={self.reason!r}, "
+                f"residual_norm={self.residual_norm:.3g}, iterations={self.iterations}, "
+                f"feasible={self.feasible}, method={self.method!r})")
 
 
 @njit(cache=True, inline="always")
@@ -168,22 +239,27 @@ BAD_INPUT = -1.0
 
 
 @njit(cache=True)
-def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, has_start, out):
+def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, out):
     """Compiled solve from a model state; fills ``out`` (layout ``O_*``).
+
+    ``start`` > 0.5 starts from ``(force0, steer0)`` (warm start, projected
+    into the box), otherwise from the tire-law guess (a float flag: a literal
+    bool argument would make numba compile a second specialisation).
 
     ``settings`` (layout ``C_*``) holds the method code, iteration budget,
     tolerance, Jacobian mode, weights, scaling (<= 0: the default S), box
-    mode, low-speed threshold and model code.  A non-finite state, target or
-    start sets ``out[O_REASON] = -1`` and returns.
+    mode, low-speed threshold and model code.  Returns the reason code
+    (``out[O_REASON]``); a non-finite state, target or start returns -1
+    (``BAD_INPUT``) with the rest of ``out`` unfilled.
     """
     for i in range(state.shape[0]):
         if not math.isfinite(state[i]):
             out[O_REASON] = BAD_INPUT
-            return
+            return -1
     if not (math.isfinite(a_x) and math.isfinite(a_y) and math.isfinite(yaw_accel)
             and math.isfinite(force0) and math.isfinite(steer0)):
         out[O_REASON] = BAD_INPUT
-        return
+        return -1
     method = int(settings[C_METHOD])
     max_iter = settings[C_MAX_ITER]
     tol = settings[C_TOL]
@@ -199,7 +275,7 @@ def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, has_sta
                       settings[C_W1], settings[C_W2], settings[C_S0], settings[C_S1], tol,
                       settings[C_JAC], settings[C_ACCEL_LIMITS] > 0.5, plain,
                       settings[C_MODEL])
-    if has_start:
+    if start > 0.5:
         force = min(max(force0, q[Q_LO0]), q[Q_HI0])
         steer = min(max(steer0, q[Q_LO1]), q[Q_HI1])
     elif v_x < min_speed:
@@ -278,6 +354,14 @@ def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, has_sta
     grip = p[pv.P_MU] * p[pv.P_MASS] * p[pv.P_GRAVITY]
     out[O_FORCE_OK] = 1.0 if abs(out[O_FORCE]) <= grip * (1.0 + 1e-12) else 0.0
     out[O_STEER_OK] = 1.0 if abs(out[O_STEER]) <= p[pv.P_STEER_MAX] * (1.0 + 1e-12) else 0.0
+    return int(out[O_REASON])
+
+
+@njit(cache=True)
+def solve_state_cold(p, state, settings, a_x, a_y, yaw_accel, out):
+    """:func:`solve_state` from the tire-law guess (no warm start): three fewer
+    arguments to type-check on every call from Python."""
+    return solve_state(p, state, settings, a_x, a_y, yaw_accel, 0.0, 0.0, 0.0, out)
 
 
 def _method_code(method) -> int:
@@ -291,17 +375,25 @@ _SETTINGS_CACHE: dict = {}
 _LAST_SETTINGS: list = [None]
 
 
-def _settings(key) -> np.ndarray:
-    """Validated settings vector for an option tuple (cached when the options are hashable)."""
-    module, method, max_iter, tol, weights, scale, jacobian, accel_limits, min_speed = key
+def _settings(key) -> tuple:
+    """Validated ``(module, settings vector, state shape)`` for an option tuple.
+
+    ``key`` = (model, method, max_iter, tol, weights, scale, jacobian,
+    accel_limits, min_speed) as passed to :func:`solve` (weights and scale
+    already tuples or None).  Cached when the options are hashable.
+    """
     try:
-        settings = _SETTINGS_CACHE[key]
-        _LAST_SETTINGS[0] = (key, settings)
-        return settings
+        entry = _SETTINGS_CACHE[key]
+        _LAST_SETTINGS[0] = (key, entry)
+        return entry
     except KeyError:
         cacheable = True
-    except TypeError:  # unhashable options (lists, arrays)
+    except TypeError:  # unhashable options
         cacheable = False
+    model, method, max_iter, tol, weights, scale, jacobian, accel_limits, min_speed = key
+    module = _MODULES.get(model) if isinstance(model, (str, ModuleType)) else None
+    if module is None:
+        module = resolve_model(model)  # ValueError naming the choices
     settings = np.empty(N_SETTINGS)
     settings[C_METHOD] = _method_code(method)
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
@@ -337,12 +429,13 @@ def _settings(key) -> np.ndarray:
     settings[C_MIN_SPEED] = speed
     settings[C_MODEL] = _MODEL_CODES[module]
     settings.flags.writeable = False
+    entry = (module, settings, (len(module.STATE),), tol_value)
     if cacheable:
         if len(_SETTINGS_CACHE) > 256:
             _SETTINGS_CACHE.clear()
-        _SETTINGS_CACHE[key] = settings
-        _LAST_SETTINGS[0] = (key, settings)
-    return settings
+        _SETTINGS_CACHE[key] = entry
+        _LAST_SETTINGS[0] = (key, entry)
+    return entry
 
 
 def solve(model, params, state, target, method: str = "lm_scaled", u0=None,
@@ -369,83 +462,68 @@ def solve(model, params, state, target, method: str = "lm_scaled", u0=None,
 
     Bad input (unknown method or model, malformed or non-finite state,
     target or u0, bad options) raises ``ValueError``.
+
+    Cost: with a packed parameter vector, a float64 state, a
+    :class:`~forceinv.inverse.target.Target` (or a list of three floats) and
+    the same options as the previous call, the Python side is a handful of
+    type checks, one cached-options comparison, the compiled call and a
+    result object that reads its fields from the kernel output on access.
     """
-    # Hot path first: everything is already in its final form (packed vector, float64
-    # state, Target, hashable options seen before); the general forms are checked below.
-    module = _MODULES.get(model) if isinstance(model, (str, ModuleType)) else None
-    if module is None:
-        module = resolve_model(model)
-    if type(params) is np.ndarray and params.dtype is _F64 and params.shape == _P_SHAPE:
+    if weights is not None and type(weights) is not tuple:
+        weights = weights_vector(weights)  # arrays and lists -> a hashable tuple
+    if scale is not None and type(scale) is not tuple:
+        scale = tuple(np.asarray(scale, dtype=float).ravel().tolist())
+    key = (model, method, max_iter, tol, weights, scale, jacobian, accel_limits, min_speed)
+    last = _LAST_SETTINGS[0]
+    if last is not None and last[0] == key:
+        module, settings, state_shape, tol_value = last[1]
+    else:
+        module, settings, state_shape, tol_value = _settings(key)
+    if type(params) is _ndarray and params.dtype is _F64 and params.shape == _P_SHAPE:
         p = params
     else:
         p = packed_params(module, params, config)
-    if not (type(state) is np.ndarray and state.dtype is _F64 and state.ndim == 1
-            and state.shape[0] == len(module.STATE)):
+    if not (type(state) is _ndarray and state.dtype is _F64 and state.shape == state_shape):
         state = state_vector(module, state)
     if type(target) is Target:
         a_x, a_y, yaw_accel = target.a_x, target.a_y, target.yaw_accel
     else:
         a_x, a_y, yaw_accel = target_values(target)
-    if weights is not None and type(weights) is not tuple:
-        weights = weights_vector(weights)  # arrays and lists -> a hashable tuple
-    if scale is not None and type(scale) is not tuple:
-        scale = tuple(np.asarray(scale, dtype=float).ravel().tolist())
-    key = (module, method, max_iter, tol, weights, scale, jacobian, accel_limits, min_speed)
-    last = _LAST_SETTINGS[0]
-    if last is not None and last[0] == key:
-        settings = last[1]
-    else:
-        settings = _settings(key)
+    out = _empty(N_OUT)
     if u0 is None:
-        force0 = steer0 = 0.0
-        has_start = False
-    elif type(u0) is np.ndarray and u0.shape == (2,):
+        code = solve_state_cold(p, state, settings, a_x, a_y, yaw_accel, out)
+    else:
+        force0, steer0 = _start_values(u0)
+        code = solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, 1.0, out)
+    if code < 0:
+        raise ValueError(f"state, target and u0 must be finite; got state={state.tolist()}, "
+                         f"target={(a_x, a_y, yaw_accel)}, u0={u0!r}")
+    return _result(out, tol_value, method)
+
+
+def _start_values(u0) -> tuple[float, float]:
+    """``u0`` as two floats (ValueError unless it is two numbers)."""
+    if type(u0) is _ndarray and u0.shape == (2,):
         force0, steer0 = u0.tolist()
-        force0 = float(force0)
-        steer0 = float(steer0)
-        has_start = True
     else:
         start = np.asarray(u0, dtype=float).ravel()
         if start.shape != (2,):
             raise ValueError(f"u0 must be 2 values [drive_force, steer], got {u0!r}")
-        force0 = float(start[0])
-        steer0 = float(start[1])
-        has_start = True
-    out = _empty(N_OUT)
-    solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, has_start, out)
-    if out[O_REASON] == BAD_INPUT:
-        raise ValueError(f"state, target and u0 must be finite; got state={state.tolist()}, "
-                         f"target={(a_x, a_y, yaw_accel)}, u0={u0!r}")
-    return _result(out, settings[C_TOL], method)
+        force0, steer0 = start.tolist()
+    return float(force0), float(steer0)
 
 
+_ndarray = np.ndarray
 _empty = np.empty
 _P_SHAPE = (pv.N_PARAMS,)
 
 
 def _result(out: np.ndarray, tol: float, method: str) -> InverseResult:
     """Wrap the kernel output (a fresh array owned by this call) without copying it."""
-    values = out.tolist()
-    reason = REASONS[int(values[O_REASON])]
-    norm = values[O_NORM]
-    usage = values[O_USAGE]
     result = _new(InverseResult)
-    # Frozen dataclass: fill the instance dict directly (the generated __init__ goes through
-    # object.__setattr__ per field, several microseconds on the hot path).
-    fields = result.__dict__
-    fields["u"] = out[:2]
-    fields["residual_norm"] = norm
-    fields["iterations"] = int(values[O_ITER])
-    fields["converged"] = reason == "converged"
-    fields["reason"] = reason
-    fields["residual_ok"] = norm <= tol
-    fields["force_ok"] = values[O_FORCE_OK] > 0.5
-    fields["steer_ok"] = values[O_STEER_OK] > 0.5
-    fields["friction_ellipse_ok"] = usage <= _ELLIPSE_LIMIT
-    fields["friction_usage"] = usage
-    fields["ellipse_violations"] = int(values[O_VIOLATIONS])
-    fields["residual"] = out[O_RES0:O_RES2 + 1]
-    fields["method"] = method
+    result._out = out
+    result._tol = tol
+    result._method = method
     return result
 
 
@@ -469,4 +547,4 @@ def initial_input(model, params, state, target, weights=None, config=None, *,
 
 
 __all__ = ["DEFAULT_MAX_ITER", "DEFAULT_TOL", "InverseResult", "REASONS",
-           "initial_input", "solve", "solve_state"]
+           "initial_input", "solve", "solve_state", "solve_state_cold"]

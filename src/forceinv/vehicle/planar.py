@@ -65,10 +65,27 @@ def _axle(slip, axle_load, side_transfer, dload_ddrive, drive_share, drive_force
           nominal_load, p):
     """Sum of the two tires of one axle.
 
+    With no side transfer the two tires are equal and, every tire law here
+    being homogeneous in (stiffness, load), their sum is one tire carrying
+    the axle's load with the axle's stiffness: evaluated once.
     Returns (F_x, F_y, dF_x/dF_in, dF_y/dF_in, dF_x/dslip, dF_y/dslip).
     """
     model = int(p[pv.P_TIRE_MODEL])
     mu = p[pv.P_MU]
+    if side_transfer == 0.0:
+        # Equal sides: by homogeneity the pair is one tire with the axle's load and stiffness.
+        if axle_load <= 0.0:
+            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        f_y, fy_slip, fy_load = lateral_force(model, slip, axle_load, stiffness, mu,
+                                              nominal_load, p[pv.P_PACEJKA_SHAPE],
+                                              p[pv.P_PACEJKA_CURVATURE],
+                                              p[pv.P_LOAD_EXPONENT])
+        f_x, fx_demand, fx_lat, fx_load = friction_limited_longitudinal(
+            drive_share * drive_force, f_y, axle_load, mu)
+        fy_drive = fy_load * dload_ddrive
+        return (f_x, f_y,
+                fx_demand * drive_share + fx_lat * fy_drive + fx_load * dload_ddrive,
+                fy_drive, fx_lat * fy_slip, fy_slip)
     fx = fy = dfx_ddrive = dfy_ddrive = dfy_dslip = dfx_dslip = 0.0
     lifted = abs(side_transfer) >= 0.5 * max(axle_load, 0.0)
     for load in side_loads(axle_load, side_transfer):
