@@ -104,3 +104,62 @@ def test_no_nan_or_out_of_limit_commands(name, path_index, fraction, offset, yaw
         assert math.isfinite(command.steer) and math.isfinite(command.drive_force)
         assert abs(command.steer) <= SEDAN.steer_max
         assert SEDAN.mass * SEDAN.accel_min <= command.drive_force <= SEDAN.mass * SEDAN.accel_max
+
+
+def test_path_demand_rotates_tangential_and_normal_into_the_body_frame():
+    controller = control.make("curvature_feedback_inverse")
+    path = circle(15.0, speed=6.0)
+    controller.reset(path, SEDAN)
+    observation = Observation(time=0.0, x=15.0, y=0.0, yaw=math.pi / 2, v_x=6.0, v_y=0.5, yaw_rate=0.4)
+    controller.cg.update(observation)
+    curvature, v_ref = 1.0 / 15.0, 6.2
+    a_x, a_y = controller.path_demand(observation, curvature, v_ref)
+    beta = math.atan2(0.5, 6.0)
+    tangential = a_x * math.cos(beta) + a_y * math.sin(beta)   # along the velocity
+    normal = -a_x * math.sin(beta) + a_y * math.cos(beta)      # across it
+    assert normal == pytest.approx(observation.speed ** 2 * curvature)
+    assert tangential == pytest.approx(controller.longitudinal_demand(observation, v_ref))
+    assert a_x < tangential  # part of the centripetal demand points backwards along the body
+    thesis = control.make("curvature_feedback_inverse", slip_compensation=False)
+    thesis.reset(path, SEDAN)
+    thesis.cg.update(observation)
+    assert thesis.path_demand(observation, curvature, v_ref)[1] == pytest.approx(6.0 ** 2 * curvature)
+
+
+def test_yaw_damping_weight_is_off_at_benchmark_speeds_and_ramps_above():
+    controller = control.make("curvature_feedback_inverse")
+    assert [controller.yaw_weight_at(v) for v in (4.0, 8.5, 10.0)] == [0.0, 0.0, 0.0]
+    assert controller.yaw_weight_at(15.0) == pytest.approx(0.5)
+    assert controller.yaw_weight_at(40.0) == pytest.approx(1.0)
+    assert control.make("curvature_feedback_inverse", yaw_damping=0.0).yaw_weight_at(40.0) == 0.0
+    with pytest.raises(ValueError):
+        control.make("curvature_feedback_inverse", yaw_time=0.0)
+
+
+def test_yaw_damping_steadies_the_inverse_at_high_speed():
+    """At 35 m/s the lateral-acceleration inverse alone (yaw channel free) lets the yaw
+    mode ring up until the car leaves the path; pulling the yaw rate towards the path's
+    keeps it within centimetres."""
+    path = slalom(amplitude=10.0, pitch=300.0, speed=35.0)
+    runs = {}
+    for damping in (0.0, 1.0):
+        runs[damping] = rollout(ModelPlant(SEDAN), control.make("curvature_feedback_inverse",
+                                                                yaw_damping=damping),
+                                path, SEDAN, initial=start_observation(path, speed=35.0))
+    damped, free = runs[1.0], runs[0.0]
+    assert damped.completed and not damped.diverged
+    damped_rms = float(np.sqrt(np.mean(damped["cte"][damped["time"] > 0.5] ** 2)))
+    assert damped_rms < 0.05
+    assert free.diverged or _final_rms(free) > 4 * damped_rms
+
+
+def test_curvature_feedback_laps_monza_at_the_friction_limited_speed(tracks_dir):
+    from forceinv.paths import load_tumftm
+    from forceinv.planning import FrontEnd
+
+    monza = load_tumftm(tracks_dir / "Monza.csv").with_speed(100.0)
+    prepared = FrontEnd(SEDAN).prepare(monza, start_speed=0.0)
+    trajectory = rollout(ModelPlant(SEDAN), control.make("curvature_feedback_inverse"), prepared.tracked,
+                         SEDAN, initial=start_observation(prepared.tracked, speed=0.0))
+    assert trajectory.completed and not trajectory.diverged
+    assert np.max(np.abs(trajectory["cte"][trajectory["time"] > 0.5])) < 0.3

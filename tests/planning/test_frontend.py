@@ -65,7 +65,9 @@ def test_to_original_maps_back_with_the_deviation(sedan):
     s = prepared.tracked.s[::20]
     s_original, lateral = prepared.to_original(s)
     np.testing.assert_allclose(lateral, prepared.reshape_report.lateral_deviation[::20], atol=1e-9)
-    assert np.all(np.abs(np.angle(np.exp(2j * np.pi * (s_original - s) / prepared.original.length))) < 0.02)
+    # the reshaped ends are shorter than the 5 m arcs they replace: the two arc lengths
+    # drift apart by under a metre over the lap (1 % of it)
+    assert np.all(np.abs(np.angle(np.exp(2j * np.pi * (s_original - s) / prepared.original.length))) < 0.065)
     single = prepared.to_original(0.0)
     assert isinstance(single[0], float) and single[1] == pytest.approx(prepared.reshape_report.lateral_deviation[0])
 

@@ -52,7 +52,7 @@ class InverseController(Controller):
     def __init__(self, internal_model: str = "enhanced", internal_params: VehicleParams | None = None,
                  method: str = "lm_scaled", max_iter: int = 10, tol: float = 1e-3,
                  yaw_weight: float = 0.0, speed_gain: float = 1.0, fallback_speed: float = inverse.MIN_SPEED,
-                 longitudinal_weight: float = 1.0):
+                 longitudinal_weight: float = 1.0, slip_compensation: bool = True):
         if internal_model not in INTERNAL_MODELS:
             raise ValueError(f"unknown internal model {internal_model!r}; choose one of "
                              f"{', '.join(INTERNAL_MODELS)}")
@@ -69,6 +69,7 @@ class InverseController(Controller):
         self.weights = (float(longitudinal_weight), 1.0, float(yaw_weight))
         self.speed_gain = float(speed_gain)
         self.fallback_speed = float(fallback_speed)
+        self.slip_compensation = bool(slip_compensation)
 
     def reset(self, path, params) -> None:
         super().reset(path, params)
@@ -86,12 +87,35 @@ class InverseController(Controller):
 
     def longitudinal_demand(self, observation: Observation, v_ref: float,
                             accel_ref: float | None = None) -> float:
-        """a_x demand: the profile's along-path acceleration plus proportional speed
-        tracking, inside the acceleration range."""
+        """Along-path acceleration demand: the profile's acceleration plus proportional
+        speed tracking, inside the acceleration range (speed = |v| with slip
+        compensation, v_x as in the thesis without)."""
         p = self.params
         feedforward = self.cg.state.accel_ref if accel_ref is None and self.cg.state else (accel_ref or 0.0)
-        demand = feedforward + self.speed_gain * (v_ref - observation.v_x)
+        speed = observation.speed if self.slip_compensation else observation.v_x
+        demand = feedforward + self.speed_gain * (v_ref - speed)
         return min(max(demand, p.accel_min), p.accel_max)
+
+    def path_demand(self, observation: Observation, curvature: float, v_ref: float,
+                    accel_ref: float | None = None) -> tuple[float, float]:
+        """Body-frame CG accelerations (a_x, a_y) for following ``curvature`` at ``v_ref``.
+
+        The path asks for a tangential acceleration a_t (speed loop) and a
+        normal one a_n = |v|^2 kappa, both relative to the direction of travel.
+        With ``slip_compensation`` (default) they are rotated into the body
+        frame by the body slip angle beta: a_x = a_t cos(beta) - a_n sin(beta),
+        a_y = a_t sin(beta) + a_n cos(beta).  Without it (the thesis' form)
+        a_x = a_t and a_y = v_x^2 kappa: at the sideslip of hard cornering
+        (beta ~ 7 deg at 0.8 g) a_n sin(beta) ~ 0.8 m/s^2 of the lateral demand
+        then reads as forward acceleration and the car speeds up in the corner.
+        """
+        tangential = self.longitudinal_demand(observation, v_ref, accel_ref)
+        if not self.slip_compensation:
+            return tangential, observation.v_x ** 2 * curvature
+        normal = observation.speed ** 2 * curvature
+        beta = observation.slip_angle
+        cos_b, sin_b = math.cos(beta), math.sin(beta)
+        return tangential * cos_b - normal * sin_b, tangential * sin_b + normal * cos_b
 
     def solve(self, observation: Observation, a_x: float, a_y: float, yaw_accel: float = 0.0,
               weights=None):

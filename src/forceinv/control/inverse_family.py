@@ -35,8 +35,7 @@ class BodyAccelInverse(InverseController):
 
     def inverse_step(self, observation):
         state = self.cg.update(observation)
-        a_y = observation.v_x ** 2 * state.curvature
-        a_x = self.longitudinal_demand(observation, state.v_ref)
+        a_x, a_y = self.path_demand(observation, state.curvature, state.v_ref)
         result = self.solve(observation, a_x, a_y)
         info = self.solver_info(result)
         info.update(cte=state.cross_track_error, demand_a_y=a_y, demand_a_x=a_x)
@@ -92,8 +91,7 @@ class LookaheadInverse(InverseController):
 
     def feedforward(self, observation):
         state = self.cg.update(observation)
-        a_y = observation.v_x ** 2 * state.curvature
-        a_x = self.longitudinal_demand(observation, state.v_ref)
+        a_x, a_y = self.path_demand(observation, state.curvature, state.v_ref)
         return state, a_x, a_y, self.solve(observation, a_x, a_y)
 
     def inverse_step(self, observation):
@@ -128,9 +126,39 @@ class PredictiveLookaheadInverse(LookaheadInverse):
         return self.finalize(result.steer + correction, result.drive_force, info)
 
 
+PREVIEW_LAGS = 2.0
+"""Default curvature preview of curvature_feedback_inverse, in steering lags (0.1 s on
+thesis_sedan): covers the steering lag and the yaw response."""
+
+
 @register("curvature_feedback_inverse")
 class CurvatureFeedbackInverse(InverseController):
     """Inverse feedforward + curvature-space PD feedback, eq. (91)-(94).
+
+    The curvature feedforward is read ``preview_time`` ahead along the path
+    (default ``PREVIEW_LAGS`` steering lags): the steering lag and the yaw
+    build-up make the car's lateral acceleration trail the steer command, so
+    the thesis' feedforward at the current point (``preview_time=0``) turns
+    in late at every curvature change (the figure-8 junction, the ellipse
+    ends).
+
+    Above ``schedule_speed`` (10 m/s) the curvature correction is scaled by
+    (schedule_speed / v_x)^2.  A curvature correction asks for v^2 kappa of
+    lateral acceleration, so fixed curvature gains make the loop's natural
+    frequency grow with v (about v sqrt(K_p,e)): fine at the thesis' 4-8.5 m/s,
+    30 rad/s on a 40 m/s straight, far beyond the car's yaw bandwidth, and the
+    car fishtails.  The scaling keeps the lateral-acceleration authority of
+    the correction at its 10 m/s value; below that the thesis gains act as
+    written.
+
+    At high speed the lateral-acceleration inverse alone (yaw channel free)
+    excites the yaw mode: near the front tire's flat peak small changes of
+    v_y swing the solved steer, and on Monza's 35-40 m/s curves the car
+    fishtails.  Above ``schedule_speed`` the solve therefore also asks for the
+    yaw acceleration (v kappa - r) / ``yaw_time`` that pulls the yaw rate
+    towards the path's, with a weight rising from 0 to ``yaw_damping`` at twice
+    that speed (the solve becomes the thesis' weighted three-channel form, so
+    its steps count as infeasible when the three cannot all be met).
 
     The thesis measures the errors at the front axle against the car's yaw
     (``error_point="front", heading_reference="yaw"``).  On any curve that
@@ -143,8 +171,18 @@ class CurvatureFeedbackInverse(InverseController):
     def __init__(self, kp_heading: float = 0.8, kd_heading: float = 0.10, kp_lateral: float = 0.6,
                  kd_lateral: float = 0.15, v_mid: float = 0.7, k_sigma: float = 0.25,
                  alpha: float = 0.85, error_point: str = "cg", heading_reference: str = "course",
-                 preview_time: float = 0.0, **kw):
+                 preview_time: float | None = None, schedule_speed: float = 10.0,
+                 yaw_time: float = 0.2, yaw_damping: float = 1.0, **kw):
         super().__init__(**kw)
+        if not (yaw_time > 0 and math.isfinite(yaw_time)):
+            raise ValueError(f"invalid yaw_time={yaw_time!r}: must be > 0 s")
+        if not (yaw_damping >= 0 and math.isfinite(yaw_damping)):
+            raise ValueError(f"invalid yaw_damping={yaw_damping!r}: must be >= 0")
+        self.yaw_time = float(yaw_time)
+        self.yaw_damping = float(yaw_damping)
+        if not (schedule_speed > 0 and math.isfinite(schedule_speed)):
+            raise ValueError(f"invalid schedule_speed={schedule_speed!r}: must be > 0 m/s")
+        self.schedule_speed = float(schedule_speed)
         if not 0.0 <= alpha < 1.0 or k_sigma <= 0:
             raise ValueError("alpha must lie in [0, 1) and k_sigma be > 0")
         if heading_reference not in ("course", "yaw"):
@@ -152,12 +190,24 @@ class CurvatureFeedbackInverse(InverseController):
         self.gains = (kp_heading, kd_heading, kp_lateral, kd_lateral)
         self.v_mid, self.k_sigma, self.alpha = v_mid, k_sigma, alpha
         self.error_point, self.heading_reference = error_point, heading_reference
-        if not (preview_time >= 0 and math.isfinite(preview_time)):
+        if preview_time is not None and not (preview_time >= 0 and math.isfinite(preview_time)):
             raise ValueError(f"invalid preview_time={preview_time!r}: must be >= 0 s")
-        self.preview_time = preview_time
+        self.preview_option = preview_time
+        self.preview_time = 0.0 if preview_time is None else float(preview_time)
+
+    def yaw_weight_at(self, v_x: float) -> float:
+        """Weight of the yaw-damping channel: 0 up to ``schedule_speed``, rising linearly to
+        ``yaw_damping`` at twice that speed (in steps of 0.1, so the solver's option cache
+        stays small)."""
+        share = (v_x - self.schedule_speed) / self.schedule_speed
+        if share <= 0.0 or self.yaw_damping <= 0.0:
+            return 0.0
+        return round(min(share, 1.0) * self.yaw_damping, 1)
 
     def reset(self, path, params):
         super().reset(path, params)
+        if self.preview_option is None:
+            self.preview_time = PREVIEW_LAGS * params.steer_lag
         self.front = self.cg if self.error_point == "cg" else PathTracker(path, params, self.error_point)
         self._filtered = 0.0
         self._previous: tuple[float, float, float] | None = None
@@ -168,9 +218,13 @@ class CurvatureFeedbackInverse(InverseController):
         curvature = state.curvature
         if self.preview_time > 0:  # feedforward read ahead by the steering/yaw response time
             curvature = float(self.cg.ahead(observation.v_x * self.preview_time).curvature)
-        a_y = observation.v_x ** 2 * curvature
-        a_x = self.longitudinal_demand(observation, state.v_ref)
-        result = self.solve(observation, a_x, a_y)
+        a_x, a_y = self.path_demand(observation, curvature, state.v_ref)
+        yaw_accel, weights = 0.0, None
+        yaw_weight = self.yaw_weight_at(observation.v_x)
+        if yaw_weight > 0.0:  # pull the yaw rate towards the path's: damps the yaw mode
+            yaw_accel = (observation.speed * curvature - observation.yaw_rate) / self.yaw_time
+            weights = (self.weights[0], self.weights[1], yaw_weight)
+        result = self.solve(observation, a_x, a_y, yaw_accel, weights=weights)
         wheelbase = self.params.wheelbase
         curvature_ff = math.tan(result.steer) / wheelbase
         # theta_e = path heading - car heading; with "course" the car's heading is its
@@ -187,6 +241,8 @@ class CurvatureFeedbackInverse(InverseController):
         self._previous = (observation.time, heading_error, lateral_error)
         kp_h, kd_h, kp_e, kd_e = self.gains
         raw = kp_h * heading_error + kd_h * heading_rate + kp_e * lateral_error + kd_e * lateral_rate
+        if observation.v_x > self.schedule_speed:  # constant lateral-acceleration authority
+            raw *= (self.schedule_speed / observation.v_x) ** 2
         gate = 1.0 / (1.0 + math.exp(-(observation.v_x - self.v_mid) / self.k_sigma))
         self._filtered = self.alpha * self._filtered + (1.0 - self.alpha) * gate * raw
         steer = math.atan(wheelbase * (curvature_ff + self._filtered))

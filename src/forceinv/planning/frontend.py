@@ -7,8 +7,12 @@
 2. :func:`~forceinv.planning.reshape.reshape_path`: curvature above the
    steering limit is reshaped away (the path is kept where it is feasible);
 3. :func:`~forceinv.planning.speed_profile.achievable_speed_profile` on the
-   reshaped geometry, capped by the original ``v_ref``: the tracked reference
-   never asks for more than ``margin`` of the friction budget.
+   reshaped geometry, capped by the original ``v_ref`` and (``cornering=True``,
+   the default) by the speed at which the car can hold each curvature in
+   steady cornering with ``steer_share`` of its steering
+   (:mod:`~forceinv.planning.cornering`): the tracked reference never asks
+   for more than ``margin`` of the friction budget, nor for a corner the
+   steering or the car's balance cannot make.
 
 ``enabled=False`` is the faithful thesis mode (sec. 8.1 runs the references
 as written): ``tracked`` is the original path, untouched, but the report is
@@ -25,10 +29,19 @@ import numpy as np
 from forceinv.params import VehicleParams
 from forceinv.paths import Path
 from forceinv.planning.budget import DEFAULT_MARGIN, FrictionReport, check_margin, friction_report
+from forceinv.planning.cornering import (DEFAULT_CORNERING_MARGIN, DEFAULT_STEER_SHARE,
+                                         cornering_envelope)
 from forceinv.planning.reshape import DEFAULT_CURVATURE_MARGIN, ReshapeReport, project_near, reshape_path
 from forceinv.planning.speed_profile import achievable_speed_profile, minimum_lap_time, traverse_time
 
 MODES = ("default", "faithful")
+
+DEFAULT_FRONT_END_CURVATURE_MARGIN = 0.85
+"""The front end reshapes corners to 85 % of the kinematic curvature limit: at 95 %
+(reshape_path's own default) the steady-state steer of any speed above a crawl
+exceeds steer_max, and the cornering envelope would slow the car to walking pace."""
+
+FALLBACK_CURVATURE_MARGINS = (0.9, DEFAULT_CURVATURE_MARGIN)
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,11 +140,16 @@ class FrontEnd:
 
     ``margin``: share of ``mu g`` the tracked reference may use;
     ``curvature_margin``: share of the steering-limit curvature the reshaped
-    path may use; ``enabled=False``: faithful thesis mode.
+    path may use; ``cornering``: also cap the speed by the steady-state
+    cornering envelope, with ``steer_share`` of ``steer_max`` for the planned
+    steady steer and ``cornering_margin`` of the car's largest steady lateral
+    acceleration where grip limits it; ``enabled=False``: faithful thesis mode.
     """
 
     def __init__(self, params: VehicleParams, margin: float = DEFAULT_MARGIN, enabled: bool = True,
-                 curvature_margin: float = DEFAULT_CURVATURE_MARGIN, transition_time: float = 0.25):
+                 curvature_margin: float = DEFAULT_FRONT_END_CURVATURE_MARGIN, transition_time: float = 0.25,
+                 cornering: bool = True, steer_share: float = DEFAULT_STEER_SHARE,
+                 cornering_margin: float = DEFAULT_CORNERING_MARGIN):
         """``transition_time`` [s]: curvature jumps within the distance the car covers in
         this time count as steps the car must take at a speed whose lateral-acceleration
         step fits the planning budget (see achievable_speed_profile); 0 disables it."""
@@ -140,10 +158,19 @@ class FrontEnd:
         if not (math.isfinite(transition_time) and transition_time >= 0):
             raise ValueError(f"invalid transition_time={transition_time!r}: must be >= 0 s")
         self.transition_time = float(transition_time)
+        self.cornering = bool(cornering)
+        self.steer_share = check_margin(steer_share, "steer_share")
+        self.cornering_margin = check_margin(cornering_margin, "cornering_margin")
         self.params = params
         self.margin = check_margin(margin)
         self.curvature_margin = check_margin(curvature_margin, "curvature_margin")
         self.enabled = bool(enabled)
+
+    def reshape_margins(self) -> list[float]:
+        """Curvature margins tried in turn: ``curvature_margin``, then the gentler
+        limits of :data:`FALLBACK_CURVATURE_MARGINS` above it (a larger radius can
+        need a bulge that does not fit before an open path ends)."""
+        return [self.curvature_margin] + [m for m in FALLBACK_CURVATURE_MARGINS if m > self.curvature_margin]
 
     @property
     def mode(self) -> str:
@@ -169,14 +196,24 @@ class FrontEnd:
                 report.kappa_max)
             return PreparedReference(path, path, report, report, reshape_report, "faithful", self.margin,
                                      original_bound, original_bound)
-        try:
-            geometry, reshape_report = reshape_path(path, self.params, curvature_margin=self.curvature_margin)
-        except ValueError as error:  # no local reshaping fits: track the geometry as given, say why
+        geometry = None
+        for curvature_margin in self.reshape_margins():
+            try:
+                geometry, reshape_report = reshape_path(path, self.params, curvature_margin=curvature_margin)
+                break
+            except ValueError as error:  # try a gentler limit; if none fits, say why
+                failure = error
+        if geometry is None:  # no local reshaping fits: track the geometry as given
             geometry = path
             reshape_report = ReshapeReport.unchanged(
-                path, f"reshaping failed: {error}", self.curvature_margin * report.kappa_max, report.kappa_max)
+                path, f"reshaping failed: {failure}", self.curvature_margin * report.kappa_max, report.kappa_max)
         # The reshaped geometry carries the original speed demand (matched point by point) as its cap.
-        profile = achievable_speed_profile(geometry, self.params, margin=self.margin, v_max=geometry.v_ref,
+        cap = np.asarray(geometry.v_ref, dtype=float)
+        if self.cornering:
+            envelope = cornering_envelope(self.params, float(np.max(cap)), self.steer_share,
+                                          self.cornering_margin)
+            cap = np.minimum(cap, envelope.speed_limit(geometry.curvature))
+        profile = achievable_speed_profile(geometry, self.params, margin=self.margin, v_max=cap,
                                            start_speed=start_speed,
                                            transition_length=self.transition_time * float(np.max(geometry.v_ref)))
         if geometry is path and np.array_equal(profile, path.v_ref):

@@ -411,7 +411,7 @@ def reshape_path(
     n = len(path)
     runs = _offending_runs(np.abs(kappa) > limit, path.closed)
     original = _Original(path)
-    pad = max(2, math.ceil(transition / path.spacing))
+    pad = first_pad = max(2, math.ceil(transition / path.spacing))
     while True:
         spans = _windows(runs, pad, n, path.closed)
         whole = spans is None
@@ -426,6 +426,12 @@ def reshape_path(
                 f"cannot reshape {path.name or 'path'}: its turning does not fit under the curvature limit "
                 f"{limit:.4f} 1/m (radius {1 / limit:.2f} m) anywhere on the path")
         pad *= 2
+    if not path.closed and solved[-1].last == n - 1 and runs[-1][1] < n - 1 - first_pad:
+        # Only a window running out to the end of the path fitted: the reshaped path would
+        # leave the original for good instead of rejoining it after the tight stretch.
+        raise ValueError(
+            f"cannot reshape {path.name or 'path'}: under the curvature limit {limit:.4f} 1/m "
+            f"(radius {1 / limit:.2f} m) the reshaped stretch does not rejoin the path before it ends")
     return _assemble(path, original, solved, limit, kappa_max)
 
 
