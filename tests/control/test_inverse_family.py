@@ -163,3 +163,21 @@ def test_curvature_feedback_laps_monza_at_the_friction_limited_speed(tracks_dir)
                          SEDAN, initial=start_observation(prepared.tracked, speed=0.0))
     assert trajectory.completed and not trajectory.diverged
     assert np.max(np.abs(trajectory["cte"][trajectory["time"] > 0.5])) < 0.3
+
+
+def test_speed_integral_removes_the_steady_speed_error_of_a_longitudinal_mismatch():
+    """The plant has rolling resistance the internal model does not know about: a
+    proportional speed loop settles below the reference, the PI loop does not."""
+    plant_params = SEDAN.replace(rolling_resistance=0.03)
+    path = circle(40.0, speed=5.0)  # one lap: 50 s
+    errors = {}
+    for ki in (0.0, 0.2):
+        controller = control.make("curvature_feedback_inverse", speed_integral_gain=ki,
+                                  internal_params=SEDAN.replace(rolling_resistance=0.0))
+        trajectory = rollout(ModelPlant(plant_params), controller, path, SEDAN,
+                             initial=start_observation(path, speed=5.0), max_time=40.0)
+        late = trajectory["time"] > 30.0
+        speed = np.hypot(trajectory["v_x"][late], trajectory["v_y"][late])
+        errors[ki] = float(np.mean(5.0 - speed))
+    assert errors[0.0] > 0.1          # P only: a steady shortfall of (resistance / m) / k_p
+    assert abs(errors[0.2]) < 0.02

@@ -52,7 +52,8 @@ class InverseController(Controller):
     def __init__(self, internal_model: str = "enhanced", internal_params: VehicleParams | None = None,
                  method: str = "lm_scaled", max_iter: int = 10, tol: float = 1e-3,
                  yaw_weight: float = 0.0, speed_gain: float = 1.0, fallback_speed: float = inverse.MIN_SPEED,
-                 longitudinal_weight: float = 1.0, slip_compensation: bool = True):
+                 longitudinal_weight: float = 1.0, slip_compensation: bool = True,
+                 speed_integral_gain: float = 0.2):
         if internal_model not in INTERNAL_MODELS:
             raise ValueError(f"unknown internal model {internal_model!r}; choose one of "
                              f"{', '.join(INTERNAL_MODELS)}")
@@ -70,6 +71,7 @@ class InverseController(Controller):
         self.speed_gain = float(speed_gain)
         self.fallback_speed = float(fallback_speed)
         self.slip_compensation = bool(slip_compensation)
+        self.speed_loop = SpeedPI(kp=self.speed_gain, ki=speed_integral_gain)  # ValueError if < 0
 
     def reset(self, path, params) -> None:
         super().reset(path, params)
@@ -80,6 +82,7 @@ class InverseController(Controller):
         self._in_fallback = False
         self._u_previous: np.ndarray | None = None
         self._state_builder = ModelStateBuilder(self.model)
+        self.speed_loop.reset()
 
     def model_state(self, observation: Observation) -> np.ndarray:
         """The internal model's state vector from an observation."""
@@ -87,14 +90,15 @@ class InverseController(Controller):
 
     def longitudinal_demand(self, observation: Observation, v_ref: float,
                             accel_ref: float | None = None) -> float:
-        """Along-path acceleration demand: the profile's acceleration plus proportional
-        speed tracking, inside the acceleration range (speed = |v| with slip
-        compensation, v_x as in the thesis without)."""
-        p = self.params
+        """Along-path acceleration demand: the profile's acceleration plus PI speed
+        tracking (``speed_gain``, ``speed_integral_gain``; the integrator clamped
+        inside the acceleration range), inside the acceleration range (speed = |v|
+        with slip compensation, v_x as in the thesis without).  The integral
+        removes the steady speed error a longitudinal model mismatch leaves (rolling
+        and scrub resistance the internal model does not know)."""
         feedforward = self.cg.state.accel_ref if accel_ref is None and self.cg.state else (accel_ref or 0.0)
         speed = observation.speed if self.slip_compensation else observation.v_x
-        demand = feedforward + self.speed_gain * (v_ref - speed)
-        return min(max(demand, p.accel_min), p.accel_max)
+        return self.speed_loop.accel(observation.time, speed, v_ref, self.params, feedforward)
 
     def path_demand(self, observation: Observation, curvature: float, v_ref: float,
                     accel_ref: float | None = None) -> tuple[float, float]:

@@ -167,7 +167,7 @@ class FrontEnd:
         self.enabled = bool(enabled)
 
     def reshape_margins(self) -> list[float]:
-        """Curvature margins tried in turn: ``curvature_margin``, then the gentler
+        """Curvature margins tried in turn: ``curvature_margin``, then the tighter
         limits of :data:`FALLBACK_CURVATURE_MARGINS` above it (a larger radius can
         need a bulge that does not fit before an open path ends)."""
         return [self.curvature_margin] + [m for m in FALLBACK_CURVATURE_MARGINS if m > self.curvature_margin]
@@ -201,7 +201,7 @@ class FrontEnd:
             try:
                 geometry, reshape_report = reshape_path(path, self.params, curvature_margin=curvature_margin)
                 break
-            except ValueError as error:  # try a gentler limit; if none fits, say why
+            except ValueError as error:  # try a tighter limit (less reshaping); if none fits, say why
                 failure = error
         if geometry is None:  # no local reshaping fits: track the geometry as given
             geometry = path
