@@ -311,3 +311,18 @@ def test_commands_are_finite_and_within_limits(name, reference, steps):
         assert params.mass * params.accel_min <= command.drive_force <= params.mass * params.accel_max
         assert not info.get("nonfinite_replaced", False), info
         assert all(math.isfinite(v) for v in info.values() if isinstance(v, float)), info
+
+
+def test_speed_pi_integral_limit_and_hold():
+    from forceinv.control.base import SpeedPI
+    from forceinv.params import load_preset
+
+    params = load_preset("thesis_sedan")
+    loop = SpeedPI(kp=0.0, ki=1.0, integral_limit=0.5)
+    for k in range(100):  # 10 s of a 1 m/s shortfall: the integrator saturates at 0.5 m/s^2
+        accel = loop.accel(0.1 * k, 4.0, 5.0, params)
+    assert accel == pytest.approx(0.5)
+    held = loop.accel(10.0, 0.0, 5.0, params, hold=True)
+    assert held == pytest.approx(0.5) and loop.integral == pytest.approx(0.5)
+    with pytest.raises(ValueError):
+        SpeedPI(integral_limit=0.0)

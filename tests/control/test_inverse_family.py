@@ -132,6 +132,7 @@ def test_yaw_damping_weight_is_off_at_benchmark_speeds_and_ramps_above():
     assert controller.yaw_weight_at(15.0) == pytest.approx(0.5)
     assert controller.yaw_weight_at(40.0) == pytest.approx(1.0)
     assert control.make("curvature_feedback_inverse", yaw_damping=0.0).yaw_weight_at(40.0) == 0.0
+    assert control.make("curvature_feedback_inverse", schedule_speed=math.inf).yaw_weight_at(90.0) == 0.0
     with pytest.raises(ValueError):
         control.make("curvature_feedback_inverse", yaw_time=0.0)
 

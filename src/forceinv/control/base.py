@@ -121,10 +121,14 @@ class SpeedPI:
     stays inside the vehicle's acceleration range.
     """
 
-    def __init__(self, kp: float = 1.0, ki: float = 0.2):
+    def __init__(self, kp: float = 1.0, ki: float = 0.2, integral_limit: float = math.inf):
+        """``integral_limit`` [m/s^2]: the most acceleration the integrator may ask for
+        (besides the acceleration range)."""
         if kp < 0 or ki < 0:
             raise ValueError(f"invalid speed gains kp={kp!r}, ki={ki!r}: must be >= 0")
-        self.kp, self.ki = kp, ki
+        if not integral_limit > 0:
+            raise ValueError(f"invalid integral_limit={integral_limit!r}: must be > 0 m/s^2")
+        self.kp, self.ki, self.integral_limit = kp, ki, integral_limit
         self.integral = 0.0
         self._time: float | None = None
 
@@ -133,13 +137,15 @@ class SpeedPI:
         self._time = None
 
     def accel(self, time: float, speed: float, speed_ref: float, params: VehicleParams,
-              feedforward_accel: float = 0.0) -> float:
+              feedforward_accel: float = 0.0, hold: bool = False) -> float:
+        """Acceleration command; ``hold`` freezes the integrator for this step
+        (conditional integration, e.g. while the tires are at their limit)."""
         dt = 0.0 if self._time is None else max(time - self._time, 0.0)
         self._time = time
         error = speed_ref - speed
-        if self.ki > 0:
+        if self.ki > 0 and not hold:
             self.integral += error * dt
-            bound = max(abs(params.accel_min), params.accel_max) / self.ki
+            bound = min(max(abs(params.accel_min), params.accel_max), self.integral_limit) / self.ki
             self.integral = min(max(self.integral, -bound), bound)
         accel = feedforward_accel + self.kp * error + self.ki * self.integral
         return min(max(accel, params.accel_min), params.accel_max)

@@ -30,6 +30,13 @@ from forceinv.vehicle import dynamic, enhanced, kinematic_body
 
 INTERNAL_MODELS = ("kinematic", "kinematic_friction", "dynamic", "enhanced")
 
+SPEED_INTEGRAL_LIMIT = 0.5
+"""The speed integrator of the inverse controllers asks for at most 0.5 m/s^2: enough to
+cancel resistance the internal model misses, not enough to fight the tires' grip."""
+
+INTEGRATOR_HOLD_USAGE = 0.95
+"""The speed integrator holds while the last solve failed or used more than this share of the grip."""
+
 
 def internal_model(name: str, params: VehicleParams):
     """(model module, packed parameters) for an internal-model name."""
@@ -71,7 +78,8 @@ class InverseController(Controller):
         self.speed_gain = float(speed_gain)
         self.fallback_speed = float(fallback_speed)
         self.slip_compensation = bool(slip_compensation)
-        self.speed_loop = SpeedPI(kp=self.speed_gain, ki=speed_integral_gain)  # ValueError if < 0
+        self.speed_loop = SpeedPI(kp=self.speed_gain, ki=speed_integral_gain,  # ValueError if < 0
+                                  integral_limit=SPEED_INTEGRAL_LIMIT)
 
     def reset(self, path, params) -> None:
         super().reset(path, params)
@@ -83,6 +91,7 @@ class InverseController(Controller):
         self._u_previous: np.ndarray | None = None
         self._state_builder = ModelStateBuilder(self.model)
         self.speed_loop.reset()
+        self._hold_integral = False
 
     def model_state(self, observation: Observation) -> np.ndarray:
         """The internal model's state vector from an observation."""
@@ -98,7 +107,11 @@ class InverseController(Controller):
         and scrub resistance the internal model does not know)."""
         feedforward = self.cg.state.accel_ref if accel_ref is None and self.cg.state else (accel_ref or 0.0)
         speed = observation.speed if self.slip_compensation else observation.v_x
-        return self.speed_loop.accel(observation.time, speed, v_ref, self.params, feedforward)
+        # No integral action while the last solve could not meet its demand or had the tires
+        # at their limit: more speed cannot be afforded there, and a wound-up integrator
+        # would push the car off the path (faithful mode's over-budget references).
+        return self.speed_loop.accel(observation.time, speed, v_ref, self.params, feedforward,
+                                     hold=self._hold_integral)
 
     def path_demand(self, observation: Observation, curvature: float, v_ref: float,
                     accel_ref: float | None = None) -> tuple[float, float]:
@@ -128,6 +141,7 @@ class InverseController(Controller):
                                method=self.method, u0=self._u_previous, max_iter=self.max_iter,
                                tol=self.tol, weights=weights or self.weights, accel_limits=True)
         self._u_previous = np.array(result.u) if result.reason != "low_speed" else None
+        self._hold_integral = (not result.feasible) or result.friction_usage > INTEGRATOR_HOLD_USAGE
         return result
 
     @staticmethod

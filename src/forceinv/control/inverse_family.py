@@ -180,8 +180,8 @@ class CurvatureFeedbackInverse(InverseController):
             raise ValueError(f"invalid yaw_damping={yaw_damping!r}: must be >= 0")
         self.yaw_time = float(yaw_time)
         self.yaw_damping = float(yaw_damping)
-        if not (schedule_speed > 0 and math.isfinite(schedule_speed)):
-            raise ValueError(f"invalid schedule_speed={schedule_speed!r}: must be > 0 m/s")
+        if not schedule_speed > 0:  # inf: the thesis' fixed gains and no yaw damping at any speed
+            raise ValueError(f"invalid schedule_speed={schedule_speed!r}: must be > 0 m/s (inf: off)")
         self.schedule_speed = float(schedule_speed)
         if not 0.0 <= alpha < 1.0 or k_sigma <= 0:
             raise ValueError("alpha must lie in [0, 1) and k_sigma be > 0")
@@ -199,9 +199,9 @@ class CurvatureFeedbackInverse(InverseController):
         """Weight of the yaw-damping channel: 0 up to ``schedule_speed``, rising linearly to
         ``yaw_damping`` at twice that speed (in steps of 0.1, so the solver's option cache
         stays small)."""
-        share = (v_x - self.schedule_speed) / self.schedule_speed
-        if share <= 0.0 or self.yaw_damping <= 0.0:
+        if v_x <= self.schedule_speed or self.yaw_damping <= 0.0:
             return 0.0
+        share = (v_x - self.schedule_speed) / self.schedule_speed
         return round(min(share, 1.0) * self.yaw_damping, 1)
 
     def reset(self, path, params):
