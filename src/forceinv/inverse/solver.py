@@ -1,11 +1,13 @@
 """The inverse solve: demanded accelerations -> inputs ``u = [F_in, delta]`` (sec. 5).
 
-One Python call of :func:`solve` is one compiled call (:func:`solve_state`):
-argument checks are Python (cheap fast paths for packed parameters, float64
-states, :class:`Target` and repeated options), the operating point, start
-point, iteration, friction-ellipse checks and the classification of the
-outcome are compiled.  Compiled callers (controllers, rollouts) can call
-:func:`solve_state` directly.
+One Python call of :func:`solve` is one compiled call (:func:`solve_state`
+with a warm start, :func:`solve_state_cold` without): argument checks are
+Python (cheap fast paths for packed parameters, float64 states,
+:class:`Target` and repeated options), the operating point, start point,
+iteration, friction-ellipse checks and the classification of the outcome are
+compiled, and the :class:`InverseResult` reads its fields from the kernel's
+output vector when they are asked for.  Compiled callers (controllers,
+rollouts) can call :func:`solve_state` directly.
 
 Outcome (``InverseResult.reason``)
 ----------------------------------
