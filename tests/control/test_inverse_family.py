@@ -182,3 +182,19 @@ def test_speed_integral_removes_the_steady_speed_error_of_a_longitudinal_mismatc
         errors[ki] = float(np.mean(5.0 - speed))
     assert errors[0.0] > 0.1          # P only: a steady shortfall of (resistance / m) / k_p
     assert abs(errors[0.2]) < 0.02
+
+
+def test_speed_integrator_only_integrates_small_errors():
+    controller = control.make("curvature_feedback_inverse")
+    path = circle(40.0, speed=5.0)
+    controller.reset(path, SEDAN)
+    for time, v_x in ((0.0, 3.0), (1.0, 3.0)):  # 2 m/s short: proportional action only
+        observation = Observation(time=time, x=40.0, y=0.0, yaw=math.pi / 2, v_x=v_x)
+        controller.cg.update(observation)
+        controller.longitudinal_demand(observation, 5.0)
+    assert controller.speed_loop.integral == 0.0
+    for time in (2.0, 3.0):  # 0.3 m/s short for two more seconds: integrated
+        observation = Observation(time=time, x=40.0, y=0.0, yaw=math.pi / 2, v_x=4.7)
+        controller.cg.update(observation)
+        controller.longitudinal_demand(observation, 5.0)
+    assert controller.speed_loop.integral == pytest.approx(0.6)

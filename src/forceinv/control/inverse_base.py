@@ -35,6 +35,11 @@ SPEED_INTEGRAL_LIMIT = 0.5
 cancel resistance the internal model misses, not enough to fight the tires' grip."""
 
 INTEGRATOR_HOLD_USAGE = 0.95
+INTEGRAL_BAND = 0.5
+"""... and while the speed error is larger than this [m/s] (integral separation): the
+integrator removes small steady offsets; a large error is the proportional term's job, and
+on a reference over the friction budget (faithful mode) integrating it would insist on a
+speed the tires cannot carry."""
 """The speed integrator holds while the last solve failed or used more than this share of the grip."""
 
 
@@ -107,11 +112,11 @@ class InverseController(Controller):
         and scrub resistance the internal model does not know)."""
         feedforward = self.cg.state.accel_ref if accel_ref is None and self.cg.state else (accel_ref or 0.0)
         speed = observation.speed if self.slip_compensation else observation.v_x
-        # No integral action while the last solve could not meet its demand or had the tires
-        # at their limit: more speed cannot be afforded there, and a wound-up integrator
-        # would push the car off the path (faithful mode's over-budget references).
+        # No integral action while the last solve could not meet its demand, had the tires
+        # at their limit, or the speed error is large: more speed cannot be afforded there,
+        # and a wound-up integrator would push the car off the path.
         return self.speed_loop.accel(observation.time, speed, v_ref, self.params, feedforward,
-                                     hold=self._hold_integral)
+                                     hold=self._hold_integral or abs(v_ref - speed) > INTEGRAL_BAND)
 
     def path_demand(self, observation: Observation, curvature: float, v_ref: float,
                     accel_ref: float | None = None) -> tuple[float, float]:
