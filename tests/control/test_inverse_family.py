@@ -198,3 +198,32 @@ def test_speed_integrator_only_integrates_small_errors():
         controller.cg.update(observation)
         controller.longitudinal_demand(observation, 5.0)
     assert controller.speed_loop.integral == pytest.approx(0.6)
+
+
+def test_speed_integrator_always_integrates_being_too_fast():
+    controller = control.make("curvature_feedback_inverse")
+    controller.reset(circle(40.0, speed=5.0), SEDAN)
+    for time in (0.0, 1.0):  # 1 m/s too fast: integrated towards braking
+        observation = Observation(time=time, x=40.0, y=0.0, yaw=math.pi / 2, v_x=6.0)
+        controller.cg.update(observation)
+        controller.longitudinal_demand(observation, 5.0)
+    assert controller.speed_loop.integral == pytest.approx(-1.0)
+
+
+def test_a_warm_start_stuck_past_the_tire_peak_falls_back_to_the_tire_law_guess():
+    """Full lock after a curvature flip: LM from that warm start stays on the steer bound
+    (unreachable, residual > 1 m/s^2); the controller's solve retries from the guess."""
+    from forceinv import inverse
+    from forceinv.vehicle import enhanced
+
+    observation = Observation(time=0.0, x=0.0, y=0.0, yaw=0.0, v_x=6.0, v_y=-0.3, yaw_rate=-0.5)
+    warm_start = np.array([0.0, -SEDAN.steer_max])
+    controller = control.make("curvature_feedback_inverse")
+    controller.reset(circle(15.0, speed=6.0), SEDAN)
+    stuck = inverse.solve(enhanced, controller.model_params, controller.model_state(observation),
+                          [0.0, -5.4, 0.0], u0=warm_start, max_iter=controller.max_iter,
+                          tol=controller.tol, weights=controller.weights, accel_limits=True)
+    assert not stuck.converged and stuck.steer == pytest.approx(-SEDAN.steer_max)
+    controller._u_previous = warm_start
+    result = controller.solve(observation, 0.0, -5.4)
+    assert result.converged and abs(result.steer) < 0.3

@@ -6,8 +6,9 @@ The internal model is chosen by name (thesis Table 12): ``kinematic`` and
 ``internal_params`` for what the controller believes about the car (a
 mismatched or calibrated parameter set, an assumed mu).  The solve is
 :func:`forceinv.inverse.solve` (scaled LM by default), warm-started from the
-previous solution, with the drive-force box limited to the vehicle's
-acceleration range.  The yaw channel is left free (weight 0) unless a
+previous solution (and, when that solve does not converge, also from the
+tire-law guess, keeping the better point), with the drive-force box limited to
+the vehicle's acceleration range.  The yaw channel is left free (weight 0) unless a
 controller demands a yaw acceleration of its own: a zero yaw-acceleration
 demand in a transient is not achievable together with the lateral demand
 (three equations, two inputs), so with the thesis weight 0.2 the solve
@@ -36,11 +37,11 @@ cancel resistance the internal model misses, not enough to fight the tires' grip
 
 INTEGRATOR_HOLD_USAGE = 0.95
 INTEGRAL_BAND = 0.5
-"""... and while the speed error is larger than this [m/s] (integral separation): the
-integrator removes small steady offsets; a large error is the proportional term's job, and
-on a reference over the friction budget (faithful mode) integrating it would insist on a
-speed the tires cannot carry."""
-"""The speed integrator holds while the last solve failed or used more than this share of the grip."""
+"""... and while the car is more than this [m/s] below the reference (integral separation):
+on a reference over the friction budget (faithful mode) integrating that shortfall would
+insist on a speed the tires cannot carry.  Being too fast is always integrated."""
+"""The speed integrator does not wind towards more speed while the last solve failed or used
+more than this share of the grip ..."""
 
 
 def internal_model(name: str, params: VehicleParams):
@@ -112,11 +113,14 @@ class InverseController(Controller):
         and scrub resistance the internal model does not know)."""
         feedforward = self.cg.state.accel_ref if accel_ref is None and self.cg.state else (accel_ref or 0.0)
         speed = observation.speed if self.slip_compensation else observation.v_x
-        # No integral action while the last solve could not meet its demand, had the tires
-        # at their limit, or the speed error is large: more speed cannot be afforded there,
-        # and a wound-up integrator would push the car off the path.
+        # The integrator never winds towards more speed while the last solve could not meet
+        # its demand, had the tires at their limit, or the car is far below the reference
+        # (more speed cannot be afforded there, and a wound-up integrator would push the car
+        # off the path); towards less speed it always integrates.
+        shortfall = v_ref - speed
+        hold = shortfall > 0.0 and (self._hold_integral or shortfall > INTEGRAL_BAND)
         return self.speed_loop.accel(observation.time, speed, v_ref, self.params, feedforward,
-                                     hold=self._hold_integral or abs(v_ref - speed) > INTEGRAL_BAND)
+                                     hold=hold)
 
     def path_demand(self, observation: Observation, curvature: float, v_ref: float,
                     accel_ref: float | None = None) -> tuple[float, float]:
@@ -142,9 +146,20 @@ class InverseController(Controller):
     def solve(self, observation: Observation, a_x: float, a_y: float, yaw_accel: float = 0.0,
               weights=None):
         state = self.model_state(observation)
-        result = inverse.solve(self.model, self.model_params, state, [a_x, a_y, yaw_accel],
+        target = [a_x, a_y, yaw_accel]
+        weights = weights or self.weights
+        result = inverse.solve(self.model, self.model_params, state, target,
                                method=self.method, u0=self._u_previous, max_iter=self.max_iter,
-                               tol=self.tol, weights=weights or self.weights, accel_limits=True)
+                               tol=self.tol, weights=weights, accel_limits=True)
+        if self._u_previous is not None and not result.converged and result.reason != "low_speed":
+            # A warm start left past the front tire's peak (e.g. at full lock after a
+            # curvature flip) can hold LM in a local minimum on the steer bound for good:
+            # try the tire-law guess too and keep the better point.
+            cold = inverse.solve(self.model, self.model_params, state, target,
+                                 method=self.method, max_iter=self.max_iter, tol=self.tol,
+                                 weights=weights, accel_limits=True)
+            if cold.residual_norm < result.residual_norm:
+                result = cold
         self._u_previous = np.array(result.u) if result.reason != "low_speed" else None
         self._hold_integral = (not result.feasible) or result.friction_usage > INTEGRATOR_HOLD_USAGE
         return result
