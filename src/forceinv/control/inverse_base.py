@@ -36,12 +36,13 @@ SPEED_INTEGRAL_LIMIT = 0.5
 cancel resistance the internal model misses, not enough to fight the tires' grip."""
 
 INTEGRATOR_HOLD_USAGE = 0.95
-INTEGRAL_BAND = 0.5
-"""... and while the car is more than this [m/s] below the reference (integral separation):
-on a reference over the friction budget (faithful mode) integrating that shortfall would
-insist on a speed the tires cannot carry.  Being too fast is always integrated."""
 """The speed integrator does not wind towards more speed while the last solve failed or used
 more than this share of the grip ..."""
+
+INTEGRAL_BAND = 0.5
+"""... nor while the car is more than this [m/s] below the reference (integral separation):
+on a reference over the friction budget (faithful mode) integrating that shortfall would
+insist on a speed the tires cannot carry.  Being too fast is always integrated."""
 
 
 def internal_model(name: str, params: VehicleParams):
@@ -106,11 +107,13 @@ class InverseController(Controller):
     def longitudinal_demand(self, observation: Observation, v_ref: float,
                             accel_ref: float | None = None) -> float:
         """Along-path acceleration demand: the profile's acceleration plus PI speed
-        tracking (``speed_gain``, ``speed_integral_gain``; the integrator clamped
-        inside the acceleration range), inside the acceleration range (speed = |v|
-        with slip compensation, v_x as in the thesis without).  The integral
-        removes the steady speed error a longitudinal model mismatch leaves (rolling
-        and scrub resistance the internal model does not know)."""
+        tracking (``speed_gain``, ``speed_integral_gain``; the integrator asks for
+        at most ``SPEED_INTEGRAL_LIMIT`` and winds up only as described at
+        ``INTEGRATOR_HOLD_USAGE``/``INTEGRAL_BAND``), inside the acceleration
+        range (speed = |v| with slip compensation, v_x as in the thesis
+        without).  The integral removes the steady speed error a longitudinal
+        model mismatch leaves (rolling and scrub resistance the internal model
+        does not know)."""
         feedforward = self.cg.state.accel_ref if accel_ref is None and self.cg.state else (accel_ref or 0.0)
         speed = observation.speed if self.slip_compensation else observation.v_x
         # The integrator never winds towards more speed while the last solve could not meet
