@@ -152,8 +152,18 @@ def test_random_closed_shapes_are_limited_or_refused(sedan, mean_radius, harmoni
     poly = reshaped.polyline
     chord = np.hypot(np.diff(poly.x), np.diff(poly.y))
     assert np.all(chord <= np.diff(poly.s) * (1 + 1e-5))  # spline arc length is accurate to ~1e-6
-    if report.changed:  # built to the limit; an unchanged waypoint spline may turn a little
-        # faster between its samples than its sampled curvature says (found by hypothesis)
-        assert np.all(np.abs(np.diff(poly.heading)) <= limit * np.diff(poly.s) * (1 + 1e-6) + 1e-9)
+    # The reshaped stretches are built to the limit; the original waypoint spline kept
+    # elsewhere may turn up to a few 0.1 % faster between its samples than its sampled
+    # curvature says (found by hypothesis), which reshaping neither causes nor touches.
+    if report.changed:
+        foot = np.asarray(report.original_s)  # per reshaped sample, on the original
+        inside = np.zeros(len(reshaped) - 1, dtype=bool)
+        for start, end in report.stretches:
+            for lap in (0.0, original.length):
+                within = (foot + lap >= start) & (foot + lap <= end)
+                inside |= within[:-1] & within[1:]
+        steps = np.abs(np.diff(reshaped.heading))[inside]
+        assert np.all(steps <= limit * np.diff(reshaped.s)[inside] * (1 + 1e-6) + 1e-9)
+    assert np.all(np.abs(np.diff(poly.heading)) <= limit * np.diff(poly.s) * 1.01 + 1e-9)
     assert poly.heading[-1] - poly.heading[0] == pytest.approx(2 * math.pi, abs=1e-6)
     assert report.changed == (np.max(np.abs(original.curvature)) > limit)
