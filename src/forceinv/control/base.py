@@ -66,6 +66,23 @@ class Command:
     drive_force: float
 
 
+def check_number(name: str, value, minimum: float = 0.0, strict: bool = False, integer: bool = False):
+    """``value`` as a float (an int with ``integer``), or one ValueError naming the option
+    when it is not a finite number >= (> with ``strict``) ``minimum``."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"invalid {name}={value!r}: must be a number") from None
+    if not math.isfinite(number) or (number <= minimum if strict else number < minimum):
+        relation = ">" if strict else ">="
+        raise ValueError(f"invalid {name}={value!r}: must be finite and {relation} {minimum}")
+    if integer:
+        if number != int(number):
+            raise ValueError(f"invalid {name}={value!r}: must be an integer")
+        return int(number)
+    return number
+
+
 class Controller(ABC):
     """Base class: ``reset(path, params)`` then ``step(observation)``."""
 
@@ -81,6 +98,14 @@ class Controller(ABC):
     @abstractmethod
     def step(self, observation: Observation) -> tuple[Command, dict]:
         """Compute the command for this observation."""
+
+    def check_step(self, observation: Observation, ready: bool) -> None:
+        """The errors a ``step`` raises: called before ``reset`` (``ready`` False), or a
+        non-finite observation."""
+        if not ready:
+            raise RuntimeError(f"controller {self.name!r}: call reset(path, params) before step()")
+        if not observation.is_finite():
+            raise ValueError(f"controller {self.name!r} got a non-finite observation: {observation}")
 
     # Shared helpers -------------------------------------------------------
     def finalize(self, steer: float, drive_force: float, info: dict) -> tuple[Command, dict]:

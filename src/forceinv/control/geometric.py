@@ -65,10 +65,7 @@ class GeometricController(Controller):
         """Hook for subclasses with internal state (integrators)."""
 
     def step(self, observation: Observation):
-        if not hasattr(self, "tracker"):
-            raise RuntimeError(f"controller {self.name!r}: call reset(path, params) before step()")
-        if not observation.is_finite():
-            raise ValueError(f"controller {self.name!r} got a non-finite observation: {observation}")
+        self.check_step(observation, hasattr(self, "tracker"))
         state = self.tracker.update(observation)
         speed_state = state if self.speed_tracker is self.tracker else self.speed_tracker.update(observation)
         steer, info = self.steer_command(observation, state)

@@ -6,8 +6,8 @@ The internal model is chosen by name (thesis Table 12): ``kinematic`` and
 ``internal_params`` for what the controller believes about the car (a
 mismatched or calibrated parameter set, an assumed mu).  The solve is
 :func:`forceinv.inverse.solve` (scaled LM by default), warm-started from the
-previous solution (and, when that solve does not converge, also from the
-tire-law guess, keeping the better point), with the drive-force box limited to
+previous solution (and, when that solve ends on the input box without meeting
+its demand, also from the tire-law guess, keeping the better point), with the drive-force box limited to
 the vehicle's acceleration range.  The yaw channel is left free (weight 0) unless a
 controller demands a yaw acceleration of its own: a zero yaw-acceleration
 demand in a transient is not achievable together with the lateral demand
@@ -154,10 +154,11 @@ class InverseController(Controller):
         result = inverse.solve(self.model, self.model_params, state, target,
                                method=self.method, u0=self._u_previous, max_iter=self.max_iter,
                                tol=self.tol, weights=weights, accel_limits=True)
-        if self._u_previous is not None and not result.converged and result.reason != "low_speed":
+        if self._u_previous is not None and result.reason == "unreachable":
             # A warm start left past the front tire's peak (e.g. at full lock after a
-            # curvature flip) can hold LM in a local minimum on the steer bound for good:
-            # try the tire-law guess too and keep the better point.
+            # curvature flip) can hold LM in a local minimum on the input box for good:
+            # try the tire-law guess too and keep the better point.  Only then: the
+            # weighted three-channel solves rarely converge and must not pay twice.
             cold = inverse.solve(self.model, self.model_params, state, target,
                                  method=self.method, max_iter=self.max_iter, tol=self.tol,
                                  weights=weights, accel_limits=True)

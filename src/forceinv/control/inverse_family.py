@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from forceinv.control.base import register
+from forceinv.control.base import check_number, register
 from forceinv.control.inverse_base import InverseController
 from forceinv.control.tracking import PathTracker, lateral_offset, wrap_angle
 from forceinv.vehicle import integrators
@@ -174,12 +174,8 @@ class CurvatureFeedbackInverse(InverseController):
                  preview_time: float | None = None, schedule_speed: float = 10.0,
                  yaw_time: float = 0.2, yaw_damping: float = 1.0, **kw):
         super().__init__(**kw)
-        if not (yaw_time > 0 and math.isfinite(yaw_time)):
-            raise ValueError(f"invalid yaw_time={yaw_time!r}: must be > 0 s")
-        if not (yaw_damping >= 0 and math.isfinite(yaw_damping)):
-            raise ValueError(f"invalid yaw_damping={yaw_damping!r}: must be >= 0")
-        self.yaw_time = float(yaw_time)
-        self.yaw_damping = float(yaw_damping)
+        self.yaw_time = check_number("yaw_time", yaw_time, 0.0, strict=True)
+        self.yaw_damping = check_number("yaw_damping", yaw_damping)
         if not schedule_speed > 0:  # inf: the thesis' fixed gains and no yaw damping at any speed
             raise ValueError(f"invalid schedule_speed={schedule_speed!r}: must be > 0 m/s (inf: off)")
         self.schedule_speed = float(schedule_speed)
@@ -190,10 +186,8 @@ class CurvatureFeedbackInverse(InverseController):
         self.gains = (kp_heading, kd_heading, kp_lateral, kd_lateral)
         self.v_mid, self.k_sigma, self.alpha = v_mid, k_sigma, alpha
         self.error_point, self.heading_reference = error_point, heading_reference
-        if preview_time is not None and not (preview_time >= 0 and math.isfinite(preview_time)):
-            raise ValueError(f"invalid preview_time={preview_time!r}: must be >= 0 s")
-        self.preview_option = preview_time
-        self.preview_time = 0.0 if preview_time is None else float(preview_time)
+        self.preview_option = None if preview_time is None else check_number("preview_time", preview_time)
+        self.preview_time = 0.0 if preview_time is None else self.preview_option
 
     def yaw_weight_at(self, v_x: float) -> float:
         """Weight of the yaw-damping channel: 0 up to ``schedule_speed``, rising linearly to

@@ -65,8 +65,8 @@ from __future__ import annotations
 
 import math
 
-from forceinv.control.base import register
-from forceinv.control.steady_state import ModelBasedController, check_option
+from forceinv.control.base import check_number, register
+from forceinv.control.steady_state import ModelBasedController
 
 PAPER_WHEELBASE = 2.46
 """Wheelbase [m] of the paper's test car, the reference for the default gains."""
@@ -129,8 +129,8 @@ class KapaniaGerdes(ModelBasedController):
                  internal_model: str = "enhanced", internal_params=None, internal_config=None,
                  speed_kp: float = 1.0, speed_ki: float = 0.2):
         super().__init__(internal_model, internal_params, internal_config, speed_kp, speed_ki)
-        self.k_p = None if k_p is None else check_option("k_p", k_p)
-        self.lookahead = None if lookahead is None else check_option("lookahead", lookahead)
+        self.k_p = None if k_p is None else check_number("k_p", k_p)
+        self.lookahead = None if lookahead is None else check_number("lookahead", lookahead)
         if sideslip not in SIDESLIP_MODES:
             raise ValueError(f"invalid sideslip={sideslip!r}: choose one of {', '.join(SIDESLIP_MODES)}")
         self.sideslip = sideslip

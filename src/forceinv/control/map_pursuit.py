@@ -68,9 +68,8 @@ import math
 
 import numpy as np
 
-from forceinv.control.base import register
-from forceinv.control.steady_state import (ModelBasedController, cached_lateral_accel_table,
-                                           check_option, point_ahead)
+from forceinv.control.base import check_number, register
+from forceinv.control.steady_state import ModelBasedController, cached_lateral_accel_table, point_ahead
 from forceinv.control.tracking import to_vehicle_frame
 
 DIRECTION_MIN_SPEED = 0.5
@@ -109,12 +108,12 @@ class ModelAccelerationPursuit(ModelBasedController):
                  internal_model: str = "enhanced", internal_params=None, internal_config=None,
                  speed_kp: float = 1.0, speed_ki: float = 0.2):
         super().__init__(internal_model, internal_params, internal_config, speed_kp, speed_ki)
-        self.lookahead_time = None if lookahead_time is None else check_option("lookahead_time", lookahead_time)
+        self.lookahead_time = None if lookahead_time is None else check_number("lookahead_time", lookahead_time)
         self.lookahead_offset = None if lookahead_offset is None else float(
-            check_option("lookahead_offset", lookahead_offset, minimum=-math.inf))
-        self.lookahead_min = None if lookahead_min is None else check_option("lookahead_min", lookahead_min,
+            check_number("lookahead_offset", lookahead_offset, minimum=-math.inf))
+        self.lookahead_min = None if lookahead_min is None else check_number("lookahead_min", lookahead_min,
                                                                              strict=True)
-        self.lookahead_max = None if lookahead_max is None else check_option("lookahead_max", lookahead_max,
+        self.lookahead_max = None if lookahead_max is None else check_number("lookahead_max", lookahead_max,
                                                                              strict=True)
         if (self.lookahead_min is not None and self.lookahead_max is not None
                 and self.lookahead_max < self.lookahead_min):
@@ -122,7 +121,7 @@ class ModelAccelerationPursuit(ModelBasedController):
         if direction not in DIRECTIONS:
             raise ValueError(f"invalid direction={direction!r}: choose one of {', '.join(DIRECTIONS)}")
         self.direction = direction
-        self.table_speed_max = None if table_speed_max is None else check_option(
+        self.table_speed_max = None if table_speed_max is None else check_number(
             "table_speed_max", table_speed_max, strict=True)
 
     # -- set-up --------------------------------------------------------------

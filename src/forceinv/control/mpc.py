@@ -118,7 +118,7 @@ import casadi as ca
 import numpy as np
 
 from forceinv.control import mpc_model
-from forceinv.control.base import Controller, Observation, make, register
+from forceinv.control.base import Controller, Observation, check_number, make, register
 from forceinv.control.model_state import ModelStateBuilder
 from forceinv.control.inverse_base import INTERNAL_MODELS
 from forceinv.control.inverse_base import internal_model as internal_model_pair
@@ -142,21 +142,6 @@ GAP_TOLERANCE = 0.05
 """An unconverged iterate (iteration budget spent) is still applied when it is finite and its
 dynamics gaps stay below this (state units: m, rad, m/s, rad/s): the real-time-iteration idea."""
 _CACHE: dict = {}
-
-
-def check_number(name: str, value, minimum: float = 0.0, strict: bool = False, integer: bool = False):
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"invalid {name}={value!r}: must be a number") from None
-    if not math.isfinite(number) or (number <= minimum if strict else number < minimum):
-        relation = ">" if strict else ">="
-        raise ValueError(f"invalid {name}={value!r}: must be finite and {relation} {minimum}")
-    if integer:
-        if number != int(number):
-            raise ValueError(f"invalid {name}={value!r}: must be an integer")
-        return int(number)
-    return number
 
 
 def resolve_internal_model(name: str, params: VehicleParams, config: ModelConfig | None = None):

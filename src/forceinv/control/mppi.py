@@ -71,8 +71,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from forceinv.control.base import Observation, register
-from forceinv.control.mpc import DEFAULT_CONFIG, RecedingHorizonController, Weights, check_number
+from forceinv.control.base import Observation, check_number, register
+from forceinv.control.mpc import DEFAULT_CONFIG, RecedingHorizonController, Weights
 from forceinv.params import VehicleParams
 from forceinv.vehicle import kinematic_body, planar
 from forceinv.vehicle import parameter_vector as pv

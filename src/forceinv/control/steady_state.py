@@ -63,7 +63,7 @@ from types import ModuleType
 import numpy as np
 
 from forceinv import params as params_module
-from forceinv.control.base import Controller, Observation, SpeedPI
+from forceinv.control.base import Controller, Observation, SpeedPI, check_number
 from forceinv.control.tracking import PathTracker, TrackingState
 from forceinv.params import GRAVITY, VehicleParams
 from forceinv.vehicle import dynamic, enhanced, kinematic_body
@@ -556,18 +556,6 @@ def cached_lateral_accel_table(model: InternalModel, speeds, steers) -> LateralA
 # ---------------------------------------------------------------------------
 # Plumbing shared by the model-based published controllers (map, kapania_gerdes)
 # ---------------------------------------------------------------------------
-def check_option(name: str, value, minimum: float = 0.0, strict: bool = False) -> float:
-    """``value`` as a float, or a ValueError naming the option when it is not finite and >= (>) ``minimum``."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"invalid {name}={value!r}: must be a number") from None
-    if not math.isfinite(number) or (number <= minimum if strict else number < minimum):
-        relation = ">" if strict else ">="
-        raise ValueError(f"invalid {name}={value!r}: must be finite and {relation} {minimum}")
-    return number
-
-
 def point_ahead(path, s: float) -> tuple[float, float]:
     """World (x, y) of the path at arc length ``s``; an open path is continued along its end tangents."""
     if path.closed:
@@ -614,8 +602,8 @@ class ModelBasedController(Controller):
         self.internal_model_name = internal_model
         self.internal_params = None if internal_params is None else resolve_params(internal_params)
         self.internal_config = internal_config
-        self.speed_kp = check_option("speed_kp", speed_kp)
-        self.speed_ki = check_option("speed_ki", speed_ki)
+        self.speed_kp = check_number("speed_kp", speed_kp)
+        self.speed_ki = check_number("speed_ki", speed_ki)
         self.speed_loop = SpeedPI(self.speed_kp, self.speed_ki)
 
     def reset(self, path, params: VehicleParams) -> None:
@@ -630,10 +618,7 @@ class ModelBasedController(Controller):
         """Hook: build what the controller needs from ``self.internal`` and ``self.path``."""
 
     def step(self, observation: Observation):
-        if not hasattr(self, "tracker"):
-            raise RuntimeError(f"controller {self.name!r}: call reset(path, params) before step()")
-        if not observation.is_finite():
-            raise ValueError(f"controller {self.name!r} got a non-finite observation: {observation}")
+        self.check_step(observation, hasattr(self, "tracker"))
         state = self.tracker.update(observation)
         steer, info = self.steer_command(observation, state)
         drive_force, speed_info = self.pi_drive_force(self.speed_loop, observation, state.v_ref,

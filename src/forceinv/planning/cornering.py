@@ -112,6 +112,8 @@ def cornering_envelope(params: VehicleParams, top_speed: float,
     and speed cap.  ValueError for a non-positive or non-finite speed or a
     share outside (0, 1].
     """
+    # Imported here: forceinv.control pulls in every controller (CasADi for MPC), which the
+    # rest of the planning package does not need.
     from forceinv.control.steady_state import lateral_accel_table
 
     if not isinstance(params, VehicleParams):
