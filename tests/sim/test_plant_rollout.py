@@ -26,12 +26,12 @@ class _Stanley(Controller):
         self.cg = PathTracker(path, params, "cg")
         self.speed = SpeedPI()
 
-    def step(self, observation):
+    def _step(self, observation):
         front = self.front.update(observation)
         cg = self.cg.update(observation)
         steer = -front.heading_error + math.atan2(-front.cross_track_error, 1.0 + observation.v_x)
         accel = self.speed.accel(observation.time, observation.v_x, cg.v_ref, self.params)
-        return self.finalize(steer, self.params.mass * accel, {"feasible": 1.0, "iterations": 2.0})
+        return Command(steer, self.params.mass * accel), {"feasible": 1.0, "iterations": 2.0}
 
 
 def test_plant_sign_smoke_test():
@@ -98,8 +98,8 @@ def test_rollout_completes_a_lap_and_logs_everything(tmp_path):
 
 def test_rollout_stops_on_divergence():
     class Straight(_Stanley):
-        def step(self, observation):
-            return self.finalize(0.0, 0.0, {})
+        def _step(self, observation):
+            return Command(0.0, 0.0), {}
 
     path = circle(15.0, speed=8.0)
     trajectory = rollout(ModelPlant(SEDAN), Straight(), path, SEDAN)

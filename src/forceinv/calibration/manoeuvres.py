@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from forceinv.control.base import Command, Observation
+from forceinv.interfaces import Command, Observation
 from forceinv.params import GRAVITY, VehicleParams
 
 KINDS = ("circle", "steer_step", "coast_down", "sine_steer", "ramp_steer")

@@ -11,8 +11,9 @@ profile's along-path acceleration and the aero drag as feedforward.
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 
-from forceinv.control.base import Controller, Observation, SpeedPI
+from forceinv.control.base import Command, Controller, Observation, SpeedPI
 from forceinv.control.tracking import REFERENCE_POINTS, PathTracker, TrackingState
 
 
@@ -39,10 +40,10 @@ class GeometricController(Controller):
     """Shared skeleton: path tracking at ``point``, a CG tracker for the speed reference, a PI speed loop.
 
     Subclasses set ``point`` (``"cg"``, ``"front"`` or ``"rear"``) and
-    implement :meth:`steer_command`; :meth:`step` projects the car, asks for
+    implement :meth:`steer_command`; :meth:`_step` projects the car, asks for
     the steer, adds the drive force ``m * SpeedPI.accel(v_x, v_ref, a_ref) + drag``
     (speed reference ``v_ref`` at the CG projection, thesis sec. 4: "velocity
-    is set by a PI controller") and returns through :meth:`finalize`.
+    is set by a PI controller") and returns the raw command (the base class's ``step`` clips it).
     """
 
     point = "cg"
@@ -64,8 +65,7 @@ class GeometricController(Controller):
     def reset_state(self) -> None:
         """Hook for subclasses with internal state (integrators)."""
 
-    def step(self, observation: Observation):
-        self.check_step(observation, hasattr(self, "tracker"))
+    def _step(self, observation: Observation):
         state = self.tracker.update(observation)
         speed_state = state if self.speed_tracker is self.tracker else self.speed_tracker.update(observation)
         steer, info = self.steer_command(observation, state)
@@ -75,14 +75,15 @@ class GeometricController(Controller):
         info.setdefault("heading_error", state.heading_error)
         info["cte_cg"] = speed_state.cross_track_error
         info["reference_point"] = self.point
-        return self.finalize(steer, drive_force, info)
+        return Command(steer, drive_force), info
 
+    @abstractmethod
     def steer_command(self, observation: Observation, state: TrackingState) -> tuple[float, dict]:
-        raise NotImplementedError
+        """Road-wheel steer [rad] and diagnostics for the tracked state at ``point``."""
 
     def drive_force(self, observation: Observation, speed_ref: float,
                     accel_ref: float = 0.0) -> tuple[float, dict]:
         """PI speed loop on v_x with the profile's acceleration and aero drag as feedforward [N]."""
-        return self.pi_drive_force(self.speed_loop, observation, speed_ref, accel_ref)
+        return self.speed_loop.drive_force(observation, speed_ref, self.params, accel_ref)
 
 

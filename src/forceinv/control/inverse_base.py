@@ -19,11 +19,12 @@ the controller falls back to Stanley (sec. 5.2, 8.1).
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 
 import numpy as np
 
 from forceinv import inverse
-from forceinv.control.base import Controller, Observation, SpeedPI, make
+from forceinv.control.base import Command, Controller, Observation, SpeedPI, make
 from forceinv.control.model_state import ModelStateBuilder
 from forceinv.control.tracking import PathTracker
 from forceinv.params import VehicleParams
@@ -175,7 +176,7 @@ class InverseController(Controller):
                 "friction_usage": result.friction_usage, "inverse_steer": result.steer,
                 "inverse_force": result.drive_force}
 
-    def step(self, observation: Observation):
+    def _step(self, observation: Observation):
         if observation.v_x < self.fallback_speed:
             if not self._in_fallback:  # (re)start Stanley from a global projection
                 self.fallback.reset(self.path, self.params)
@@ -184,9 +185,10 @@ class InverseController(Controller):
             self._u_previous = None
             command, info = self.fallback.step(observation)
             info = dict(info, fallback=True, feasible=math.nan, iterations=math.nan)
-            return self.finalize(command.steer, command.drive_force, info)
+            return command, info
         self._in_fallback = False
         return self.inverse_step(observation)
 
-    def inverse_step(self, observation: Observation):  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def inverse_step(self, observation: Observation) -> tuple[Command, dict]:
+        """The raw command and diagnostics of the inverse (above the fallback speed)."""

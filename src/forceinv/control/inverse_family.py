@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from forceinv.control.base import check_number, register
+from forceinv.control.base import Command, check_number, register
 from forceinv.control.inverse_base import InverseController
 from forceinv.control.tracking import PathTracker, lateral_offset, wrap_angle
 from forceinv.vehicle import integrators
@@ -39,7 +39,7 @@ class BodyAccelInverse(InverseController):
         result = self.solve(observation, a_x, a_y)
         info = self.solver_info(result)
         info.update(cte=state.cross_track_error, demand_a_y=a_y, demand_a_x=a_x)
-        return self.finalize(result.steer, result.drive_force, info)
+        return Command(result.steer, result.drive_force), info
 
 
 @register("lookahead_inverse")
@@ -100,7 +100,7 @@ class LookaheadInverse(InverseController):
                                                observation.v_x, observation.v_y)
         info = self.solver_info(result)
         info.update(cte=state.cross_track_error, steer_correction=correction, lookahead=distance)
-        return self.finalize(result.steer + correction, result.drive_force, info)
+        return Command(result.steer + correction, result.drive_force), info
 
 
 @register("predictive_lookahead_inverse")
@@ -123,7 +123,7 @@ class PredictiveLookaheadInverse(LookaheadInverse):
                                                max(predicted[3], 0.0), predicted[4])
         info = self.solver_info(result)
         info.update(cte=state.cross_track_error, steer_correction=correction, lookahead=distance)
-        return self.finalize(result.steer + correction, result.drive_force, info)
+        return Command(result.steer + correction, result.drive_force), info
 
 
 PREVIEW_LAGS = 2.0
@@ -243,7 +243,7 @@ class CurvatureFeedbackInverse(InverseController):
         info = self.solver_info(result)
         info.update(cte=front.cross_track_error, curvature_ff=curvature_ff,
                     curvature_fb=self._filtered, gate=gate)
-        return self.finalize(steer, result.drive_force, info)
+        return Command(steer, result.drive_force), info
 
 
 @register("full_state_lm_inverse")
@@ -270,4 +270,4 @@ class FullStateLMInverse(InverseController):
         result = self.solve(observation, a_x, a_y, yaw_accel)
         info = self.solver_info(result)
         info.update(cte=state.cross_track_error, yaw_accel_demand=yaw_accel)
-        return self.finalize(result.steer, result.drive_force, info)
+        return Command(result.steer, result.drive_force), info

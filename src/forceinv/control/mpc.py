@@ -118,7 +118,7 @@ import casadi as ca
 import numpy as np
 
 from forceinv.control import mpc_model
-from forceinv.control.base import Controller, Observation, check_number, make, register
+from forceinv.control.base import Command, Controller, Observation, check_number, make, register
 from forceinv.control.model_state import ModelStateBuilder
 from forceinv.control.inverse_base import INTERNAL_MODELS
 from forceinv.control.inverse_base import internal_model as internal_model_pair
@@ -584,13 +584,13 @@ class RecedingHorizonController(Controller):
         steer = self._rate_limited(steer, observation.time)
         self._last_time = observation.time
         info["step_time_us"] = (time.perf_counter() - start) * 1e6
-        return self.finalize(steer, self._mass * accel, info)
+        return Command(steer, self._mass * accel), info
 
     # ------------------------------------------------------------------ step
     def base_info(self) -> dict:
         return {}
 
-    def step(self, observation: Observation):
+    def _step(self, observation: Observation):
         start = time.perf_counter()
         state = self.tracker.update(observation)
         fallback_command, _ = self.fallback.step(observation)  # keeps Stanley's trackers and speed loop current

@@ -55,6 +55,7 @@ model options, a CG path tracker and the PI speed loop.
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path as FilePath
@@ -63,7 +64,7 @@ from types import ModuleType
 import numpy as np
 
 from forceinv import params as params_module
-from forceinv.control.base import Controller, Observation, SpeedPI, check_number
+from forceinv.control.base import Command, Controller, Observation, SpeedPI, check_number
 from forceinv.control.tracking import PathTracker, TrackingState
 from forceinv.params import GRAVITY, VehicleParams
 from forceinv.vehicle import dynamic, enhanced, kinematic_body
@@ -617,15 +618,15 @@ class ModelBasedController(Controller):
     def reset_internal(self) -> None:
         """Hook: build what the controller needs from ``self.internal`` and ``self.path``."""
 
-    def step(self, observation: Observation):
-        self.check_step(observation, hasattr(self, "tracker"))
+    def _step(self, observation: Observation):
         state = self.tracker.update(observation)
         steer, info = self.steer_command(observation, state)
-        drive_force, speed_info = self.pi_drive_force(self.speed_loop, observation, state.v_ref,
-                                                      state.accel_ref)
+        drive_force, speed_info = self.speed_loop.drive_force(observation, state.v_ref, self.params,
+                                                              state.accel_ref)
         info.update(speed_info, cte=state.cross_track_error, heading_error=state.heading_error,
                     internal_model=self.internal.name)
-        return self.finalize(steer, drive_force, info)
+        return Command(steer, drive_force), info
 
+    @abstractmethod
     def steer_command(self, observation: Observation, state: TrackingState) -> tuple[float, dict]:
-        raise NotImplementedError
+        """Road-wheel steer [rad] and diagnostics for the tracked CG state."""

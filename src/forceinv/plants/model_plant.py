@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from forceinv.control.base import Command, Observation
+from forceinv.interfaces import Command, Observation
 from forceinv.params import VehicleParams
 from forceinv.vehicle import dynamic, enhanced, integrators
 from forceinv.vehicle.parameter_vector import ModelConfig

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from forceinv.control.base import Controller, Observation
+from forceinv.interfaces import Controller, Observation
 from forceinv.paths import FrenetProjector, Path
 from forceinv.sim.trajectory import COLUMNS, Trajectory
 

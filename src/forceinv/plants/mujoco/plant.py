@@ -74,7 +74,7 @@ import math
 import mujoco
 import numpy as np
 
-from forceinv.control.base import Command, Observation
+from forceinv.interfaces import Command, Observation
 from forceinv.params import GRAVITY, VehicleParams
 from forceinv.plants.mujoco import mjcf
 from forceinv.plants.mujoco.mjcf import CORNERS, FRONT

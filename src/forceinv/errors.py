@@ -1,0 +1,42 @@
+"""The exceptions forceinv raises for problems a user can act on.
+
+Every user error (an impossible parameter, a malformed track file, an unknown
+name, a non-finite state) is a :class:`ForceinvError`; the ones about a bad
+value also subclass :class:`ValueError`, so ``except ValueError`` keeps
+working.  The command line catches :class:`ForceinvError` (and only it, plus
+OS errors), prints one ``forceinv: error: ...`` line and exits with status 2;
+anything else is a programming error and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+__all__ = ["ContractError", "ForceinvError", "ObservationError", "OptionError", "ParameterError",
+           "PathError", "SolverError"]
+
+
+class ForceinvError(Exception):
+    """Base class of every error forceinv raises for a user's mistake."""
+
+
+class ParameterError(ForceinvError, ValueError):
+    """An invalid vehicle/tire parameter, preset name or parameter file."""
+
+
+class OptionError(ForceinvError, ValueError):
+    """An unknown, ill-typed or out-of-range option of a controller, solver or command."""
+
+
+class PathError(ForceinvError, ValueError):
+    """A malformed path or track file, or an unknown path name."""
+
+
+class SolverError(ForceinvError, ValueError):
+    """Bad input to the inverse solver (non-finite state, target or warm start)."""
+
+
+class ObservationError(ForceinvError, ValueError):
+    """A controller was given a non-finite or malformed observation."""
+
+
+class ContractError(ForceinvError, RuntimeError):
+    """An object was used out of order (e.g. ``step()`` before ``reset()``)."""
