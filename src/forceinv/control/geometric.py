@@ -1,4 +1,4 @@
-"""What every geometric controller shares (thesis sec. 4): trackers, the speed loop, option checks.
+"""What every geometric controller shares (thesis sec. 4): the trackers and the speed loop.
 
 :class:`GeometricController` is the base of Stanley, pure pursuit, arc
 replanning, the blends and the kinematic inverse: a
@@ -13,27 +13,13 @@ from __future__ import annotations
 import math
 from abc import abstractmethod
 
-from forceinv.control.base import Command, Controller, Observation, SpeedPI
+from forceinv.control.base import Command, Controller, Observation, SpeedPI, check_number
 from forceinv.control.tracking import REFERENCE_POINTS, PathTracker, TrackingState
 
 
 def curvature_to_steer(curvature: float, wheelbase: float) -> float:
     """Road-wheel steer of a kinematic bicycle driving ``curvature`` at its rear axle: atan(L kappa) (eq. 77)."""
     return math.atan(wheelbase * curvature)
-
-
-def check_gain(name: str, value, minimum: float = 0.0, strict: bool = False) -> float:
-    """``value`` as a float, or a ValueError naming the option when it is not finite and >= (>) ``minimum``."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"invalid {name}={value!r}: must be a number") from None
-    bad = not math.isfinite(number) or (number <= minimum if strict else number < minimum)
-    if bad:
-        relation = ">" if strict else ">="
-        bound = "" if minimum == -math.inf else f" and {relation} {minimum}"
-        raise ValueError(f"invalid {name}={value!r}: must be finite{bound}")
-    return number
 
 
 class GeometricController(Controller):
@@ -49,8 +35,8 @@ class GeometricController(Controller):
     point = "cg"
 
     def __init__(self, speed_kp: float = 1.0, speed_ki: float = 0.2):
-        self.speed_kp = check_gain("speed_kp", speed_kp)
-        self.speed_ki = check_gain("speed_ki", speed_ki)
+        self.speed_kp = check_number("speed_kp", speed_kp)
+        self.speed_ki = check_number("speed_ki", speed_ki)
         self.speed_loop = SpeedPI(self.speed_kp, self.speed_ki)
 
     def reset(self, path, params) -> None:

@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import math
 
-from forceinv.control.base import register
-from forceinv.control.geometric import check_gain, curvature_to_steer
+from forceinv.control.base import check_number, register
+from forceinv.control.geometric import curvature_to_steer
 from forceinv.control.stanley import BlendedStanley
 
 
@@ -50,7 +50,7 @@ class HybridFeedforwardStanley(BlendedStanley):
                  speed_kp: float = 1.0, speed_ki: float = 0.2):
         super().__init__(k, k_soft, w_min, w_max, decay, speed_kp, speed_ki)
         if understeer_gradient is not None:  # may be negative (an oversteering car), must be finite
-            understeer_gradient = check_gain("understeer_gradient", understeer_gradient, minimum=-math.inf)
+            understeer_gradient = check_number("understeer_gradient", understeer_gradient, minimum=-math.inf)
         self.understeer_gradient = understeer_gradient
 
     def feedforward(self, observation, state):

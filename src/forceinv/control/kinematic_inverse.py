@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import math
 
-from forceinv.control.base import Observation, register
-from forceinv.control.geometric import GeometricController, check_gain, curvature_to_steer
+from forceinv.control.base import Observation, check_number, register
+from forceinv.control.geometric import GeometricController, curvature_to_steer
 from forceinv.control.tracking import TrackingState
 
 # Guards of the Frenet error dynamics (see KinematicInverse): the heading
@@ -101,13 +101,13 @@ class KinematicInverse(GeometricController):
                  speed_kp: float = 1.0, speed_ki: float = 0.2):
         super().__init__(speed_kp, speed_ki)
         self.feedback = bool(feedback)
-        self.preview_time = check_gain("preview_time", preview_time)
-        self.preview_min = None if preview_min is None else check_gain("preview_min", preview_min, strict=True)
-        self.damping = check_gain("damping", damping)
+        self.preview_time = check_number("preview_time", preview_time)
+        self.preview_min = None if preview_min is None else check_number("preview_min", preview_min, strict=True)
+        self.damping = check_number("damping", damping)
         self.use_course = bool(use_course)
         if curvature_preview is None:
             curvature_preview = DEFAULT_CURVATURE_PREVIEW if self.feedback else 0.0
-        self.curvature_preview = check_gain("curvature_preview", curvature_preview)
+        self.curvature_preview = check_number("curvature_preview", curvature_preview)
 
     def steer_command(self, observation, state):
         kappa_ref = state.curvature

@@ -40,8 +40,8 @@ import math
 
 import numpy as np
 
-from forceinv.control.base import register
-from forceinv.control.geometric import GeometricController, check_gain, curvature_to_steer
+from forceinv.control.base import check_number, register
+from forceinv.control.geometric import GeometricController, curvature_to_steer
 from forceinv.control.tracking import to_vehicle_frame
 from forceinv.paths import Path
 
@@ -72,8 +72,8 @@ class _LookaheadController(GeometricController):
     def __init__(self, lookahead_time: float = 0.5, lookahead_min: float | None = None,
                  speed_kp: float = 1.0, speed_ki: float = 0.2):
         super().__init__(speed_kp, speed_ki)
-        self.lookahead_time = check_gain("lookahead_time", lookahead_time)
-        self.lookahead_min = None if lookahead_min is None else check_gain("lookahead_min", lookahead_min,
+        self.lookahead_time = check_number("lookahead_time", lookahead_time)
+        self.lookahead_min = None if lookahead_min is None else check_number("lookahead_min", lookahead_min,
                                                                            strict=True)
 
     def lookahead_distance(self, speed: float) -> float:

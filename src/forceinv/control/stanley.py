@@ -40,8 +40,9 @@ from __future__ import annotations
 
 import math
 
-from forceinv.control.base import register
-from forceinv.control.geometric import GeometricController, check_gain, curvature_to_steer
+from forceinv.control.base import check_number, register
+from forceinv.control.geometric import GeometricController, curvature_to_steer
+from forceinv.errors import OptionError
 
 # Stanley PI integrates only above this speed (the thesis' low-speed threshold, sec. 8.1) ...
 INTEGRATION_MIN_SPEED = 0.5
@@ -72,8 +73,8 @@ class _StanleyBase(GeometricController):
 
     def __init__(self, k: float = 2.0, k_soft: float = 1.0, speed_kp: float = 1.0, speed_ki: float = 0.2):
         super().__init__(speed_kp, speed_ki)
-        self.k = check_gain("k", k)
-        self.k_soft = check_gain("k_soft", k_soft)
+        self.k = check_number("k", k)
+        self.k_soft = check_number("k_soft", k_soft)
 
     def stanley(self, observation, state) -> tuple[float, dict]:
         steer, heading_term, cte_term = stanley_law(state.heading_error, state.cross_track_error,
@@ -133,11 +134,11 @@ class StanleyPI(_StanleyBase):
                  speed_ki: float = 0.2):
         super().__init__(k, k_soft, speed_kp, speed_ki)
         if integral_point not in ("cg", "front"):
-            raise ValueError(f"invalid integral_point={integral_point!r}: choose 'cg' or 'front'")
+            raise OptionError(f"invalid integral_point={integral_point!r}: choose 'cg' or 'front'")
         self.integral_point = integral_point
-        self.k_i = check_gain("k_i", k_i)
-        self.integral_limit = check_gain("integral_limit", integral_limit)
-        self.integral_band = check_gain("integral_band", integral_band)
+        self.k_i = check_number("k_i", k_i)
+        self.integral_limit = check_number("integral_limit", integral_limit)
+        self.integral_band = check_number("integral_band", integral_band)
 
     def reset_state(self) -> None:
         self.cte_integral = 0.0
@@ -201,11 +202,11 @@ class BlendedStanley(_StanleyBase):
     def __init__(self, k: float = 2.0, k_soft: float = 1.0, w_min: float = 0.30, w_max: float = 0.90,
                  decay: float | None = None, speed_kp: float = 1.0, speed_ki: float = 0.2):
         super().__init__(k, k_soft, speed_kp, speed_ki)
-        self.w_min = check_gain("w_min", w_min)
-        self.w_max = check_gain("w_max", w_max)
+        self.w_min = check_number("w_min", w_min)
+        self.w_max = check_number("w_max", w_max)
         if not self.w_min <= self.w_max <= 1.0:
-            raise ValueError(f"invalid weights w_min={w_min!r}, w_max={w_max!r}: need 0 <= w_min <= w_max <= 1")
-        self.decay = None if decay is None else check_gain("decay", decay, strict=True)
+            raise OptionError(f"invalid weights w_min={w_min!r}, w_max={w_max!r}: need 0 <= w_min <= w_max <= 1")
+        self.decay = None if decay is None else check_number("decay", decay, strict=True)
 
     def feedforward(self, observation, state) -> tuple[float, dict]:
         steer_ff = curvature_to_steer(state.curvature, self.params.wheelbase)
