@@ -1,17 +1,21 @@
 """The ``forceinv`` command line.
 
 Every user mistake (unknown preset or name, impossible parameter, malformed
-file, NaN) ends with one ``forceinv: error: ...`` line on stderr and exit
-status 2; nothing already written is removed.
+file, NaN) raises a :class:`~forceinv.errors.ForceinvError` and ends with one
+``forceinv: error: ...`` line on stderr and exit status 2, as does an OS error
+(a missing or unwritable file); nothing already written is removed.  Any
+other exception is a programming error and keeps its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 
 from forceinv import params as parameters
+from forceinv.errors import ForceinvError, OptionError
 
 
 def _cmd_params_list(args) -> int:
@@ -80,25 +84,46 @@ def _cmd_controllers(args) -> int:
     from forceinv import control
 
     for name in control.names():
-        controller = control.make(name)
-        doc = (type(controller).__doc__ or "").strip().splitlines()[0]
-        kind = "model-based" if controller.uses_internal_model else "geometric"
+        cls = control.controller_class(name)
+        doc = (cls.__doc__ or "").strip().splitlines()[0]
+        kind = "model-based" if cls.uses_internal_model else "geometric"
         print(f"{name:<30} {kind:<12} {doc}")
     return 0
 
 
-def _bench_modules():
-    """Benchmark subcommands: name -> module with add_arguments(parser) and run(args)."""
+def _value_errors_are_option_errors(run):
+    """Adapt a subcommand whose module still reports bad arguments as a bare ValueError.
+
+    ``bench models`` and ``bench solvers`` validate their arguments with
+    ``raise ValueError``; until they raise :class:`~forceinv.errors.OptionError`
+    their ValueErrors are reported as user errors (everything else keeps its
+    traceback).
+    """
+    @functools.wraps(run)
+    def wrapped(args):
+        try:
+            return run(args)
+        except ForceinvError:
+            raise
+        except ValueError as error:
+            raise OptionError(str(error)) from error
+    return wrapped
+
+
+def _bench_commands():
+    """Benchmark subcommands: name -> (module with add_arguments(parser), its run(args))."""
     from forceinv.bench import model_speed
     from forceinv.bench.commands import SUITES
 
-    modules = {"models": model_speed, **SUITES}
+    commands = {"models": (model_speed, _value_errors_are_option_errors(model_speed.run))}
+    commands.update({name: (suite, suite.run) for name, suite in SUITES.items()})
     try:
         from forceinv.bench import solvers
-        modules["solvers"] = solvers
     except ImportError:
         pass
-    return modules
+    else:
+        commands["solvers"] = (solvers, _value_errors_are_option_errors(solvers.run))
+    return commands
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -150,28 +175,47 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True)
-    for name, module in _bench_modules().items():
+    for name, (module, run_subcommand) in _bench_commands().items():
         doc = (module.__doc__ or name).strip().splitlines()[0]
         p = bench_sub.add_parser(name, help=doc, description=module.__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
         module.add_arguments(p)
-        p.set_defaults(func=module.run)
+        p.set_defaults(func=run_subcommand)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line on ``argv`` (default ``sys.argv[1:]``); the exit status.
+
+    Parameters
+    ----------
+    argv : list of str or None, default None
+        The arguments after the program name.
+
+    Returns
+    -------
+    int
+        0 on success, 2 for a user error (one ``forceinv: error: ...`` line
+        on stderr), 130 when interrupted.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # output piped into head and closed: not an error
         return 0
-    except (ValueError, OSError) as exc:
-        print(f"forceinv: error: {exc}", file=sys.stderr)
+    except (ForceinvError, OSError) as exc:
+        print(f"forceinv: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("forceinv: interrupted", file=sys.stderr)
         return 130
+
+
+def _one_line(error: BaseException) -> str:
+    """The error's message on one line (a multi-line message is joined with '; ')."""
+    text = str(error) or type(error).__name__
+    return "; ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
 if __name__ == "__main__":

@@ -10,8 +10,8 @@ anything else is a programming error and keeps its traceback.
 
 from __future__ import annotations
 
-__all__ = ["ContractError", "ForceinvError", "ObservationError", "OptionError", "ParameterError",
-           "PathError", "SolverError"]
+__all__ = ["CommandError", "ContractError", "ForceinvError", "ObservationError", "OptionError",
+           "ParameterError", "PathError", "SolverError"]
 
 
 class ForceinvError(Exception):
@@ -36,6 +36,10 @@ class SolverError(ForceinvError, ValueError):
 
 class ObservationError(ForceinvError, ValueError):
     """A controller was given a non-finite or malformed observation."""
+
+
+class CommandError(ForceinvError, ValueError):
+    """A plant was given a non-finite or malformed command."""
 
 
 class ContractError(ForceinvError, RuntimeError):

@@ -20,13 +20,15 @@ from pathlib import Path
 
 import tomli_w
 
+from forceinv.errors import ParameterError
+
 GRAVITY = 9.81
 """Gravitational acceleration used everywhere in forceinv [m/s^2] (thesis sec. 2.2)."""
 
 
 def _check(condition: bool, name: str, value, requirement: str) -> None:
     if not condition:
-        raise ValueError(f"invalid parameter {name}={value!r}: {requirement}")
+        raise ParameterError(f"invalid parameter {name}={value!r}: {requirement}")
 
 
 def _check_finite(obj) -> None:
@@ -173,40 +175,40 @@ _TIRE_FIELDS = {f.name for f in dataclasses.fields(TireParams)}
 def from_dict(data: dict, source: str = "<dict>") -> VehicleParams:
     """Build parameters from the TOML layout; unknown or missing keys are errors."""
     if not isinstance(data, dict):
-        raise ValueError(f"{source}: parameter data must be a table")
+        raise ParameterError(f"{source}: parameter data must be a table")
     unknown_top = set(data) - {"name", "description", "vehicle", "tire"}
     if unknown_top:
-        raise ValueError(f"{source}: unknown top-level key(s) {sorted(unknown_top)}; "
-                         "expected [vehicle], [tire], name, description")
+        raise ParameterError(f"{source}: unknown top-level key(s) {sorted(unknown_top)}; "
+                             "expected [vehicle], [tire], name, description")
     vehicle = dict(data.get("vehicle", {}))
     tire = dict(data.get("tire", {}))
     for table, known, label in ((vehicle, _VEHICLE_FIELDS, "vehicle"), (tire, _TIRE_FIELDS, "tire")):
         unknown = set(table) - known
         if unknown:
-            raise ValueError(f"{source}: unknown [{label}] key(s) {sorted(unknown)}")
+            raise ParameterError(f"{source}: unknown [{label}] key(s) {sorted(unknown)}")
         for key, value in table.items():
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"{source}: [{label}] {key}={value!r} must be a number")
+                raise ParameterError(f"{source}: [{label}] {key}={value!r} must be a number")
             table[key] = float(value)
     try:
         tire_params = TireParams(**tire)
         return VehicleParams(tire=tire_params, name=str(data.get("name", "custom")), **vehicle)
     except TypeError as exc:  # missing required field
         missing = str(exc).split("argument")[-1].strip(": ")
-        raise ValueError(f"{source}: missing required parameter(s) {missing}") from None
+        raise ParameterError(f"{source}: missing required parameter(s) {missing}") from None
     except ValueError as exc:
-        raise ValueError(f"{source}: {exc}") from None
+        raise ParameterError(f"{source}: {exc}") from None
 
 
 def load(path: str | Path) -> VehicleParams:
     """Load a parameter file (TOML, the preset layout)."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"parameter file not found: {path}")
+        raise ParameterError(f"parameter file not found: {path}")
     try:
         data = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not a valid TOML file ({exc})") from None
+        raise ParameterError(f"{path}: not a valid TOML file ({exc})") from None
     data.setdefault("name", path.stem)
     return from_dict(data, source=str(path))
 
@@ -236,7 +238,7 @@ def preset_description(name: str) -> str:
 def _preset_data(name: str) -> dict:
     names = preset_names()
     if name not in names:
-        raise ValueError(f"unknown preset {name!r}; available presets: {', '.join(names)}")
+        raise ParameterError(f"unknown preset {name!r}; available presets: {', '.join(names)}")
     text = (resources.files("forceinv") / "presets" / f"{name}.toml").read_text()
     return tomllib.loads(text)
 
@@ -257,8 +259,8 @@ def resolve(spec: "str | Path | VehicleParams") -> VehicleParams:
         return load_preset(text)
     if text.endswith(".toml") or Path(text).is_file():
         return load(text)
-    raise ValueError(f"{text!r} is neither a preset ({', '.join(preset_names())}) "
-                     "nor a parameter file")
+    raise ParameterError(f"{text!r} is neither a preset ({', '.join(preset_names())}) "
+                         "nor a parameter file")
 
 
 __all__ = ["GRAVITY", "TireParams", "VehicleParams", "from_dict", "load", "save",

@@ -9,6 +9,7 @@ from pathlib import Path
 from forceinv.bench import suites
 from forceinv.bench.experiment import FIDELITY_LEVELS, INTERNAL_MODELS
 from forceinv.bench.sweep import run_sweep
+from forceinv.errors import OptionError
 
 
 def _names(text: str | None) -> list[str] | None:
@@ -21,10 +22,10 @@ def _floats(text: str | None, name: str) -> list[float] | None:
     try:
         values = [float(t) for t in text.split(",") if t.strip()]
     except ValueError:
-        raise ValueError(f"--{name} must be comma-separated numbers, got {text!r}") from None
+        raise OptionError(f"--{name} must be comma-separated numbers, got {text!r}") from None
     bad = [v for v in values if not v > 0]
     if bad:
-        raise ValueError(f"--{name} values must be positive, got {bad}")
+        raise OptionError(f"--{name} values must be positive, got {bad}")
     return values
 
 
@@ -79,7 +80,7 @@ class Suite:
 
     def run(self, args) -> int:
         if args.workers is not None and args.workers < 1:
-            raise ValueError("--workers must be >= 1")
+            raise OptionError("--workers must be >= 1")
         specs = self.specs(args)
         start = time.perf_counter()
         rows = run_sweep(specs, args.out, workers=args.workers, resume=args.resume)

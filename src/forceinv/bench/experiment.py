@@ -19,6 +19,7 @@ from pathlib import Path as FilePath
 from forceinv import control, paths
 from forceinv import params as parameters
 from forceinv.bench.metrics import compute_metrics
+from forceinv.errors import OptionError, PathError
 from forceinv.params import VehicleParams
 from forceinv.plants import ModelPlant
 from forceinv.sim.rollout import rollout, start_observation
@@ -48,19 +49,19 @@ class RunSpec:
 
     def __post_init__(self):
         if not (isinstance(self.speed, (int, float)) and math.isfinite(self.speed) and self.speed > 0):
-            raise ValueError(f"invalid speed={self.speed!r}: must be a positive number of m/s")
+            raise OptionError(f"invalid speed={self.speed!r}: must be a positive number of m/s")
         if self.mode not in MODES:
-            raise ValueError(f"invalid mode={self.mode!r}: choose {' or '.join(MODES)}")
+            raise OptionError(f"invalid mode={self.mode!r}: choose {' or '.join(MODES)}")
         if self.plant not in PLANTS:
-            raise ValueError(f"invalid plant={self.plant!r}: choose {' or '.join(PLANTS)}")
+            raise OptionError(f"invalid plant={self.plant!r}: choose {' or '.join(PLANTS)}")
         if self.mu_assumed is not None and not (math.isfinite(self.mu_assumed) and self.mu_assumed > 0):
-            raise ValueError(f"invalid mu_assumed={self.mu_assumed!r}: must be > 0")
+            raise OptionError(f"invalid mu_assumed={self.mu_assumed!r}: must be > 0")
         if self.plant_mu is not None and not (math.isfinite(self.plant_mu) and self.plant_mu > 0):
-            raise ValueError(f"invalid plant_mu={self.plant_mu!r}: must be > 0")
+            raise OptionError(f"invalid plant_mu={self.plant_mu!r}: must be > 0")
         if not (math.isfinite(self.start_speed) and self.start_speed >= 0):
-            raise ValueError(f"invalid start_speed={self.start_speed!r}: must be >= 0")
+            raise OptionError(f"invalid start_speed={self.start_speed!r}: must be >= 0")
         if self.distance is not None and not (math.isfinite(self.distance) and self.distance > 0):
-            raise ValueError(f"invalid distance={self.distance!r}: must be > 0 m")
+            raise OptionError(f"invalid distance={self.distance!r}: must be > 0 m")
 
     def run_id(self) -> str:
         """A stable key identifying the run (used to resume sweeps)."""
@@ -79,7 +80,7 @@ def _generator_call(text: str):
         return text, {}
     name, _, rest = text.partition("(")
     if not rest.endswith(")"):
-        raise ValueError(f"malformed path {text!r}: expected name(key=value, ...)")
+        raise PathError(f"malformed path {text!r}: expected name(key=value, ...)")
     options = {}
     for item in filter(None, (part.strip() for part in rest[:-1].split(","))):
         key, sep, value = item.partition("=")
@@ -88,7 +89,7 @@ def _generator_call(text: str):
         except ValueError:
             sep = ""
         if not sep:
-            raise ValueError(f"malformed path option {item!r} in {text!r}: expected key=number")
+            raise PathError(f"malformed path option {item!r} in {text!r}: expected key=number")
     return name.strip(), options
 
 
@@ -107,13 +108,13 @@ def _build_full_path(name: str, speed: float) -> paths.Path:
         try:
             return paths.make(generator, speed=speed, **options)
         except TypeError as exc:
-            raise ValueError(f"bad option for path {generator!r}: {exc}") from None
+            raise PathError(f"bad option for path {generator!r}: {exc}") from None
     if FilePath(name).suffix.lower() == ".csv" or FilePath(name).exists():
         track = paths.load_path(name)
         if np.ptp(track.v_ref) > 0:  # a race line with its own speed profile: cap it
             return track.with_speed(np.minimum(track.v_ref, speed))
         return track.with_speed(speed)
-    raise ValueError(f"unknown path {name!r}: use one of {', '.join(paths.names())} or a track CSV file")
+    raise PathError(f"unknown path {name!r}: use one of {', '.join(paths.names())} or a track CSV file")
 
 
 def internal_params(spec: RunSpec, vehicle: VehicleParams) -> VehicleParams:
@@ -132,12 +133,12 @@ def make_controller(spec: RunSpec, vehicle: VehicleParams) -> control.Controller
     controller = control.make(spec.controller, **options)
     if spec.internal_model is not None or spec.mu_assumed is not None:
         if not controller.uses_internal_model:
-            raise ValueError(f"controller {spec.controller!r} has no internal model; "
-                             "leave internal_model and mu_assumed unset for it")
+            raise OptionError(f"controller {spec.controller!r} has no internal model; "
+                              "leave internal_model and mu_assumed unset for it")
         model = spec.internal_model or "enhanced"
         if model not in INTERNAL_MODELS and not FilePath(model).is_file():
-            raise ValueError(f"unknown internal model {model!r}; choose one of "
-                             f"{', '.join(INTERNAL_MODELS)} or a parameter file")
+            raise OptionError(f"unknown internal model {model!r}; choose one of "
+                              f"{', '.join(INTERNAL_MODELS)} or a parameter file")
         if FilePath(model).is_file():
             options.update(internal_model="enhanced", internal_params=parameters.load(model))
         else:

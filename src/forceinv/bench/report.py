@@ -14,7 +14,6 @@ import argparse
 import base64
 import html
 import io
-import json
 import math
 from pathlib import Path
 
@@ -25,6 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from forceinv.bench.sweep import markdown_table, read_metrics, summarize  # noqa: E402
+from forceinv.errors import OptionError
 
 
 def _png(fig) -> str:
@@ -120,7 +120,7 @@ def write_report(folder) -> Path:
     folder = Path(folder)
     metrics = folder / "metrics.csv"
     if not metrics.is_file():
-        raise ValueError(f"{folder} has no metrics.csv (run a forceinv bench command with --out {folder})")
+        raise OptionError(f"{folder} has no metrics.csv (run a forceinv bench command with --out {folder})")
     rows = read_metrics(metrics)
     summary = summarize(rows)
     modes = sorted({r["mode"] for r in rows})

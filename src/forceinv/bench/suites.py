@@ -40,7 +40,8 @@ def default_controllers() -> list[str]:
 def _split(controllers):
     model_based, geometric = [], []
     for name in controllers:
-        (model_based if control.make(name).uses_internal_model else geometric).append(name)
+        (model_based if control.controller_class(name).uses_internal_model
+         else geometric).append(name)
     return model_based, geometric
 
 

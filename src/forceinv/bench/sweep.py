@@ -26,6 +26,7 @@ import numpy as np
 from forceinv.bench.experiment import RunSpec, build_path, execute, make_controller
 from forceinv.bench.metrics import METRIC_COLUMNS
 from forceinv import params as parameters
+from forceinv.errors import OptionError
 
 EXTRA_COLUMNS = ("step_time_us_median", "step_time_us_p95", "plant", "preset", "seed", "completed",
                  "stop_reason", "infeasible", "run_id")
@@ -66,11 +67,11 @@ def read_metrics(file, *, skip_partial: bool = False) -> list[dict]:
         return []
     missing = [c for c in ("run_id", "controller", "rms_cte") if c not in reader.fieldnames]
     if missing:
-        raise ValueError(f"{file}: not a forceinv metrics file (missing columns {missing})")
+        raise OptionError(f"{file}: not a forceinv metrics file (missing columns {missing})")
     rows = []
     for number, row in enumerate(reader, start=2):
         if None in row or any(v is None for v in row.values()):
-            raise ValueError(f"{file}, line {number}: wrong number of fields")
+            raise OptionError(f"{file}, line {number}: wrong number of fields")
         rows.append({k: _parse(k, v) for k, v in row.items()})
     return rows
 
@@ -103,7 +104,7 @@ def _run_one(spec: RunSpec, out_dir: str | None = None) -> dict:
 def validate(specs: list[RunSpec]) -> None:
     """Catch configuration mistakes before any run starts (one clear error)."""
     if not specs:
-        raise ValueError("the sweep has no runs (check the filters)")
+        raise OptionError("the sweep has no runs (check the filters)")
     checked = set()
     for spec in specs:
         key = (spec.controller, spec.internal_model, spec.preset, spec.path, spec.options, spec.distance)
@@ -128,8 +129,8 @@ def run_sweep(specs: list[RunSpec], out_dir, *, workers: int | None = None, resu
     done: dict[str, dict] = {}
     if metrics_file.exists():
         if not resume:
-            raise ValueError(f"{metrics_file} already exists: pass --resume to continue that sweep "
-                             "or choose another --out")
+            raise OptionError(f"{metrics_file} already exists: pass --resume to continue that sweep "
+                              "or choose another --out")
         done = {row["run_id"]: row for row in read_metrics(metrics_file, skip_partial=True)}
         _rewrite_in_order(metrics_file, list(done.values()))  # drop a cut-off last line
     todo = [spec for spec in specs if spec.run_id() not in done]

@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 
 from forceinv import params as parameters
-
 from forceinv.calibration import pipeline
+from forceinv.errors import ForceinvError, OptionError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,16 +38,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _check_out(out: Path) -> Path:
     if out.suffix.lower() != ".toml":
-        raise ValueError(f"--out {out}: the parameter file must end in .toml")
+        raise OptionError(f"--out {out}: the parameter file must end in .toml")
     if out.exists() and out.is_dir():
-        raise ValueError(f"--out {out} is a folder; give a file name ending in .toml")
+        raise OptionError(f"--out {out} is a folder; give a file name ending in .toml")
     return out
 
 
 def run(args) -> int:
     out = _check_out(Path(args.out))
-    pipeline.check_settings(args.plant, args.tire, args.plant_mu)
-    preset = parameters.resolve(args.preset)  # ValueError for an unknown preset or bad file
+    try:
+        pipeline.check_settings(args.plant, args.tire, args.plant_mu)
+    except ValueError as error:  # check_settings only validates: a ValueError is the user's input
+        raise OptionError(str(error)) from None
+    preset = parameters.resolve(args.preset)  # ParameterError for an unknown preset or bad file
     preset_name = args.preset if args.preset in parameters.preset_names() else preset.name
 
     def progress(message: str) -> None:
@@ -81,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         return run(args)
     except BrokenPipeError:
         return 0
-    except (ValueError, OSError) as exc:
+    except (ForceinvError, OSError) as exc:
         print(f"forceinv calibrate: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -22,6 +22,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from forceinv.errors import PathError
 from forceinv.paths.path import DEFAULT_SPACING, DEFAULT_SPEED, Path, even_arc_lengths
 
 # curve(t) -> (x, y, dx/dt, dy/dt, curvature)
@@ -31,7 +32,7 @@ ParametricCurve = Callable[[np.ndarray], tuple[np.ndarray, ...]]
 def _check_positive(**values: float) -> None:
     for name, value in values.items():
         if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+            raise PathError(f"{name} must be a positive finite number, got {value!r}")
 
 
 def _sample_parametric(
@@ -40,7 +41,7 @@ def _sample_parametric(
     """Resample ``curve`` on ``t in [0, t_end]`` evenly in arc length and wrap it as a Path."""
     _check_positive(spacing=spacing)
     if not (math.isfinite(speed) and speed >= 0.0):
-        raise ValueError(f"speed must be a non-negative finite number, got {speed!r}")
+        raise PathError(f"speed must be a non-negative finite number, got {speed!r}")
     coarse = np.linspace(0.0, t_end, 1001)
     rough_length = float(np.sum(np.hypot(*np.diff(curve(coarse)[:2], axis=1))))
     fine_t = np.linspace(0.0, t_end, max(100_001, 10 * math.ceil(rough_length / spacing)))
@@ -152,5 +153,5 @@ def make(name: str, **kwargs) -> Path:
     """Build a reference path by name (``figure-8`` and ``Figure_8`` are accepted for ``figure8``)."""
     key = str(name).lower().replace("-", "").replace("_", "")
     if key not in _GENERATORS:
-        raise ValueError(f"unknown reference path {name!r}; valid names: {', '.join(names())}")
+        raise PathError(f"unknown reference path {name!r}; valid names: {', '.join(names())}")
     return _GENERATORS[key](**kwargs)

@@ -25,6 +25,8 @@ import numpy as np
 from numba import njit
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 
+from forceinv.errors import PathError
+
 DEFAULT_SPACING = 0.1
 """Default distance between samples, m."""
 
@@ -64,14 +66,14 @@ def _finite_vector(name: str, values, expected_size: int | None = None) -> np.nd
     try:
         array = np.array(values, dtype=np.float64).reshape(-1) if np.ndim(values) <= 1 else None
     except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be a sequence of numbers ({error})") from None
+        raise PathError(f"{name} must be a sequence of numbers ({error})") from None
     if array is None:
-        raise ValueError(f"{name} must be one-dimensional, got shape {np.shape(values)}")
+        raise PathError(f"{name} must be one-dimensional, got shape {np.shape(values)}")
     if expected_size is not None and array.size != expected_size:
-        raise ValueError(f"{name} has {array.size} values but x has {expected_size}: lengths must match")
+        raise PathError(f"{name} has {array.size} values but x has {expected_size}: lengths must match")
     bad = np.flatnonzero(~np.isfinite(array))
     if bad.size:
-        raise ValueError(f"{name} contains NaN or infinite values (first at index {bad[0]})")
+        raise PathError(f"{name} contains NaN or infinite values (first at index {bad[0]})")
     return array
 
 
@@ -82,7 +84,7 @@ def _speed_vector(speed: SpeedSpec, s: np.ndarray) -> np.ndarray:
         values = np.full(s.size, float(values))
     v_ref = _finite_vector("v_ref", values, s.size)
     if np.any(v_ref < 0.0):
-        raise ValueError(f"v_ref must be non-negative, got minimum {v_ref.min():.6g} m/s")
+        raise PathError(f"v_ref must be non-negative, got minimum {v_ref.min():.6g} m/s")
     return v_ref
 
 
@@ -117,7 +119,7 @@ class Path:
         x = _finite_vector("x", self.x)
         n = x.size
         if n < MIN_SAMPLES:
-            raise ValueError(f"a path needs at least {MIN_SAMPLES} points, got {n}")
+            raise PathError(f"a path needs at least {MIN_SAMPLES} points, got {n}")
         fields = {"x": x}
         for field in ("s", "y", "heading", "curvature", "v_ref"):
             fields[field] = _finite_vector(field, getattr(self, field), n)
@@ -125,20 +127,20 @@ class Path:
             if getattr(self, field) is not None:
                 fields[field] = _finite_vector(field, getattr(self, field), n)
                 if np.any(fields[field] < 0.0):
-                    raise ValueError(f"{field} must be non-negative")
+                    raise PathError(f"{field} must be non-negative")
         s = fields["s"]
         if np.any(np.diff(s) <= 0.0):
-            raise ValueError("s must be strictly increasing")
+            raise PathError("s must be strictly increasing")
         if np.any(fields["v_ref"] < 0.0):
-            raise ValueError(f"v_ref must be non-negative, got minimum {fields['v_ref'].min():.6g} m/s")
+            raise PathError(f"v_ref must be non-negative, got minimum {fields['v_ref'].min():.6g} m/s")
         length = float(self.length)
         if not math.isfinite(length) or length <= 0.0:
-            raise ValueError(f"path length must be positive and finite, got {length}")
+            raise PathError(f"path length must be positive and finite, got {length}")
         end = s[-1] - s[0]
         if self.closed and not length > end:
-            raise ValueError("a closed path's length must exceed s[-1] - s[0] (it includes the closing segment)")
+            raise PathError("a closed path's length must exceed s[-1] - s[0] (it includes the closing segment)")
         if not self.closed and not math.isclose(length, end, rel_tol=1e-9, abs_tol=1e-12):
-            raise ValueError(f"an open path's length ({length}) must equal s[-1] - s[0] ({end})")
+            raise PathError(f"an open path's length ({length}) must equal s[-1] - s[0] ({end})")
         object.__setattr__(self, "closed", bool(self.closed))
         object.__setattr__(self, "length", length)
         object.__setattr__(self, "name", str(self.name))
@@ -178,11 +180,11 @@ class Path:
         x = _finite_vector("x", x)
         y = _finite_vector("y", y, x.size)
         if x.size < MIN_SAMPLES:
-            raise ValueError(f"a path needs at least {MIN_SAMPLES} points, got {x.size}")
+            raise PathError(f"a path needs at least {MIN_SAMPLES} points, got {x.size}")
         if not (math.isfinite(smoothing) and smoothing >= 0.0):
-            raise ValueError(f"smoothing must be a non-negative length in m, got {smoothing}")
+            raise PathError(f"smoothing must be a non-negative length in m, got {smoothing}")
         if not (math.isfinite(spacing) and spacing > 0.0):
-            raise ValueError(f"spacing must be positive, got {spacing}")
+            raise PathError(f"spacing must be positive, got {spacing}")
         per_waypoint = {}
         for field, values in (("v_ref", v_ref), ("width_left", width_left), ("width_right", width_right)):
             if values is not None and not callable(values) and (np.ndim(values) > 0 or field != "v_ref"):
@@ -193,7 +195,7 @@ class Path:
         x, y = x[keep], y[keep]
         per_waypoint = {field: values[keep] for field, values in per_waypoint.items()}
         if x.size < MIN_SAMPLES:
-            raise ValueError(f"a path needs at least {MIN_SAMPLES} distinct points, got {x.size}")
+            raise PathError(f"a path needs at least {MIN_SAMPLES} distinct points, got {x.size}")
 
         knots, curve = _fit_spline(x, y, closed, smoothing)
         # Arc length of the spline by the trapezoid rule on a dense parameter grid.
@@ -259,7 +261,7 @@ class Path:
             if values is not None and not callable(values) and np.ndim(values) > 0:
                 arrays[field] = _finite_vector(field, values, x.size)
         if x.size < MIN_SAMPLES:
-            raise ValueError(f"a path needs at least {MIN_SAMPLES} points, got {x.size}")
+            raise PathError(f"a path needs at least {MIN_SAMPLES} points, got {x.size}")
         arrays["s"] = arrays["s"] - arrays["s"][0]
         total_length = float(arrays["s"][-1])
         if closed:
@@ -300,7 +302,7 @@ class Path:
         radius circle of the speed-tracking benchmark) instead of a whole lap.
         """
         if not (math.isfinite(length) and length > 4 * self.spacing):
-            raise ValueError(f"length must be finite and longer than 4 samples, got {length!r}")
+            raise PathError(f"length must be finite and longer than 4 samples, got {length!r}")
         s = np.arange(0.0, length + 0.5 * self.spacing, self.spacing)
         point = self.at(s)
         return Path.from_samples(s, point.x, point.y, point.heading, point.curvature, closed=False,
@@ -315,12 +317,12 @@ class Path:
         if isinstance(s_query, (float, int)) and not isinstance(s_query, bool):
             # Scalar fast path (controllers ask this every step): one compiled lookup.
             if not math.isfinite(s_query):
-                raise ValueError("s_query contains NaN or infinite values")
+                raise PathError("s_query contains NaN or infinite values")
             return PathPoint(*_interpolate_point(self._polyline_table, float(s_query), self.length,
                                                  self.closed))
         s_query = np.asarray(s_query, dtype=np.float64)
         if not np.all(np.isfinite(s_query)):
-            raise ValueError("s_query contains NaN or infinite values")
+            raise PathError("s_query contains NaN or infinite values")
         polyline = self.polyline
         s_query = np.mod(s_query, self.length) if self.closed else np.clip(s_query, 0.0, self.length)
         values = [np.interp(s_query, polyline.s, table) for table in polyline[1:]]
@@ -343,7 +345,7 @@ class Path:
             return tables
         closing_turn = (self.heading[0] - self.heading[-1] + math.pi) % (2 * math.pi) - math.pi
         ends = (self.length, self.x[0], self.y[0], self.heading[-1] + closing_turn, self.curvature[0], self.v_ref[0])
-        return Polyline(*(_read_only(np.append(table, end)) for table, end in zip(tables, ends)))
+        return Polyline(*(_read_only(np.append(table, end)) for table, end in zip(tables, ends, strict=True)))
 
 
 def _fit_spline(x: np.ndarray, y: np.ndarray, closed: bool, smoothing: float):
@@ -363,7 +365,7 @@ def _fit_spline(x: np.ndarray, y: np.ndarray, closed: bool, smoothing: float):
     knots = np.concatenate(([0.0], np.cumsum(chord)))
     total = knots[-1]
     if total <= 0.0:
-        raise ValueError("waypoints span zero length")
+        raise PathError("waypoints span zero length")
     if smoothing == 0.0:
         points = np.column_stack((x, y))
         if closed:

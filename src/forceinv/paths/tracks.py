@@ -23,6 +23,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
+from forceinv.errors import PathError
 from forceinv.paths.path import DEFAULT_SPACING, DEFAULT_SPEED, MIN_SAMPLES, Path, SpeedSpec
 
 CENTERLINE_SMOOTHING = 3.0
@@ -39,7 +40,7 @@ F1TENTH_COLUMNS = ("s_m", "x_m", "y_m", "psi_rad", "kappa_radpm", "vx_mps", "ax_
 NON_NEGATIVE_COLUMNS = ("w_tr_right_m", "w_tr_left_m", "vx_mps")
 
 
-class TrackFormatError(ValueError):
+class TrackFormatError(PathError):
     """A track file that cannot be read; ``file`` and ``line`` (1-based, or None) say where."""
 
     def __init__(self, file, line: int | None, problem: str):
@@ -116,7 +117,7 @@ def _read_table(file, expected: dict[int, tuple[str, ...]] | None = None) -> _Ta
                 file, number, f"expected {len(header)} values ({names}) separated by {delimiter!r}, found {len(fields)}"
             )
         row = []
-        for name, field in zip(header, fields):
+        for name, field in zip(header, fields, strict=True):
             try:
                 value = float(field)
             except ValueError:

@@ -26,13 +26,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from forceinv.errors import OptionError
 from forceinv.params import VehicleParams
 from forceinv.paths import Path
 from forceinv.planning.budget import DEFAULT_MARGIN, FrictionReport, check_margin, friction_report
-from forceinv.planning.cornering import (DEFAULT_CORNERING_MARGIN, DEFAULT_STEER_SHARE,
-                                         cornering_envelope)
-from forceinv.planning.reshape import DEFAULT_CURVATURE_MARGIN, ReshapeReport, project_near, reshape_path
-from forceinv.planning.speed_profile import achievable_speed_profile, minimum_lap_time, traverse_time
+from forceinv.planning.cornering import (
+    DEFAULT_CORNERING_MARGIN,
+    DEFAULT_STEER_SHARE,
+    cornering_envelope,
+)
+from forceinv.planning.reshape import (
+    DEFAULT_CURVATURE_MARGIN,
+    ReshapeReport,
+    project_near,
+    reshape_path,
+)
+from forceinv.planning.speed_profile import (
+    achievable_speed_profile,
+    minimum_lap_time,
+    traverse_time,
+)
 
 MODES = ("default", "faithful")
 
@@ -135,35 +148,72 @@ class PreparedReference:
         return "\n".join(lines)
 
 
+def _checked_margin(value, name: str) -> float:
+    """:func:`~forceinv.planning.budget.check_margin` reporting a bad value as an OptionError."""
+    try:
+        return check_margin(value, name)
+    except ValueError as error:  # check_margin only validates: a ValueError is the caller's value
+        raise OptionError(str(error)) from None
+
+
 class FrontEnd:
     """Feasibility front end (screen, reshape, speed profile) for one vehicle.
 
-    ``margin``: share of ``mu g`` the tracked reference may use;
-    ``curvature_margin``: share of the steering-limit curvature the reshaped
-    path may use; ``cornering``: also cap the speed by the steady-state
-    cornering envelope, with ``steer_share`` of ``steer_max`` for the planned
-    steady steer and ``cornering_margin`` of the car's largest steady lateral
-    acceleration where grip limits it; ``enabled=False``: faithful thesis mode.
+    ``FrontEnd(params).prepare(path)``; the options are documented on the
+    constructor, ``enabled=False`` is the faithful thesis mode.
     """
 
     def __init__(self, params: VehicleParams, margin: float = DEFAULT_MARGIN, enabled: bool = True,
-                 curvature_margin: float = DEFAULT_FRONT_END_CURVATURE_MARGIN, transition_time: float = 0.25,
-                 cornering: bool = True, steer_share: float = DEFAULT_STEER_SHARE,
+                 curvature_margin: float = DEFAULT_FRONT_END_CURVATURE_MARGIN,
+                 transition_time: float = 0.25, cornering: bool = True,
+                 steer_share: float = DEFAULT_STEER_SHARE,
                  cornering_margin: float = DEFAULT_CORNERING_MARGIN):
-        """``transition_time`` [s]: curvature jumps within the distance the car covers in
-        this time count as steps the car must take at a speed whose lateral-acceleration
-        step fits the planning budget (see achievable_speed_profile); 0 disables it."""
+        """Configure the front end for one vehicle.
+
+        Parameters
+        ----------
+        params : VehicleParams
+            The vehicle whose friction budget, steering limit and cornering
+            envelope the tracked reference must respect.
+        margin : float, default DEFAULT_MARGIN
+            Share of ``mu g`` the tracked reference may use, in (0, 1].
+        enabled : bool, default True
+            False is the faithful thesis mode: the path is reported on but
+            tracked as given.
+        curvature_margin : float, default DEFAULT_FRONT_END_CURVATURE_MARGIN
+            Share of the steering-limit curvature the reshaped path may use, in (0, 1].
+        transition_time : float, default 0.25
+            [s] Curvature jumps within the distance the car covers in this
+            time count as steps the car must take at a speed whose
+            lateral-acceleration step fits the planning budget (see
+            :func:`~forceinv.planning.speed_profile.achievable_speed_profile`);
+            0 disables it.
+        cornering : bool, default True
+            Also cap the speed by the steady-state cornering envelope.
+        steer_share : float, default DEFAULT_STEER_SHARE
+            Share of ``steer_max`` the envelope plans for the steady steer, in (0, 1].
+        cornering_margin : float, default DEFAULT_CORNERING_MARGIN
+            Share of the car's largest steady lateral acceleration the
+            envelope uses where grip limits it, in (0, 1].
+
+        Raises
+        ------
+        OptionError
+            When ``params`` is not a :class:`~forceinv.params.VehicleParams`,
+            or a margin or ``transition_time`` is out of range.
+        """
         if not isinstance(params, VehicleParams):
-            raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
-        if not (math.isfinite(transition_time) and transition_time >= 0):
-            raise ValueError(f"invalid transition_time={transition_time!r}: must be >= 0 s")
+            raise OptionError(f"params must be a VehicleParams, got {type(params).__name__}")
+        if not (isinstance(transition_time, (int, float)) and math.isfinite(transition_time)
+                and transition_time >= 0):
+            raise OptionError(f"invalid transition_time={transition_time!r}: must be >= 0 s")
         self.transition_time = float(transition_time)
         self.cornering = bool(cornering)
-        self.steer_share = check_margin(steer_share, "steer_share")
-        self.cornering_margin = check_margin(cornering_margin, "cornering_margin")
+        self.steer_share = _checked_margin(steer_share, "steer_share")
+        self.cornering_margin = _checked_margin(cornering_margin, "cornering_margin")
         self.params = params
-        self.margin = check_margin(margin)
-        self.curvature_margin = check_margin(curvature_margin, "curvature_margin")
+        self.margin = _checked_margin(margin, "margin")
+        self.curvature_margin = _checked_margin(curvature_margin, "curvature_margin")
         self.enabled = bool(enabled)
 
     def reshape_margins(self) -> list[float]:
@@ -181,13 +231,35 @@ class FrontEnd:
                 f"curvature_margin={self.curvature_margin}, mode={self.mode!r})")
 
     def prepare(self, path: Path, start_speed: float | None = None) -> PreparedReference:
-        """Screen ``path`` (with its ``v_ref``) and, in default mode, make it achievable; see the module docstring.
+        """Screen ``path`` and, in default mode, make it achievable (see the module docstring).
 
-        ``start_speed`` (0 for the thesis' standing start) makes the tracked
-        profile and the time bounds include the launch from that speed.
+        Parameters
+        ----------
+        path : Path
+            The reference with its demanded speed ``v_ref``.
+        start_speed : float or None, default None
+            [m/s] Speed at the start of the path (0 for the thesis' standing
+            start): the tracked profile and the time bounds include the
+            launch from it.  None: the profile starts at whatever speed the
+            budget allows.
+
+        Returns
+        -------
+        PreparedReference
+            The original and tracked references, their friction reports, what
+            reshaping changed, the mode and the point-mass time bounds.
+
+        Raises
+        ------
+        OptionError
+            When ``path`` is not a :class:`~forceinv.paths.Path`, or
+            ``start_speed`` is negative or not finite.
         """
         if not isinstance(path, Path):
-            raise ValueError(f"path must be a forceinv.paths.Path, got {type(path).__name__}")
+            raise OptionError(f"path must be a forceinv.paths.Path, got {type(path).__name__}")
+        if start_speed is not None and not (isinstance(start_speed, (int, float))
+                                            and math.isfinite(start_speed) and start_speed >= 0):
+            raise OptionError(f"invalid start_speed={start_speed!r}: must be a finite speed >= 0 m/s")
         report = friction_report(path, self.params, margin=self.margin)
         original_bound = minimum_lap_time(path, self.params, start_speed=start_speed)
         if not self.enabled:

@@ -10,9 +10,11 @@ white acceleration noise to v_x, v_y and r.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
+from forceinv.errors import CommandError, ContractError, ObservationError, OptionError
 from forceinv.interfaces import Command, Observation
 from forceinv.params import VehicleParams
 from forceinv.vehicle import dynamic, enhanced, integrators
@@ -22,22 +24,51 @@ PLANT_MODELS = {"enhanced": enhanced, "dynamic": dynamic}
 
 
 class ModelPlant:
-    """RK4 over a body-frame model (``enhanced`` by default) at ``dt`` (default 4 ms).
+    """A forceinv vehicle model (``enhanced`` by default) integrated with RK4 at ``dt``.
 
-    ``process_noise`` is the standard deviation of white acceleration noise
-    [m/s^2, m/s^2, rad/s^2] on (v_x, v_y, r); 0 disables it.
+    It implements the :class:`~forceinv.interfaces.Plant` contract:
+    ``reset(initial)``, then ``step(command, dt)``.
     """
 
     def __init__(self, params: VehicleParams, model: str = "enhanced",
                  config: ModelConfig | None = None, dt: float = 0.004,
                  process_noise: tuple[float, float, float] | float = 0.0, seed: int = 0,
                  substeps: int = 1):
+        """Build the plant.
+
+        Parameters
+        ----------
+        params : VehicleParams
+            The simulated car.
+        model : str, default "enhanced"
+            The body-frame model integrated: ``"enhanced"`` (with its own
+            steering lag, roll and load transfer) or ``"dynamic"`` (the
+            single-track model; the plant then keeps a first-order steering lag).
+        config : ModelConfig or None, default None
+            Which layers of the enhanced model are on (None: all, the default config).
+        dt : float, default 0.004
+            [s] Step used when :meth:`step` is given none.
+        process_noise : float or tuple of 3 floats, default 0.0
+            Standard deviation of white acceleration noise [m/s^2, m/s^2,
+            rad/s^2] on (v_x, v_y, yaw rate); 0 disables it.
+        seed : int, default 0
+            Seed of the noise generator, re-seeded on every :meth:`reset`.
+        substeps : int, default 1
+            RK4 steps per :meth:`step`.
+
+        Raises
+        ------
+        OptionError
+            When ``model`` is unknown or ``dt``, ``substeps`` or
+            ``process_noise`` is out of range.
+        """
         if model not in PLANT_MODELS:
-            raise ValueError(f"unknown plant model {model!r}; choose one of {', '.join(PLANT_MODELS)}")
-        if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"invalid dt={dt!r}: must be a positive number of seconds")
-        if substeps < 1:
-            raise ValueError(f"invalid substeps={substeps!r}: must be >= 1")
+            raise OptionError(f"unknown plant model {model!r}; choose one of "
+                              f"{', '.join(PLANT_MODELS)}")
+        if not (isinstance(dt, numbers.Real) and dt > 0 and math.isfinite(dt)):
+            raise OptionError(f"invalid dt={dt!r}: must be a positive number of seconds")
+        if isinstance(substeps, bool) or not isinstance(substeps, numbers.Integral) or substeps < 1:
+            raise OptionError(f"invalid substeps={substeps!r}: must be an integer >= 1")
         self.params = params
         self.model = PLANT_MODELS[model]
         self.model_name = model
@@ -47,7 +78,7 @@ class ModelPlant:
         self._p = self.model.pack(params, config)
         noise = np.broadcast_to(np.asarray(process_noise, float), (3,)).copy()
         if np.any(noise < 0) or not np.all(np.isfinite(noise)):
-            raise ValueError(f"invalid process_noise={process_noise!r}: must be finite and >= 0")
+            raise OptionError(f"invalid process_noise={process_noise!r}: must be finite and >= 0")
         self.noise = noise
         self.seed = seed
         self._rng = np.random.default_rng(seed)
@@ -55,15 +86,33 @@ class ModelPlant:
         self.state = np.zeros(len(self.model.STATE))
         self.steer = 0.0  # plant-side lag state for models without one
         self.time = 0.0
+        self._ready = False
 
     @property
     def mu(self) -> float:
         return self.params.mu
 
     def reset(self, initial: Observation) -> Observation:
-        """Place the car at ``initial`` (pose, body velocities, steer, roll)."""
+        """Place the car at ``initial`` and return what it observes there.
+
+        Parameters
+        ----------
+        initial : Observation
+            Time, pose, body velocities, road-wheel steer and roll to start from.
+
+        Returns
+        -------
+        Observation
+            The plant's observation at ``initial`` (equal to it, in the plant's precision).
+
+        Raises
+        ------
+        ObservationError
+            When ``initial`` has a non-finite field.
+        """
         if not initial.is_finite():
-            raise ValueError(f"initial observation has non-finite values: {initial}")
+            raise ObservationError(f"initial observation has non-finite values: {initial}")
+        self._ready = True
         self._rng = np.random.default_rng(self.seed)
         state = np.zeros(len(self.model.STATE))
         state[:6] = (initial.x, initial.y, initial.yaw, initial.v_x, initial.v_y, initial.yaw_rate)
@@ -76,6 +125,7 @@ class ModelPlant:
         return self.observe()
 
     def observe(self) -> Observation:
+        """The current observation (no time passes)."""
         s = self.state
         if self.model is enhanced:
             steer = s[enhanced.STEER] if self._lag_in_model else self.steer
@@ -86,15 +136,46 @@ class ModelPlant:
                            yaw_rate=s[5], steer=float(steer), roll=float(roll))
 
     def saturate(self, command: Command) -> tuple[float, float]:
+        """``command`` clipped to +-steer_max and m * [accel_min, accel_max]: (steer, force)."""
         p = self.params
         steer = min(max(command.steer, -p.steer_max), p.steer_max)
         force = min(max(command.drive_force, p.mass * p.accel_min), p.mass * p.accel_max)
         if not (math.isfinite(steer) and math.isfinite(force)):
-            raise ValueError(f"non-finite command {command}")
+            raise CommandError(f"non-finite command {command}")
         return steer, force
 
     def step(self, command: Command, dt: float | None = None) -> Observation:
+        """Apply ``command`` for ``dt`` seconds and return the new observation.
+
+        Parameters
+        ----------
+        command : Command
+            Steer command [rad] and drive force [N]; both are saturated to the
+            car's limits, the steer then passes the steering lag.
+        dt : float or None, default None
+            [s] Duration of the step; None uses the plant's ``dt``.
+
+        Returns
+        -------
+        Observation
+            The state at ``time + dt``.
+
+        Raises
+        ------
+        ContractError
+            When called before :meth:`reset`.
+        CommandError
+            When ``command`` has a non-finite field.
+        OptionError
+            When ``dt`` is not a positive finite number.
+        FloatingPointError
+            When the integrated state becomes non-finite (the run diverged).
+        """
+        if not self._ready:
+            raise ContractError("ModelPlant: call reset(initial) before step()")
         dt = self.dt if dt is None else dt
+        if not (isinstance(dt, numbers.Real) and dt > 0 and math.isfinite(dt)):
+            raise OptionError(f"invalid dt={dt!r}: must be a positive number of seconds")
         steer_cmd, force = self.saturate(command)
         h = dt / self.substeps
         for _ in range(self.substeps):

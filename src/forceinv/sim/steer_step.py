@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from forceinv.errors import OptionError
 from forceinv.params import VehicleParams
 from forceinv.vehicle import enhanced, integrators
 from forceinv.vehicle.parameter_vector import ModelConfig
@@ -45,12 +46,12 @@ def run_steer_step(params: VehicleParams, speed: float, steer: float, duration: 
                    config: ModelConfig | None = None) -> SteerStepResult:
     """Simulate the steer step on the enhanced model with RK4."""
     if not np.isfinite(speed) or speed <= params.kinematic_switch_speed:
-        raise ValueError(f"invalid speed={speed!r}: must exceed the kinematic switch speed "
-                         f"{params.kinematic_switch_speed} m/s")
+        raise OptionError(f"invalid speed={speed!r}: must exceed the kinematic switch speed "
+                          f"{params.kinematic_switch_speed} m/s")
     if not np.isfinite(steer) or abs(steer) > params.steer_max:
-        raise ValueError(f"invalid steer={steer!r} rad: must lie within +-steer_max={params.steer_max:.4f} rad")
+        raise OptionError(f"invalid steer={steer!r} rad: must lie within +-steer_max={params.steer_max:.4f} rad")
     if not (np.isfinite(duration) and duration > step_time + 1.0):
-        raise ValueError(f"invalid duration={duration!r}: must exceed step_time + 1 s")
+        raise OptionError(f"invalid duration={duration!r}: must exceed step_time + 1 s")
     p = enhanced.pack(params, config)
     n = int(round(duration / dt))
     state = np.zeros(len(enhanced.STATE))
