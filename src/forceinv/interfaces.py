@@ -27,7 +27,7 @@ if TYPE_CHECKING:  # annotations only: the contracts import no layer above them
     from forceinv.params import VehicleParams
     from forceinv.paths import Path
 
-__all__ = ["Command", "Controller", "Observation", "Plant"]
+__all__ = ["Command", "Controller", "Observation", "Plant", "check_controller", "check_plant"]
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,8 @@ class Plant(Protocol):
         """Place the car at ``initial`` (pose, velocities, steer) and return what it observes."""
 
     def step(self, command: Command, dt: float | None = None) -> Observation:
-        """Apply ``command`` for ``dt`` seconds (the plant's ``dt`` when None); the new observation."""
+        """Apply ``command`` for ``dt`` seconds (the plant's ``dt`` when None): the new
+        observation."""
 
 
 class Controller(ABC):
@@ -154,3 +155,141 @@ class Controller(ABC):
         limited = Command(steer_limited, force_limited)
         self._last_command = limited
         return limited, info
+
+
+# ------------------------------------------------------------------ contract checks
+# In the spirit of Gymnasium's ``check_env``: exercise an object through its
+# contract and raise a ContractError naming the first rule it breaks.
+
+
+def _require(condition: bool, who: str, rule: str) -> None:
+    if not condition:
+        raise ContractError(f"{who}: {rule}")
+
+
+def _start_observation(path: Path, offset: float = 0.0, speed: float | None = None) -> Observation:
+    """The car on the path start, ``offset`` metres to its left, at the reference speed."""
+    point = path.at(0.0)
+    heading = float(point.heading)
+    v_x = max(float(point.v_ref), 1.0) if speed is None else speed
+    return Observation(time=0.0, x=float(point.x) - offset * math.sin(heading),
+                       y=float(point.y) + offset * math.cos(heading), yaw=heading, v_x=v_x)
+
+
+def check_controller(controller: Controller, path: Path, params: VehicleParams,
+                     steps: int = 5, dt: float = 0.004) -> None:
+    """Exercise ``controller`` through the :class:`Controller` contract.
+
+    On a controller that was not reset yet, ``step`` must raise
+    :class:`~forceinv.errors.ContractError`; after ``reset(path, params)`` a
+    non-finite observation must raise
+    :class:`~forceinv.errors.ObservationError`, and every step from the path
+    start (on the path, 0.5 m off it, at rest) must return a finite
+    :class:`Command` within the vehicle limits and a ``dict`` of diagnostics.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller to check; it is reset (and stepped) by the check.
+    path : Path
+        A reference path to reset it on.
+    params : VehicleParams
+        The vehicle parameters it is reset with; they set the limits.
+    steps : int, default 5
+        Steps taken from each start.
+    dt : float, default 0.004
+        [s] Time between the observations of consecutive steps.
+
+    Raises
+    ------
+    ContractError
+        Naming the first rule the controller breaks.
+    """
+    who = f"controller {getattr(controller, 'name', type(controller).__name__)!r}"
+    _require(isinstance(controller, Controller), who, "is not a forceinv.interfaces.Controller")
+    start = _start_observation(path)
+    if not controller._ready:
+        try:
+            controller.step(start)
+        except ContractError:
+            pass
+        else:
+            _require(False, who, "step() before reset() must raise ContractError")
+    for offset, speed in ((0.0, None), (0.5, None), (0.0, 0.0)):
+        controller.reset(path, params)
+        observation = _start_observation(path, offset, speed)
+        for _ in range(steps):
+            result = controller.step(observation)
+            _require(isinstance(result, tuple) and len(result) == 2, who,
+                     f"step() must return (Command, info), got {result!r}")
+            command, info = result
+            _require(isinstance(command, Command), who, f"returned {command!r}, not a Command")
+            _require(isinstance(info, dict), who, f"returned info {type(info).__name__}, not a dict")
+            _require(command.is_finite(), who, f"returned a non-finite command {command}")
+            _require(abs(command.steer) <= params.steer_max, who,
+                     f"steer {command.steer!r} exceeds steer_max {params.steer_max!r}")
+            _require(params.mass * params.accel_min <= command.drive_force
+                     <= params.mass * params.accel_max, who,
+                     f"drive force {command.drive_force!r} outside m * [accel_min, accel_max]")
+            observation = Observation(observation.time + dt, observation.x, observation.y,
+                                      observation.yaw, observation.v_x)
+    nan_observation = Observation(observation.time + dt, math.nan, observation.y,
+                                  observation.yaw, observation.v_x)
+    try:
+        controller.step(nan_observation)
+    except ObservationError:
+        pass
+    else:
+        _require(False, who, "a non-finite observation must raise ObservationError")
+
+
+def check_plant(plant: Plant, initial: Observation | None = None, steps: int = 5) -> None:
+    """Exercise ``plant`` through the :class:`Plant` contract.
+
+    ``reset`` must return a finite :class:`Observation` at the initial time;
+    ``step(command)`` and ``step(command, dt)`` must return finite
+    observations and advance the time by the plant's ``dt`` and by ``dt``; a
+    non-finite command and a non-finite initial observation must be refused
+    with a ``ValueError`` (the forceinv plants raise
+    :class:`~forceinv.errors.CommandError` / ``ObservationError``).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant to check; it is reset and stepped by the check.
+    initial : Observation or None, default None
+        Where to start; None starts at the origin at 5 m/s.
+    steps : int, default 5
+        Steps taken with the plant's ``dt`` (and as many with twice it).
+
+    Raises
+    ------
+    ContractError
+        Naming the first rule the plant breaks.
+    """
+    who = f"plant {type(plant).__name__}"
+    _require(isinstance(plant, Plant), who, "lacks dt, params, reset() or step()")
+    _require(isinstance(plant.dt, (int, float)) and math.isfinite(plant.dt) and plant.dt > 0, who,
+             f"dt={plant.dt!r} must be a positive number of seconds")
+    initial = Observation(0.0, 0.0, 0.0, 0.0, v_x=5.0) if initial is None else initial
+    observation = plant.reset(initial)
+    _require(isinstance(observation, Observation), who, "reset() must return an Observation")
+    _require(observation.is_finite(), who, f"reset() returned a non-finite {observation}")
+    _require(math.isclose(observation.time, initial.time, abs_tol=1e-9), who,
+             f"reset() returned time {observation.time!r}, not {initial.time!r}")
+    command = Command(0.01, 0.1 * plant.params.mass)
+    for dt in [None] * steps + [2.0 * plant.dt] * steps:
+        expected = observation.time + (plant.dt if dt is None else dt)
+        observation = plant.step(command) if dt is None else plant.step(command, dt)
+        _require(isinstance(observation, Observation), who, "step() must return an Observation")
+        _require(observation.is_finite(), who, f"step() returned a non-finite {observation}")
+        _require(math.isclose(observation.time, expected, rel_tol=1e-9, abs_tol=1e-9), who,
+                 f"step() advanced time to {observation.time!r}, expected {expected!r}")
+    for what, call in (("a non-finite command", lambda: plant.step(Command(math.nan, 0.0))),
+                       ("a non-finite initial observation",
+                        lambda: plant.reset(Observation(0.0, math.nan, 0.0, 0.0, 1.0)))):
+        try:
+            call()
+        except ValueError:
+            continue
+        _require(False, who, f"{what} must raise a ValueError")
