@@ -16,14 +16,11 @@ the exact ``atan(L kappa)`` of eq. (86), so the two blends agree at v = 0
 and differ by exactly the understeer term ``K_us v_x^2 kappa`` (the speed is
 the measured v_x: the steady state of the car as it is driving now).
 
-For the thesis sedan the term is small (K_us = 1.04e-3 rad/(m/s^2): 1 mrad
-at 4 m/s on the 15 m circle, 5 mrad at 7 m/s on the 10 m figure-8 loops)
-and moves the final-half RMS CTE by under 1 cm against blended_stanley
-(circle 4 m/s 0.100 vs 0.094 m, figure-8 7 m/s 0.091 vs 0.093 m, slalom
-7 m/s 0.151 vs 0.145 m, ellipse 5.5 m/s 0.156 vs 0.152 m).  At these
-speeds the error of both is set by other things: on the circle by where the
+For the thesis sedan the term is small (a few mrad at the benchmark speeds
+and curvatures), so the blend tracks like blended_stanley: at these speeds
+the error of both is set by other things, on the circle by where the
 Stanley term measures (the front axle), on the transient references by the
-10 % feedback share near the path.
+small feedback share ``1 - w_max`` near the path.
 """
 
 from __future__ import annotations
@@ -42,7 +39,7 @@ class HybridFeedforwardStanley(BlendedStanley):
     Options as :class:`~forceinv.control.stanley.BlendedStanley` (k = 2.0,
     k_soft = 1.0 m/s, w_min = 0.30, w_max = 0.90, decay = 12/L) plus
     ``understeer_gradient`` [rad/(m/s^2)], default ``None``: the vehicle's
-    linear-tire value (1.04e-3 for the thesis sedan, 2.79e-3 for F1TENTH).
+    linear-tire value :attr:`VehicleParams.understeer_gradient`.
     """
 
     def __init__(self, k: float = 2.0, k_soft: float = 1.0, w_min: float = 0.30, w_max: float = 0.90,

@@ -51,8 +51,7 @@ class KinematicInverse(GeometricController):
     (eq. 85-86).  Sec. 6.1 says what that does off the path: "generates no
     restoring force when the vehicle is displaced": a car started 1 m off
     the 15 m circle drives a circle of the same radius about a displaced
-    centre, and the CTE keeps swinging by about +-1 m (final-half RMS 1.06 m
-    on the sedan plant at 4 m/s).
+    centre, and the CTE keeps swinging by the initial offset.
 
     The default ``feedback=True`` adds the small geometric correction that
     makes the inverse usable as a controller: the desired curvature is chosen
@@ -78,19 +77,17 @@ class KinematicInverse(GeometricController):
     holds.  The kinematic bicycle assumes it equals the body heading; on the
     real car the rear tyres' slip angle separates the two, and a damping term
     fed the body heading would hold the car off the path by ``2 D alpha_r``
-    (4 cm at 4 m/s on the 15 m circle, ~0.3 m at 8.5 m/s).  What remains is
+    (growing with speed as the slip does).  What remains is
     the understeer bias ``K_us a_y`` the kinematic map does not know, taken
     out only proportionally: ``e ~= -K_us a_y D^2 / L``.
 
     ``kappa_ref`` is read ``|v_x| * curvature_preview`` metres ahead of the
     rear axle's projection (default 0.2 s with feedback, 0 without).
-    Kinematically the rear axle's curvature follows the steer at once; the real car answers a steer step
-    only after the steering lag and the build-up of tyre slip and yaw rate,
-    and without preview a curvature step (the figure-8 crossing) costs
-    ~1 m of overshoot at 7 m/s.  Measured on the thesis sedan (ModelPlant,
-    enhanced model), final-half RMS CTE at the CG: figure-8 at 7 m/s
-    0.69 m with (T, preview) = (1 s, 0) vs 0.09 m with (0.5 s, 0.2 s);
-    slalom at 7 m/s 0.41 m vs 0.06 m; ellipse at 5.5 m/s 0.31 m vs 0.14 m.
+    Kinematically the rear axle's curvature follows the steer at once; the
+    real car answers a steer step only after the steering lag and the
+    build-up of tyre slip and yaw rate, so without preview a curvature step
+    (the figure-8 crossing) overshoots; reading the curvature ahead by about
+    that delay removes most of it.
     ``curvature_preview=0`` reads it at the projection itself (eq. 85).
     """
 

@@ -16,22 +16,18 @@ The lookahead distance has the form of eq. (87): ``L_d = max(L_d_min, |v_x|
 T)``.  The thesis gives T = 1.0 s and L_d_min = 0.5 m for its lookahead
 *correction* (sec. 6.2), not for pure pursuit; here the defaults are
 ``T = 0.5 s`` and ``L_d_min`` = one wheelbase (2.5 m sedan, 0.33 m F1TENTH),
-so the minimum scales with the car.  Measured on the sedan plant, final-half
-RMS CTE at the CG with T = 1.0 / 0.5 s: figure-8 at 7 m/s 0.49 / 0.22 m,
-slalom at 7 m/s 0.44 / 0.16 m, ellipse at 5.5 m/s 0.23 / 0.18 m, circle at
-4 m/s from 1 m off 0.081 / 0.065 m (L_d_min 0.5 or 2.5 m made no difference
-there, nor at 1-2 m/s on the circle).  Past the end of an open path (the
-slalom) the reference is continued along its last tangent, so a lookahead
-point always exists.
+so the minimum scales with the car; the shorter time constant cuts corners
+less on the transient references (figure-8, slalom, ellipse).  Past the end
+of an open path (the slalom) the reference is continued along its last
+tangent, so a lookahead point always exists.
 
 On a circle both laws are exact for the kinematic bicycle: the rear axle
 settles on the path (the arc through the lookahead point of a concentric
 circle of radius r has curvature 1/r only for r = R).  The centre of
 gravity, ``b`` ahead of the rear axle, then runs ``sqrt(R^2 + b^2) - R``
-outside the path (5.2 cm on the 15 m circle for the thesis sedan).  Corner
-cutting appears where the curvature changes (ellipse, figure-8, slalom), and
-there is no CTE integral, so a slip-induced offset (understeer) is not
-removed.
+outside the path.  Corner cutting appears where the curvature changes
+(ellipse, figure-8, slalom), and there is no CTE integral, so a slip-induced
+offset (understeer) is not removed.
 """
 
 from __future__ import annotations
@@ -136,8 +132,8 @@ class ArcReplanning(_LookaheadController):
     max(L_d_min, |v_x| T)`` metres of arc length ahead of the rear axle's
     projection (defaults T = 0.5 s, L_d_min = wheelbase, as pure pursuit).
     Unlike pure pursuit the chord is whatever the geometry gives, so the
-    point is found without a search.  On the references of the tests the two
-    laws track within 5 mm RMS of each other.
+    point is found without a search; near the path, where the chord and the
+    arc length agree, the two laws give the same steer.
     """
 
     def steer_command(self, observation, state):

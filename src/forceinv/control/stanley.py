@@ -11,29 +11,21 @@ positive when the car points left) the same law reads::
 so a car left of the path, or pointing left of it, steers right.  The CTE is
 measured at the front axle (Fig. 9).  On a circle the kinematic bicycle whose
 front axle is on the path needs exactly ``-heading_error`` of steer, so
-Stanley has no steady offset at its front axle (kinematically: tyre slip
-moves it by a few cm at 4 m/s); its centre of gravity then
-runs ``R - sqrt(R^2 - L^2 + b^2)`` inside the path (0.157 m on the 15 m
-circle for the thesis sedan), a geometric fact of where the law measures the
-error, not a tracking fault.
+Stanley has no steady offset at its front axle (tyre slip moves it
+slightly); its centre of gravity then runs ``R - sqrt(R^2 - L^2 + b^2)``
+inside the path, a geometric fact of where the law measures the error, not a
+tracking fault.
 
 Default gains k = 2.0 1/s, k_soft = 1.0 m/s (the thesis gives none).  Near
 the path the CTE term gives ``e' ~= -k v/(k_soft + v) e``: a time constant of
-about 1/k = 0.5 s above walking speed, whatever the size of the car (k is
-per second, not per metre), so one set of gains suits the thesis sedan
-(L 2.5 m, 4-8.5 m/s) and the F1TENTH car (L 0.33 m, 1-7 m/s).  0.5 s leaves a
-factor 3-5 over the sedan's steering lag plus yaw build-up (0.1-0.2 s, our
-estimate).
-Measured on the enhanced-model plant (final-half RMS CTE at the CG, k = 1 /
-2 / 3): sedan figure-8 at 7 m/s 0.23 / 0.05 / 0.02 m, slalom at 8.5 m/s
-0.52 / 0.37 / 0.29 m, ellipse at 5.5 m/s 0.10 / 0.06 / 0.07 m, 80 m circle at
-15 m/s 0.44 / 0.22 / 0.15 m; F1TENTH 3 m circle at 2 m/s 0.067 / 0.031 /
-0.018 m.  Only the slow sedan circle gets worse with k (0.09 / 0.12 / 0.13 m
-at 4 m/s), because a tighter front axle moves the CG towards its geometric
-offset.  k = 2 takes most of the gain and keeps margin for lag and noise the
-model plant does not have.  ``k_soft`` bounds the CTE term at standstill:
-without it any error asks for +-90 deg; with 1 m/s, 0.25 m of error at rest
-asks for atan(0.5) = 27 deg.
+about 1/k above walking speed, whatever the size of the car (k is per
+second, not per metre), so one set of gains suits both the thesis sedan and
+the F1TENTH car, with a margin over the steering lag plus the yaw build-up.
+A larger k tightens the front axle on the path, which on a slow, tight
+circle moves the CG towards its geometric offset; the default takes most of
+the gain on the dynamic references and keeps margin for lag and noise.
+``k_soft`` bounds the CTE term at standstill: without it any error asks for
++-90 deg; with 1 m/s, 0.25 m of error at rest asks for atan(0.5) = 27 deg.
 """
 
 from __future__ import annotations
@@ -106,22 +98,18 @@ class StanleyPI(_StanleyBase):
 
     ``integral_point`` picks the CTE integrated: ``"cg"`` (default) or
     ``"front"`` (the Stanley signal itself).  Integrating the front-axle CTE
-    puts the front axle on the path, which by geometry leaves the CG ~0.15 m
-    inside a 15 m circle; integrating the CG CTE removes the offset the
-    benchmark measures.  Final-half RMS CTE at the CG on the sedan plant at
-    5.5 m/s with the default gains (cg / front): circle 0.001 / 0.135 m,
-    ellipse 0.059 / 0.106 m, figure-8 0.076 / 0.159 m, slalom 0.076 /
-    0.076 m (there the geometric offset changes sign every 20 m, faster than
-    the integral follows, so neither choice helps).
+    puts the front axle on the path, which by geometry leaves the CG inside a
+    circle; integrating the CG CTE removes the offset the benchmark measures.
+    Where the geometric offset changes sign faster than the integral follows
+    (the slalom), neither choice helps.
 
     Anti-windup, three ways: the integral term is clamped to ``|steer_i| <=
-    integral_limit`` (default 0.1 rad, ~6 deg; it needs ~0.01 rad on the
-    figure-8 at 7 m/s, and the understeer term K a_y of either preset at its
-    friction limit is 9 mrad sedan, 29 mrad F1TENTH); the integral is frozen
-    while the steer command is saturated in the direction the update would
-    push it (conditional integration); and it only runs above 0.5 m/s and
-    within ``integral_band`` (default 1 m) of the path, so a start far off the
-    path or at standstill does not charge it.
+    integral_limit`` (default 0.1 rad, ~6 deg, well above the understeer term
+    ``K_us a_y`` of either preset at its friction limit); the integral is
+    frozen while the steer command is saturated in the direction the update
+    would push it (conditional integration); and it only runs above
+    ``INTEGRATION_MIN_SPEED`` and within ``integral_band`` (default 1 m) of
+    the path, so a start far off the path or at standstill does not charge it.
 
     Default ``k_i = 0.1`` rad/(m s).  Linearised, the CTE obeys
     ``e'' + k' e' + v k_i e = 0`` with ``k' = k v/(k_soft + v)``: damping
@@ -182,21 +170,15 @@ class BlendedStanley(_StanleyBase):
     ``w_min = 0.30``, ``w_max = 0.90``; the feedforward is the kinematic
     inverse of the reference curvature at the front axle's projection,
     ``steer_ff = atan(L kappa_ref)`` (eq. 86).  The decay ``a`` [1/m] is not
-    given in the thesis; the default (``decay=None``) is ``12 / L`` (4.8 1/m
-    for the sedan), so w has fallen to w_min at |CTE| = 0.1 L (0.25 m for the
-    sedan, 3.3 cm for the F1TENTH car) and is at w_max within 0.009 L of the
-    path.  A slower decay keeps more of the feedforward and tracks worse on
-    every reference but the circle: sedan, k = 1, final-half RMS CTE for
-    a = 1 / 2 / 5 1/m: figure-8 at 7 m/s 0.36 / 0.30 / 0.27 m, slalom at
-    7 m/s 0.44 / 0.28 / 0.17 m, ellipse at 5.5 m/s 0.36 / 0.25 / 0.17 m.
+    given in the thesis; the default (``decay=None``) is ``12 / L``, so w has
+    fallen to w_min at |CTE| = 0.1 L and is at w_max within 0.009 L of the
+    path.  A slower decay keeps more of the feedforward, which tracks worse
+    on every reference but the circle.
 
-    Near the path only ``1 - w_max = 10 %`` of the Stanley command acts, so
-    the lateral loop is an order of magnitude slower and less damped than
-    plain Stanley, and the kinematic feedforward does not make up for it on
-    the dynamic references: sedan, k = 2, final-half RMS CTE at the CG,
-    blended vs plain Stanley: figure-8 at 7 m/s 0.09 vs 0.05 m, slalom at
-    7 m/s 0.15 vs 0.04 m, ellipse at 5.5 m/s 0.15 vs 0.06 m (circle at
-    4 m/s: 0.09 vs 0.12 m).
+    Near the path only ``1 - w_max`` of the Stanley command acts, so the
+    lateral loop is an order of magnitude slower and less damped than plain
+    Stanley, and the kinematic feedforward does not make up for it on the
+    dynamic references (figure-8, slalom, ellipse).
     """
 
     def __init__(self, k: float = 2.0, k_soft: float = 1.0, w_min: float = 0.30, w_max: float = 0.90,
