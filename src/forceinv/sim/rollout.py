@@ -46,7 +46,52 @@ def rollout(plant, controller: Controller, path: Path, params, *, initial: Obser
             dt: float | None = None, max_time: float | None = None,
             divergence_threshold: float = DIVERGENCE_THRESHOLD, ignore_time: float = IGNORE_TIME,
             stop_on_divergence: bool = True, keep_info: bool = True) -> Trajectory:
-    """Run ``controller`` on ``plant`` along ``path`` (see the module docstring for when it stops)."""
+    """Run ``controller`` on ``plant`` along ``path`` and log every step.
+
+    The plant is reset to ``initial``, the controller to ``(path, params)``;
+    then each step observes, asks the controller for a command and applies it
+    for ``dt``, until the lap (or the open path) is done, the run diverges,
+    the plant state becomes non-finite or ``max_time`` passes (see the
+    module docstring).
+
+    Parameters
+    ----------
+    plant : Plant
+        The simulated car (:class:`~forceinv.interfaces.Plant` contract).
+    controller : Controller
+        The controller under test.
+    path : Path
+        The reference it tracks; the cross-track error is measured from it.
+    params : VehicleParams
+        The parameters the controller is reset with (its belief of the car).
+    initial : Observation or None, default None
+        Where the car starts; None: on the path start at its reference speed.
+    dt : float or None, default None
+        [s] Control interval; None uses the plant's ``dt``.
+    max_time : float or None, default None
+        [s] Longest run; None: three times the path's reference time plus 10 s.
+    divergence_threshold : float, default DIVERGENCE_THRESHOLD
+        [m] A run whose |CTE| exceeds it (after ``ignore_time``) has diverged.
+    ignore_time : float, default IGNORE_TIME
+        [s] Start-up time during which the divergence test is off.
+    stop_on_divergence : bool, default True
+        Stop at the first divergence (else keep running and only flag it).
+    keep_info : bool, default True
+        Keep each step's controller diagnostics in ``Trajectory.info``.
+
+    Returns
+    -------
+    Trajectory
+        The logged columns, the diagnostics, the per-step compute time and
+        why the run stopped (``completed``, ``diverged``, ``stop_reason``).
+
+    Raises
+    ------
+    ContractError
+        When the controller or plant is used out of order.
+    ObservationError
+        When the plant returns a non-finite observation to the controller.
+    """
     dt = plant.dt if dt is None else dt
     max_time = 3.0 * reference_time(path) + 10.0 if max_time is None else max_time
     observation = plant.reset(initial or start_observation(path))

@@ -132,6 +132,37 @@ class MujocoPlant:
     def __init__(self, params: VehicleParams, mu: float = 1.0, dt: float = 0.004,
                  patches=None, substeps: int = 1, *, tire: str = "contact",
                  load_sensitive: bool = True, geometry: mjcf.CarGeometry | None = None):
+        """Build the MJCF car for ``params`` and load it into MuJoCo.
+
+        Parameters
+        ----------
+        params : VehicleParams
+            The simulated car.
+        mu : float, default 1.0
+            The plant's tire-road friction (thesis sec. 8.7 holds it at 1.0,
+            independent of the preset's mu, which is the controller's assumption).
+        dt : float, default 0.004
+            [s] Control interval, used when :meth:`step` is given none.
+        patches : sequence or None, default None
+            Low-friction rectangles ``(name, x, y, size_x, size_y, mu)`` (full
+            side lengths, see :class:`~forceinv.plants.mujoco.mjcf.FrictionPatch`).
+        substeps : int, default 1
+            MuJoCo steps per ``dt``: the MuJoCo timestep is ``dt / substeps``.
+        tire : str, default "contact"
+            ``"contact"`` (MuJoCo's soft contact) or ``"calibrated"`` (see the
+            module docstring).
+        load_sensitive : bool, default True
+            With ``tire="calibrated"``: scale each tire's cornering stiffness
+            with its normal load, ``C (F_z/F_z0)^(1-p)`` (module docstring).
+        geometry : CarGeometry or None, default None
+            Wheels, suspension, servos and contact settings beyond the preset;
+            None derives them from ``params``.
+
+        Raises
+        ------
+        ValueError
+            When ``dt``, ``substeps``, ``tire``, ``mu`` or a patch is invalid.
+        """
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"invalid dt={dt!r}: must be a positive number of seconds")
         if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
@@ -266,11 +297,29 @@ class MujocoPlant:
         return steer, force
 
     def reset(self, initial: Observation) -> Observation:
-        """Place the car at ``initial``: CG pose (at ride height), body velocities,
-        steer (both front wheels at its Ackermann angles), roll; every wheel
-        spinning at its rolling speed, the suspension at static equilibrium
-        (springs preloaded; with a non-zero roll the wheels are put on the
-        ground and the suspension starts from there)."""
+        """Place the car at ``initial`` and return what it observes there.
+
+        CG pose (at ride height), body velocities, steer (both front wheels
+        at its Ackermann angles), roll; every wheel spinning at its rolling
+        speed, the suspension at static equilibrium (springs preloaded; with
+        a non-zero roll the wheels are put on the ground and the suspension
+        starts from there).
+
+        Parameters
+        ----------
+        initial : Observation
+            Time, pose, body velocities, road-wheel steer and roll to start from.
+
+        Returns
+        -------
+        Observation
+            The plant's observation after placing the car.
+
+        Raises
+        ------
+        ValueError
+            When ``initial`` has a non-finite field.
+        """
         if not initial.is_finite():
             raise ValueError(f"initial observation has non-finite values: {initial}")
         m, d, p = self.model, self.data, self.params
@@ -316,6 +365,29 @@ class MujocoPlant:
         return self.observe()
 
     def step(self, command: Command, dt: float | None = None) -> Observation:
+        """Apply ``command`` for ``dt`` seconds and return the new observation.
+
+        Parameters
+        ----------
+        command : Command
+            Steer command [rad] (through the steering lag to the Ackermann
+            servos) and drive force [N] (split over the driven wheels);
+            both saturated to the car's limits.
+        dt : float or None, default None
+            [s] Duration, a multiple of the MuJoCo timestep; None uses ``dt``.
+
+        Returns
+        -------
+        Observation
+            The state at ``time + dt``.
+
+        Raises
+        ------
+        RuntimeError
+            When called before :meth:`reset`.
+        ValueError
+            When ``dt`` is not a multiple of the timestep or ``command`` is non-finite.
+        """
         if not self._ready:
             raise RuntimeError("call reset(initial_observation) before step()")
         dt = self.dt if dt is None else dt
