@@ -99,4 +99,5 @@ def test_the_parser_sees_a_missing_parameter():
         """
 
     assert documented_parameters(documented_badly) == ["speed", "stear"]
-    assert set(signature_parameters(documented_badly)) != set(documented_parameters(documented_badly))
+    documented = set(documented_parameters(documented_badly))
+    assert set(signature_parameters(documented_badly)) != documented

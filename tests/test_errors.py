@@ -58,7 +58,8 @@ def test_user_mistakes_exit_2_with_one_error_line(case, tmp_path, capsys):
     out = str(tmp_path / "out")
     run = ["run", "--path", "ellipse", "--speed", "5", "--out", out]
     if case == "unknown_controller":
-        argv, needle = ["run", "--controller", "warp_drive", *run[1:]], "unknown controller 'warp_drive'"
+        argv = ["run", "--controller", "warp_drive", *run[1:]]
+        needle = "unknown controller 'warp_drive'"
     elif case == "unknown_path_option":
         argv = ["run", "--controller", "stanley", "--path", "circle(warp=1)", "--speed", "5",
                 "--out", out]
@@ -71,7 +72,8 @@ def test_user_mistakes_exit_2_with_one_error_line(case, tmp_path, capsys):
     elif case == "malformed_track":
         track = tmp_path / "track.csv"
         track.write_text("# x_m,y_m,w_tr_right_m,w_tr_left_m\n0,0,1,1\n1,0,1\n")
-        argv = ["run", "--controller", "stanley", "--path", str(track), "--speed", "5", "--out", out]
+        argv = ["run", "--controller", "stanley", "--path", str(track), "--speed", "5",
+                "--out", out]
         needle = "line 3"
     elif case == "nan_parameter":
         argv = ["params", "show", str(_sedan_toml_with(tmp_path, "mass", "nan"))]

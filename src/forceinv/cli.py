@@ -51,8 +51,16 @@ def _cmd_simulate(args) -> int:
                          aero=not args.no_aero, steering_lag=not args.no_lag)
     result = run_steer_step(p, speed=args.speed, steer=math.radians(args.steer_deg),
                             duration=args.duration, config=config)
-    layers = [name for name, on in (("load transfer", config.lateral_load_transfer), ("roll", config.roll),
-                                    ("aero", config.aero), ("steering lag", config.steering_lag)) if on]
+    layers = [
+        name
+        for name, on in (
+            ("load transfer", config.lateral_load_transfer),
+            ("roll", config.roll),
+            ("aero", config.aero),
+            ("steering lag", config.steering_lag),
+        )
+        if on
+    ]
     print(f"steer step on the enhanced model: preset {p.name}, {config.tire} tires, "
           f"layers: {', '.join(layers) or 'none'}")
     print(f"speed {args.speed:.2f} m/s, steer {args.steer_deg:.2f} deg (step at 0.5 s), "
@@ -160,7 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     from forceinv.calibration import command as calibration_command
 
-    cal = sub.add_parser("calibrate", help="fit the enhanced model's effective parameters to a plant")
+    cal = sub.add_parser(
+        "calibrate", help="fit the enhanced model's effective parameters to a plant"
+    )
     calibration_command.add_arguments(cal)
     cal.set_defaults(func=calibration_command.run)
 

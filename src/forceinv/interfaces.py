@@ -224,7 +224,9 @@ def check_controller(controller: Controller, path: Path, params: VehicleParams,
                      f"step() must return (Command, info), got {result!r}")
             command, info = result
             _require(isinstance(command, Command), who, f"returned {command!r}, not a Command")
-            _require(isinstance(info, dict), who, f"returned info {type(info).__name__}, not a dict")
+            _require(
+                isinstance(info, dict), who, f"returned info {type(info).__name__}, not a dict"
+            )
             _require(command.is_finite(), who, f"returned a non-finite command {command}")
             _require(abs(command.steer) <= params.steer_max, who,
                      f"steer {command.steer!r} exceeds steer_max {params.steer_max!r}")

@@ -31,7 +31,8 @@ def test_every_table_entry_imports_and_registers_its_class_under_that_name(name)
 def test_names_are_the_table_and_need_no_import():
     assert control.names() == sorted(base.CONTROLLER_MODULES)
     imported = run_python("import sys, forceinv.control as c; c.names(); "
-                          "print(sorted(m for m in sys.modules if m.startswith('forceinv.control.')))")
+                          "print(sorted(m for m in sys.modules "
+                          "if m.startswith('forceinv.control.')))")
     assert "stanley" not in imported and "mpc" not in imported
 
 
@@ -54,7 +55,8 @@ def test_register_refuses_a_name_missing_from_the_table():
 
 
 def test_unknown_name_lists_the_controllers():
-    with pytest.raises(OptionError, match="unknown controller 'warp_drive'; choose one of .*stanley"):
+    with pytest.raises(OptionError,
+                       match="unknown controller 'warp_drive'; choose one of .*stanley"):
         control.make("warp_drive")
     with pytest.raises(OptionError):
         control.controller_class("warp_drive")

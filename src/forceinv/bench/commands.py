@@ -37,10 +37,15 @@ class Suite:
         self.__doc__ = doc
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
-        parser.add_argument("--controllers", help="comma-separated controllers (default: all but mpc, mppi)")
+        parser.add_argument(
+            "--controllers", help="comma-separated controllers (default: all but mpc, mppi)"
+        )
         if self.name == "fidelity":
-            parser.add_argument("--internal-models", default=",".join(FIDELITY_LEVELS),
-                                help=f"comma-separated internal models (any of {', '.join(INTERNAL_MODELS)})")
+            parser.add_argument(
+                "--internal-models",
+                default=",".join(FIDELITY_LEVELS),
+                help=f"comma-separated internal models (any of {', '.join(INTERNAL_MODELS)})",
+            )
         if self.name == "mu":
             parser.add_argument("--mus", default="1.0,0.8,0.6,0.5", help="assumed mu values")
         if self.name == "speed":
@@ -51,29 +56,56 @@ class Suite:
             parser.add_argument("--quick", action="store_true", help="two speeds only")
         elif self.name != "single":
             parser.add_argument("--paths", default=",".join(suites.PATHS), help="references")
-            parser.add_argument("--speeds", default=",".join(str(v) for v in suites.SPEEDS), help="speeds [m/s]")
-            parser.add_argument("--quick", action="store_true", help="a small grid (2 paths x 2 speeds)")
+            parser.add_argument(
+                "--speeds", default=",".join(str(v) for v in suites.SPEEDS), help="speeds [m/s]"
+            )
+            parser.add_argument(
+                "--quick", action="store_true", help="a small grid (2 paths x 2 speeds)"
+            )
         parser.add_argument("--plant", default="model", choices=["model", "mujoco"])
         parser.add_argument("--preset", default="thesis_sedan")
         mode = parser.add_mutually_exclusive_group()
-        mode.add_argument("--faithful", action="store_true", help="thesis protocol as written (no front end)")
-        mode.add_argument("--both-modes", action="store_true", help="default and faithful side by side")
-        parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-        parser.add_argument("--resume", action="store_true", help="continue an interrupted sweep in --out")
-        parser.add_argument("--out", type=Path, default=Path(f"results/{self.name}"), help="output folder")
+        mode.add_argument(
+            "--faithful", action="store_true", help="thesis protocol as written (no front end)"
+        )
+        mode.add_argument(
+            "--both-modes", action="store_true", help="default and faithful side by side"
+        )
+        parser.add_argument(
+            "--workers", type=int, default=None, help="processes (default: all cores)"
+        )
+        parser.add_argument(
+            "--resume", action="store_true", help="continue an interrupted sweep in --out"
+        )
+        parser.add_argument(
+            "--out", type=Path, default=Path(f"results/{self.name}"), help="output folder"
+        )
         parser.add_argument("--report", action="store_true", help="also write DIR/report.html")
 
     def specs(self, args):
-        modes = ("default", "faithful") if args.both_modes else (("faithful",) if args.faithful else ("default",))
-        common = dict(controllers=_names(args.controllers), modes=modes, plant=args.plant, preset=args.preset)
+        modes = (
+            ("default", "faithful")
+            if args.both_modes
+            else (("faithful",) if args.faithful else ("default",))
+        )
+        common = dict(
+            controllers=_names(args.controllers), modes=modes, plant=args.plant, preset=args.preset
+        )
         if self.name == "single":
             return suites.single(**common)
         if self.name == "speed":
             controllers = common.pop("controllers") or suites.SPEED_CONTROLLERS
             paths = [p.strip() for p in args.paths.split(";") if p.strip()]
-            return suites.speed_tracking(controllers=controllers, paths=paths,
-                                         speeds=_floats(args.speeds, "speeds"), quick=args.quick, **common)
-        grid = dict(paths=_names(args.paths), speeds=_floats(args.speeds, "speeds"), quick=args.quick)
+            return suites.speed_tracking(
+                controllers=controllers,
+                paths=paths,
+                speeds=_floats(args.speeds, "speeds"),
+                quick=args.quick,
+                **common,
+            )
+        grid = dict(
+            paths=_names(args.paths), speeds=_floats(args.speeds, "speeds"), quick=args.quick
+        )
         if self.name == "fidelity":
             return suites.fidelity(internal_models=_names(args.internal_models), **common, **grid)
         return suites.mu_sensitivity(mus=_floats(args.mus, "mus"), **common, **grid)
@@ -87,8 +119,10 @@ class Suite:
         elapsed = time.perf_counter() - start
         print((args.out / "table.md").read_text())
         diverged = sum(bool(r["diverged"]) for r in rows)
-        print(f"{len(rows)} runs ({diverged} diverged) in {elapsed:.1f} s -> {args.out}/metrics.csv, "
-              f"summary.json, table.md")
+        print(
+            f"{len(rows)} runs ({diverged} diverged) in {elapsed:.1f} s -> {args.out}/metrics.csv, "
+            f"summary.json, table.md"
+        )
         if args.report:
             from forceinv.bench.report import write_report
             print(f"report: {write_report(args.out)}")
@@ -96,9 +130,14 @@ class Suite:
 
 
 SUITES = {
-    "fidelity": Suite("fidelity", "Table 12: internal model fidelity x controllers on the 4x4 grid"),
+    "fidelity": Suite(
+        "fidelity", "Table 12: internal model fidelity x controllers on the 4x4 grid"
+    ),
     "mu": Suite("mu", "Table 14: assumed-mu sensitivity of the model-based controllers"),
     "single": Suite("single", "Table 11: every controller on the ellipse at 7 m/s"),
-    "speed": Suite("speed", "Table 13: matched speed tracking at 1/4/7/10 m/s on R = 100 m references, "
-                            "with per-step compute time"),
+    "speed": Suite(
+        "speed",
+        "Table 13: matched speed tracking at 1/4/7/10 m/s on R = 100 m references, "
+        "with per-step compute time",
+    ),
 }

@@ -61,8 +61,14 @@ def _cell_table(rows: list[dict]) -> str:
                 tds.append("<td></td>")
                 continue
             r = match[0]
-            text = "div." if r["diverged"] else ("fail" if not r["completed"] else f"{r['rms_cte']:.3f}")
-            mark = f" <small>({html.escape(r['infeasible'])})</small>" if r.get("infeasible") else ""
+            text = (
+                "div."
+                if r["diverged"]
+                else ("fail" if not r["completed"] else f"{r['rms_cte']:.3f}")
+            )
+            mark = (
+                f" <small>({html.escape(r['infeasible'])})</small>" if r.get("infeasible") else ""
+            )
             tds.append(f"<td>{text}{mark}</td>")
         body.append(f"<tr><td>{html.escape(key[0])}</td><td>{html.escape(key[1] or '-')}</td>"
                     f"<td>{key[2]}</td>" + "".join(tds) + "</tr>")
@@ -70,8 +76,11 @@ def _cell_table(rows: list[dict]) -> str:
 
 
 def _fidelity_figure(summary: list[dict]) -> str:
-    levels = [m for m in ("kinematic", "kinematic_friction", "dynamic", "enhanced", "enhanced_calibrated")
-              if any(e["internal_model"] == m for e in summary)]
+    levels = [
+        m
+        for m in ("kinematic", "kinematic_friction", "dynamic", "enhanced", "enhanced_calibrated")
+        if any(e["internal_model"] == m for e in summary)
+    ]
     if not levels:
         return ""
     fig, ax = plt.subplots(figsize=(8, 4.5))
@@ -94,7 +103,11 @@ def _fidelity_figure(summary: list[dict]) -> str:
 
 
 def _trajectory_figures(folder: Path) -> str:
-    files = sorted((folder / "trajectories").glob("*.csv")) if (folder / "trajectories").is_dir() else []
+    files = (
+        sorted((folder / "trajectories").glob("*.csv"))
+        if (folder / "trajectories").is_dir()
+        else []
+    )
     if not files:
         return "<p>No trajectories kept in this folder.</p>"
     fig_xy, ax_xy = plt.subplots(figsize=(7, 5))
@@ -120,24 +133,36 @@ def write_report(folder) -> Path:
     folder = Path(folder)
     metrics = folder / "metrics.csv"
     if not metrics.is_file():
-        raise OptionError(f"{folder} has no metrics.csv (run a forceinv bench command with --out {folder})")
+        raise OptionError(
+            f"{folder} has no metrics.csv (run a forceinv bench command with --out {folder})"
+        )
     rows = read_metrics(metrics)
     summary = summarize(rows)
     modes = sorted({r["mode"] for r in rows})
-    command = (folder / "command.txt").read_text().strip() if (folder / "command.txt").is_file() else "(unknown)"
+    command = (
+        (folder / "command.txt").read_text().strip()
+        if (folder / "command.txt").is_file()
+        else "(unknown)"
+    )
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'><title>forceinv report</title>",
-        "<style>body{font-family:sans-serif;margin:2em} table{border-collapse:collapse;margin:1em 0}"
-        " td,th{border:1px solid #bbb;padding:3px 6px;font-size:12px} th{background:#eee}</style></head><body>",
+        "<style>body{font-family:sans-serif;margin:2em}"
+        " table{border-collapse:collapse;margin:1em 0}"
+        " td,th{border:1px solid #bbb;padding:3px 6px;font-size:12px} th{background:#eee}"
+        "</style></head><body>",
         f"<h1>forceinv benchmark report: {html.escape(folder.name)}</h1>",
         f"<p>Produced by: <code>{html.escape(command)}</code>. Modes: {', '.join(modes)} "
         "(default = feasibility front end on; faithful = thesis protocol as written). "
         "Means are over non-diverged, completed runs; read the divergence count beside them.</p>",
-        "<h2>Summary</h2>", _markdown_to_html(markdown_table(summary)),
-        "<h2>RMS CTE per cell</h2><p>div. = |e| &gt; 2 m; (friction)/(steering) marks cells whose demand "
-        "exceeds the friction budget or the steering limit.</p>", _cell_table(rows),
-        "<h2>Model fidelity</h2>", _fidelity_figure(summary),
-        "<h2>Trajectories</h2>", _trajectory_figures(folder),
+        "<h2>Summary</h2>",
+        _markdown_to_html(markdown_table(summary)),
+        "<h2>RMS CTE per cell</h2><p>div. = |e| &gt; 2 m; (friction)/(steering) marks "
+        "cells whose demand exceeds the friction budget or the steering limit.</p>",
+        _cell_table(rows),
+        "<h2>Model fidelity</h2>",
+        _fidelity_figure(summary),
+        "<h2>Trajectories</h2>",
+        _trajectory_figures(folder),
         "</body></html>",
     ]
     out = folder / "report.html"

@@ -11,28 +11,49 @@ from forceinv.bench.experiment import RunSpec, execute
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--controller", required=True, help="controller name (see forceinv controllers)")
-    parser.add_argument("--path", required=True, help="ellipse, circle, figure8, slalom or a track CSV")
+    parser.add_argument(
+        "--controller", required=True, help="controller name (see forceinv controllers)"
+    )
+    parser.add_argument(
+        "--path", required=True, help="ellipse, circle, figure8, slalom or a track CSV"
+    )
     parser.add_argument("--speed", type=float, required=True, help="reference speed (cap) [m/s]")
     parser.add_argument("--plant", default="model", choices=["model", "mujoco"])
-    parser.add_argument("--internal-model", default=None,
-                        help="kinematic, kinematic_friction, dynamic, enhanced, enhanced_calibrated or a TOML file")
+    parser.add_argument(
+        "--internal-model",
+        default=None,
+        help="kinematic, kinematic_friction, dynamic, enhanced, enhanced_calibrated or a TOML file",
+    )
     parser.add_argument("--mu-assumed", type=float, default=None, help="mu of the internal model")
     parser.add_argument("--preset", default="thesis_sedan", help="vehicle preset or TOML file")
-    parser.add_argument("--faithful", action="store_true", help="thesis protocol: no feasibility front end")
-    parser.add_argument("--start-speed", type=float, default=0.0, help="initial speed [m/s] (thesis: 0)")
+    parser.add_argument(
+        "--faithful", action="store_true", help="thesis protocol: no feasibility front end"
+    )
+    parser.add_argument(
+        "--start-speed", type=float, default=0.0, help="initial speed [m/s] (thesis: 0)"
+    )
     parser.add_argument("--out", type=Path, required=True, help="output folder")
 
 
 def run(args) -> int:
     from forceinv import control
 
-    controller = control.make(args.controller)  # unknown names fail here with the list of controllers
+    controller = control.make(
+        args.controller
+    )  # unknown names fail here with the list of controllers
     # None keeps the controller's own default internal model (named in the output)
     internal = args.internal_model or getattr(controller, "internal_model_name", None)
-    spec = RunSpec(controller=args.controller, path=args.path, speed=args.speed, internal_model=internal,
-                   mu_assumed=args.mu_assumed, mode="faithful" if args.faithful else "default",
-                   plant=args.plant, preset=args.preset, start_speed=args.start_speed)
+    spec = RunSpec(
+        controller=args.controller,
+        path=args.path,
+        speed=args.speed,
+        internal_model=internal,
+        mu_assumed=args.mu_assumed,
+        mode="faithful" if args.faithful else "default",
+        plant=args.plant,
+        preset=args.preset,
+        start_speed=args.start_speed,
+    )
     row, trajectory, prepared = execute(spec)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)

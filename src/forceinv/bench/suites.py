@@ -26,7 +26,14 @@ MUS = (1.0, 0.8, 0.6, 0.5)
 QUICK_PATHS = ("ellipse", "slalom")
 QUICK_SPEEDS = (5.5, 8.5)
 OPTIMISATION = ("mpc", "mppi")
-SPEED_CONTROLLERS = ("stanley", "body_accel_inverse", "curvature_feedback_inverse", "mpc", "mppi", "map")
+SPEED_CONTROLLERS = (
+    "stanley",
+    "body_accel_inverse",
+    "curvature_feedback_inverse",
+    "mpc",
+    "mppi",
+    "map",
+)
 SPEED_SPEEDS = (1.0, 4.0, 7.0, 10.0)
 SPEED_PATHS = ("circle(radius=100)", "ellipse(semi_major=100,semi_minor=50)")
 SPEED_RUN_TIME = 30.0
@@ -52,8 +59,16 @@ def grid(paths=PATHS, speeds=SPEEDS, quick=False):
     return [(path, speed) for path in paths for speed in speeds]
 
 
-def fidelity(controllers=None, internal_models=FIDELITY_LEVELS, paths=PATHS, speeds=SPEEDS,
-             modes=("default",), plant="model", preset="thesis_sedan", quick=False) -> list[RunSpec]:
+def fidelity(
+    controllers=None,
+    internal_models=FIDELITY_LEVELS,
+    paths=PATHS,
+    speeds=SPEEDS,
+    modes=("default",),
+    plant="model",
+    preset="thesis_sedan",
+    quick=False,
+) -> list[RunSpec]:
     model_based, geometric = _split(controllers or default_controllers())
     specs = []
     for mode in modes:
@@ -70,10 +85,23 @@ def fidelity(controllers=None, internal_models=FIDELITY_LEVELS, paths=PATHS, spe
 def mu_sensitivity(controllers=None, mus=MUS, paths=PATHS, speeds=SPEEDS, modes=("default",),
                    plant="model", preset="thesis_sedan", quick=False) -> list[RunSpec]:
     model_based, _ = _split(controllers or default_controllers())
-    return [RunSpec(name, path, speed, internal_model="enhanced", mu_assumed=mu, mode=mode, plant=plant,
-                    preset=preset, plant_mu=1.0)
-            for mode in modes for path, speed in grid(paths, speeds, quick) for mu in mus
-            for name in model_based]
+    return [
+        RunSpec(
+            name,
+            path,
+            speed,
+            internal_model="enhanced",
+            mu_assumed=mu,
+            mode=mode,
+            plant=plant,
+            preset=preset,
+            plant_mu=1.0,
+        )
+        for mode in modes
+        for path, speed in grid(paths, speeds, quick)
+        for mu in mus
+        for name in model_based
+    ]
 
 
 def single(controllers=None, modes=("default",), plant="model", preset="thesis_sedan",
@@ -81,14 +109,34 @@ def single(controllers=None, modes=("default",), plant="model", preset="thesis_s
     model_based, geometric = _split(controllers or default_controllers())
     specs = []
     for mode in modes:
-        specs += [RunSpec(name, "ellipse", 7.0, mode=mode, plant=plant, preset=preset) for name in geometric]
-        specs += [RunSpec(name, "ellipse", 7.0, internal_model=internal_model, mode=mode, plant=plant,
-                          preset=preset) for name in model_based]
+        specs += [
+            RunSpec(name, "ellipse", 7.0, mode=mode, plant=plant, preset=preset)
+            for name in geometric
+        ]
+        specs += [
+            RunSpec(
+                name,
+                "ellipse",
+                7.0,
+                internal_model=internal_model,
+                mode=mode,
+                plant=plant,
+                preset=preset,
+            )
+            for name in model_based
+        ]
     return specs
 
 
-def speed_tracking(controllers=SPEED_CONTROLLERS, speeds=SPEED_SPEEDS, paths=SPEED_PATHS, modes=("default",),
-                   plant="model", preset="thesis_sedan", quick=False) -> list[RunSpec]:
+def speed_tracking(
+    controllers=SPEED_CONTROLLERS,
+    speeds=SPEED_SPEEDS,
+    paths=SPEED_PATHS,
+    modes=("default",),
+    plant="model",
+    preset="thesis_sedan",
+    quick=False,
+) -> list[RunSpec]:
     """Table 13: each controller at each speed on the R = 100 m references, 30 s each."""
     if quick:
         speeds = list(speeds)[1:3] or list(speeds)
@@ -98,10 +146,20 @@ def speed_tracking(controllers=SPEED_CONTROLLERS, speeds=SPEED_SPEEDS, paths=SPE
         for path in paths:
             for speed in speeds:
                 distance = max(speed * SPEED_RUN_TIME, 20.0)
-                common = dict(mode=mode, plant=plant, preset=preset, start_speed=speed, distance=distance)
+                common = dict(
+                    mode=mode, plant=plant, preset=preset, start_speed=speed, distance=distance
+                )
                 specs += [RunSpec(name, path, speed, **common) for name in geometric]
                 # MPC and MPPI keep their own default internal model (the dynamic single
                 # track: the enhanced one makes an MPPI plan ~3x slower)
-                specs += [RunSpec(name, path, speed, internal_model=None if name in OPTIMISATION else "enhanced",
-                                  **common) for name in model_based]
+                specs += [
+                    RunSpec(
+                        name,
+                        path,
+                        speed,
+                        internal_model=None if name in OPTIMISATION else "enhanced",
+                        **common,
+                    )
+                    for name in model_based
+                ]
     return specs

@@ -27,8 +27,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="parameter file to write (.toml)")
     parser.add_argument("--tire", default=None, choices=list(pipeline.TIRES),
                         help="MuJoCo tire mode (default contact; mujoco plant only)")
-    parser.add_argument("--plant-mu", type=float, default=None,
-                        help=f"MuJoCo ground friction (default {pipeline.DEFAULT_PLANT_MU:g}; mujoco plant only)")
+    parser.add_argument(
+        "--plant-mu",
+        type=float,
+        default=None,
+        help=f"MuJoCo ground friction (default {pipeline.DEFAULT_PLANT_MU:g}; mujoco plant only)",
+    )
     parser.add_argument("--reduced", action="store_true",
                         help="smaller, shorter manoeuvre set (quick check, less accurate)")
     parser.add_argument("--joint", action="store_true",

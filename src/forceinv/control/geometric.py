@@ -18,12 +18,13 @@ from forceinv.control.tracking import REFERENCE_POINTS, PathTracker, TrackingSta
 
 
 def curvature_to_steer(curvature: float, wheelbase: float) -> float:
-    """Road-wheel steer of a kinematic bicycle driving ``curvature`` at its rear axle: atan(L kappa) (eq. 77)."""
+    """Road-wheel steer of a kinematic bicycle driving ``curvature`` at its rear axle:
+    atan(L kappa) (eq. 77)."""
     return math.atan(wheelbase * curvature)
 
 
 class GeometricController(Controller):
-    """Shared skeleton: path tracking at ``point``, a CG tracker for the speed reference, a PI speed loop.
+    """Shared skeleton: tracking at ``point``, a CG tracker for the speed reference, a speed PI.
 
     Subclasses set ``point`` (``"cg"``, ``"front"`` or ``"rear"``) and
     implement :meth:`steer_command`; :meth:`_step` projects the car, asks for
@@ -42,7 +43,10 @@ class GeometricController(Controller):
     def reset(self, path, params) -> None:
         super().reset(path, params)
         if self.point not in REFERENCE_POINTS:
-            raise ValueError(f"unknown reference point {self.point!r}; choose one of {', '.join(REFERENCE_POINTS)}")
+            raise ValueError(
+                f"unknown reference point {self.point!r}; "
+                f"choose one of {', '.join(REFERENCE_POINTS)}"
+            )
         self.tracker = PathTracker(path, params, self.point)
         self.speed_tracker = self.tracker if self.point == "cg" else PathTracker(path, params, "cg")
         self.speed_loop.reset()
@@ -53,9 +57,13 @@ class GeometricController(Controller):
 
     def _step(self, observation: Observation):
         state = self.tracker.update(observation)
-        speed_state = state if self.speed_tracker is self.tracker else self.speed_tracker.update(observation)
+        speed_state = (
+            state if self.speed_tracker is self.tracker else self.speed_tracker.update(observation)
+        )
         steer, info = self.steer_command(observation, state)
-        drive_force, speed_info = self.drive_force(observation, speed_state.v_ref, speed_state.accel_ref)
+        drive_force, speed_info = self.drive_force(
+            observation, speed_state.v_ref, speed_state.accel_ref
+        )
         info.update(speed_info)
         info.setdefault("cte", state.cross_track_error)
         info.setdefault("heading_error", state.heading_error)

@@ -42,19 +42,36 @@ class HybridFeedforwardStanley(BlendedStanley):
     linear-tire value :attr:`VehicleParams.understeer_gradient`.
     """
 
-    def __init__(self, k: float = 2.0, k_soft: float = 1.0, w_min: float = 0.30, w_max: float = 0.90,
-                 decay: float | None = None, understeer_gradient: float | None = None,
-                 speed_kp: float = 1.0, speed_ki: float = 0.2):
+    def __init__(
+        self,
+        k: float = 2.0,
+        k_soft: float = 1.0,
+        w_min: float = 0.30,
+        w_max: float = 0.90,
+        decay: float | None = None,
+        understeer_gradient: float | None = None,
+        speed_kp: float = 1.0,
+        speed_ki: float = 0.2,
+    ):
         super().__init__(k, k_soft, w_min, w_max, decay, speed_kp, speed_ki)
         if understeer_gradient is not None:  # may be negative (an oversteering car), must be finite
-            understeer_gradient = check_number("understeer_gradient", understeer_gradient, minimum=-math.inf)
+            understeer_gradient = check_number(
+                "understeer_gradient", understeer_gradient, minimum=-math.inf
+            )
         self.understeer_gradient = understeer_gradient
 
     def feedforward(self, observation, state):
-        gradient = self.params.understeer_gradient if self.understeer_gradient is None else self.understeer_gradient
+        gradient = (
+            self.params.understeer_gradient
+            if self.understeer_gradient is None
+            else self.understeer_gradient
+        )
         kappa = state.curvature
         steer_kinematic = curvature_to_steer(kappa, self.params.wheelbase)
         steer_understeer = gradient * observation.v_x ** 2 * kappa
-        return steer_kinematic + steer_understeer, {"kappa_ref": kappa, "steer_ff_kinematic": steer_kinematic,
-                                                    "steer_ff_understeer": steer_understeer,
-                                                    "understeer_gradient": gradient}
+        return steer_kinematic + steer_understeer, {
+            "kappa_ref": kappa,
+            "steer_ff_kinematic": steer_kinematic,
+            "steer_ff_understeer": steer_understeer,
+            "understeer_gradient": gradient,
+        }

@@ -23,9 +23,8 @@ from __future__ import annotations
 
 import math
 
-from forceinv.control.base import Observation, check_number, register
+from forceinv.control.base import check_number, register
 from forceinv.control.geometric import GeometricController, curvature_to_steer
-from forceinv.control.tracking import TrackingState
 
 # Guards of the Frenet error dynamics (see KinematicInverse): the heading
 # error's cosine and the path-frame speed factor 1 - kappa e never drop below
@@ -93,13 +92,23 @@ class KinematicInverse(GeometricController):
 
     point = "rear"
 
-    def __init__(self, feedback: bool = True, preview_time: float = 0.5, preview_min: float | None = None,
-                 damping: float = 1.0, use_course: bool = True, curvature_preview: float | None = None,
-                 speed_kp: float = 1.0, speed_ki: float = 0.2):
+    def __init__(
+        self,
+        feedback: bool = True,
+        preview_time: float = 0.5,
+        preview_min: float | None = None,
+        damping: float = 1.0,
+        use_course: bool = True,
+        curvature_preview: float | None = None,
+        speed_kp: float = 1.0,
+        speed_ki: float = 0.2,
+    ):
         super().__init__(speed_kp, speed_ki)
         self.feedback = bool(feedback)
         self.preview_time = check_number("preview_time", preview_time)
-        self.preview_min = None if preview_min is None else check_number("preview_min", preview_min, strict=True)
+        self.preview_min = (
+            None if preview_min is None else check_number("preview_min", preview_min, strict=True)
+        )
         self.damping = check_number("damping", damping)
         self.use_course = bool(use_course)
         if curvature_preview is None:
@@ -109,7 +118,9 @@ class KinematicInverse(GeometricController):
     def steer_command(self, observation, state):
         kappa_ref = state.curvature
         if self.curvature_preview > 0.0:
-            kappa_ref = float(self.tracker.ahead(abs(observation.v_x) * self.curvature_preview).curvature)
+            kappa_ref = float(
+                self.tracker.ahead(abs(observation.v_x) * self.curvature_preview).curvature
+            )
         info = {"kappa_ref": kappa_ref}
         if self.feedback:
             preview_min = self.params.wheelbase if self.preview_min is None else self.preview_min
@@ -119,7 +130,9 @@ class KinematicInverse(GeometricController):
             rear_slip = 0.0
             if self.use_course and observation.v_x > COURSE_MIN_SPEED:
                 rear_lateral = observation.v_y - self.params.cg_to_rear * observation.yaw_rate
-                rear_slip = min(max(math.atan2(rear_lateral, observation.v_x), -MAX_REAR_SLIP), MAX_REAR_SLIP)
+                rear_slip = min(
+                    max(math.atan2(rear_lateral, observation.v_x), -MAX_REAR_SLIP), MAX_REAR_SLIP
+                )
                 theta += rear_slip
             cos_theta = max(math.cos(theta), MIN_COS_HEADING)
             path_speed_factor = max(1.0 - kappa_ref * e, MIN_PATH_SPEED_FACTOR)
@@ -131,6 +144,9 @@ class KinematicInverse(GeometricController):
         else:
             kappa_des = kappa_ref
         steer = curvature_to_steer(kappa_des, self.params.wheelbase)
-        info.update(kappa_des=kappa_des, steer_ff=curvature_to_steer(kappa_ref, self.params.wheelbase),
-                    steer_unclipped=steer)
+        info.update(
+            kappa_des=kappa_des,
+            steer_ff=curvature_to_steer(kappa_ref, self.params.wheelbase),
+            steer_unclipped=steer,
+        )
         return steer, info

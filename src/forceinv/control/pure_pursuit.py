@@ -1,4 +1,4 @@
-"""Lookahead controllers: pure pursuit (thesis sec. 4.4, eq. 67) and arc replanning (sec. 4.5, eqs. 68-69).
+"""Lookahead controllers: pure pursuit (sec. 4.4, eq. 67), arc replanning (sec. 4.5, eqs. 68-69).
 
 Both fit a circular arc from the rear axle, tangent to the car's heading, to
 a point ahead on the reference, and steer the kinematic bicycle onto that
@@ -45,12 +45,15 @@ MIN_CHORD = 1e-6  # m: a lookahead point closer than this to the rear axle gives
 
 
 def points_ahead(path: Path, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World (x, y) of the path at arc lengths ``s``; an open path is continued along its end tangents."""
+    """World (x, y) of the path at arc lengths ``s``; an open path is continued along its end
+    tangents."""
     s = np.asarray(s, dtype=np.float64)
     polyline = path.polyline
     if path.closed:
         wrapped = np.mod(s, path.length)
-        return np.interp(wrapped, polyline.s, polyline.x), np.interp(wrapped, polyline.s, polyline.y)
+        return np.interp(wrapped, polyline.s, polyline.x), np.interp(
+            wrapped, polyline.s, polyline.y
+        )
     clipped = np.clip(s, 0.0, path.length)
     x = np.interp(clipped, polyline.s, polyline.x)
     y = np.interp(clipped, polyline.s, polyline.y)
@@ -69,8 +72,11 @@ class _LookaheadController(GeometricController):
                  speed_kp: float = 1.0, speed_ki: float = 0.2):
         super().__init__(speed_kp, speed_ki)
         self.lookahead_time = check_number("lookahead_time", lookahead_time)
-        self.lookahead_min = None if lookahead_min is None else check_number("lookahead_min", lookahead_min,
-                                                                           strict=True)
+        self.lookahead_min = (
+            None
+            if lookahead_min is None
+            else check_number("lookahead_min", lookahead_min, strict=True)
+        )
 
     def lookahead_distance(self, speed: float) -> float:
         """Eq. (87): L_d = max(L_d_min, |v_x| T)."""
@@ -115,18 +121,24 @@ class PurePursuit(_LookaheadController):
             chord_squared = (target_x - state.x) ** 2 + (target_y - state.y) ** 2
         else:
             i = int(reached[0])
-            fraction = (distance - chord[i - 1]) / (chord[i] - chord[i - 1])  # chord[i] >= L_d > chord[i-1]
+            fraction = (distance - chord[i - 1]) / (
+                chord[i] - chord[i - 1]
+            )  # chord[i] >= L_d > chord[i-1]
             target_x = xs[i - 1] + fraction * (xs[i] - xs[i - 1])
             target_y = ys[i - 1] + fraction * (ys[i] - ys[i - 1])
             chord_squared = distance ** 2
-        steer, info = self.arc_steer(observation, state, float(target_x), float(target_y), float(chord_squared))
+        steer, info = self.arc_steer(
+            observation, state, float(target_x), float(target_y), float(chord_squared)
+        )
         info.update(lookahead_distance=distance, lookahead_fallback=bool(fallback))
         return steer, info
 
 
 @register("arc_replanning")
 class ArcReplanning(_LookaheadController):
-    """Geometric replanning with circular arcs, eqs. (68)-(69): kappa = 2 y / (x^2 + y^2), steer = atan(L kappa).
+    """Geometric replanning with circular arcs, eqs. (68)-(69): kappa = 2 y / (x^2 + y^2).
+
+    The steer is ``atan(L kappa)``, as in pure pursuit.
 
     ``(x, y)`` is, in the rear-axle vehicle frame, the path point ``L_d =
     max(L_d_min, |v_x| T)`` metres of arc length ahead of the rear axle's
@@ -140,6 +152,8 @@ class ArcReplanning(_LookaheadController):
         distance = self.lookahead_distance(observation.v_x)
         (target_x,), (target_y,) = points_ahead(self.path, np.array([state.s + distance]))
         chord_squared = (target_x - state.x) ** 2 + (target_y - state.y) ** 2
-        steer, info = self.arc_steer(observation, state, float(target_x), float(target_y), float(chord_squared))
+        steer, info = self.arc_steer(
+            observation, state, float(target_x), float(target_y), float(chord_squared)
+        )
         info.update(lookahead_distance=distance)
         return steer, info

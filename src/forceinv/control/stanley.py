@@ -44,7 +44,9 @@ MAX_INTEGRATION_STEP = 0.1
 DEFAULT_DECAY_WHEELBASES = 12.0
 
 
-def stanley_law(heading_error: float, cte: float, speed: float, k: float, k_soft: float) -> tuple[float, float, float]:
+def stanley_law(
+    heading_error: float, cte: float, speed: float, k: float, k_soft: float
+) -> tuple[float, float, float]:
     """Eq. (64) in ISO signs: (steer, heading term, CTE term).
 
     ``atan2`` with a non-negative denominator ``k_soft + |speed|`` is finite
@@ -63,7 +65,9 @@ def blend_weight(cte: float, decay: float, w_min: float, w_max: float) -> float:
 class _StanleyBase(GeometricController):
     point = "front"
 
-    def __init__(self, k: float = 2.0, k_soft: float = 1.0, speed_kp: float = 1.0, speed_ki: float = 0.2):
+    def __init__(
+        self, k: float = 2.0, k_soft: float = 1.0, speed_kp: float = 1.0, speed_ki: float = 0.2
+    ):
         super().__init__(speed_kp, speed_ki)
         self.k = check_number("k", k)
         self.k_soft = check_number("k_soft", k_soft)
@@ -89,7 +93,7 @@ class Stanley(_StanleyBase):
 
 @register("stanley_pi")
 class StanleyPI(_StanleyBase):
-    """Stanley with an integral of the CTE (Table 2: psi = psi_st + k_I int CTE dt), with anti-windup.
+    """Stanley with an integral of the CTE, Table 2: psi = psi_st + k_I int CTE dt (anti-windup).
 
     ISO form: ``steer = stanley + steer_i``, ``steer_i = -k_i * int CTE dt``.
     The integral removes the steady offset the proportional law leaves when
@@ -117,9 +121,17 @@ class StanleyPI(_StanleyBase):
     (k = 2), 1.49 at 2 m/s for the F1TENTH car.
     """
 
-    def __init__(self, k: float = 2.0, k_soft: float = 1.0, k_i: float = 0.1, integral_limit: float = 0.1,
-                 integral_band: float = 1.0, integral_point: str = "cg", speed_kp: float = 1.0,
-                 speed_ki: float = 0.2):
+    def __init__(
+        self,
+        k: float = 2.0,
+        k_soft: float = 1.0,
+        k_i: float = 0.1,
+        integral_limit: float = 0.1,
+        integral_band: float = 1.0,
+        integral_point: str = "cg",
+        speed_kp: float = 1.0,
+        speed_ki: float = 0.2,
+    ):
         super().__init__(k, k_soft, speed_kp, speed_ki)
         if integral_point not in ("cg", "front"):
             raise OptionError(f"invalid integral_point={integral_point!r}: choose 'cg' or 'front'")
@@ -134,9 +146,17 @@ class StanleyPI(_StanleyBase):
 
     def steer_command(self, observation, state):
         steer_stanley, info = self.stanley(observation, state)
-        dt = 0.0 if self._time is None else min(max(observation.time - self._time, 0.0), MAX_INTEGRATION_STEP)
+        dt = (
+            0.0
+            if self._time is None
+            else min(max(observation.time - self._time, 0.0), MAX_INTEGRATION_STEP)
+        )
         self._time = observation.time
-        cte = state.cross_track_error if self.integral_point == "front" else self.speed_tracker.state.cross_track_error
+        cte = (
+            state.cross_track_error
+            if self.integral_point == "front"
+            else self.speed_tracker.state.cross_track_error
+        )
         integral = self.cte_integral
         frozen = "no"
         if self.k_i > 0.0:
@@ -181,13 +201,23 @@ class BlendedStanley(_StanleyBase):
     dynamic references (figure-8, slalom, ellipse).
     """
 
-    def __init__(self, k: float = 2.0, k_soft: float = 1.0, w_min: float = 0.30, w_max: float = 0.90,
-                 decay: float | None = None, speed_kp: float = 1.0, speed_ki: float = 0.2):
+    def __init__(
+        self,
+        k: float = 2.0,
+        k_soft: float = 1.0,
+        w_min: float = 0.30,
+        w_max: float = 0.90,
+        decay: float | None = None,
+        speed_kp: float = 1.0,
+        speed_ki: float = 0.2,
+    ):
         super().__init__(k, k_soft, speed_kp, speed_ki)
         self.w_min = check_number("w_min", w_min)
         self.w_max = check_number("w_max", w_max)
         if not self.w_min <= self.w_max <= 1.0:
-            raise OptionError(f"invalid weights w_min={w_min!r}, w_max={w_max!r}: need 0 <= w_min <= w_max <= 1")
+            raise OptionError(
+                f"invalid weights w_min={w_min!r}, w_max={w_max!r}: need 0 <= w_min <= w_max <= 1"
+            )
         self.decay = None if decay is None else check_number("decay", decay, strict=True)
 
     def feedforward(self, observation, state) -> tuple[float, dict]:
@@ -197,7 +227,9 @@ class BlendedStanley(_StanleyBase):
     def steer_command(self, observation, state):
         steer_stanley, info = self.stanley(observation, state)
         steer_ff, ff_info = self.feedforward(observation, state)
-        decay = DEFAULT_DECAY_WHEELBASES / self.params.wheelbase if self.decay is None else self.decay
+        decay = (
+            DEFAULT_DECAY_WHEELBASES / self.params.wheelbase if self.decay is None else self.decay
+        )
         weight = blend_weight(state.cross_track_error, decay, self.w_min, self.w_max)
         info.update(ff_info)
         info.update(steer_ff=steer_ff, weight=weight, decay=decay)

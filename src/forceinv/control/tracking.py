@@ -37,7 +37,9 @@ class TrackingState:
     the speed loops' feedforward (it is what gets a car off a standing start, where v_ref = 0)."""
 
 
-def reference_point(observation: Observation, params: VehicleParams, which: str) -> tuple[float, float]:
+def reference_point(
+    observation: Observation, params: VehicleParams, which: str
+) -> tuple[float, float]:
     """World position of the CG, the front axle or the rear axle."""
     if which == "cg":
         offset = 0.0
@@ -46,7 +48,9 @@ def reference_point(observation: Observation, params: VehicleParams, which: str)
     elif which == "rear":
         offset = -params.cg_to_rear
     else:
-        raise ValueError(f"unknown reference point {which!r}; choose one of {', '.join(REFERENCE_POINTS)}")
+        raise ValueError(
+            f"unknown reference point {which!r}; choose one of {', '.join(REFERENCE_POINTS)}"
+        )
     return (observation.x + offset * math.cos(observation.yaw),
             observation.y + offset * math.sin(observation.yaw))
 
@@ -57,12 +61,15 @@ def wrap_angle(angle: float) -> float:
 
 
 def lateral_offset(point: PathPoint, x: float, y: float) -> float:
-    """Signed distance of (x, y) from the tangent line at ``point`` (positive = left), eq. (89) in ISO signs."""
+    """Signed distance of (x, y) from the tangent line at ``point`` (positive = left), eq. (89)
+    in ISO signs."""
     return -math.sin(point.heading) * (x - point.x) + math.cos(point.heading) * (y - point.y)
 
 
-def to_vehicle_frame(x: float, y: float, origin_x: float, origin_y: float, yaw: float) -> tuple[float, float]:
-    """World point -> coordinates in a frame at ``origin`` rotated by ``yaw`` (x forward, y left)."""
+def to_vehicle_frame(
+    x: float, y: float, origin_x: float, origin_y: float, yaw: float
+) -> tuple[float, float]:
+    """World point -> coordinates in a frame at ``origin`` rotated by ``yaw`` (x fwd, y left)."""
     dx, dy = x - origin_x, y - origin_y
     c, s = math.cos(yaw), math.sin(yaw)
     return c * dx + s * dy, -s * dx + c * dy
@@ -73,7 +80,9 @@ class PathTracker:
 
     def __init__(self, path: Path, params: VehicleParams, point: str = "cg"):
         if point not in REFERENCE_POINTS:
-            raise ValueError(f"unknown reference point {point!r}; choose one of {', '.join(REFERENCE_POINTS)}")
+            raise ValueError(
+                f"unknown reference point {point!r}; choose one of {', '.join(REFERENCE_POINTS)}"
+            )
         self.path = path
         self.params = params
         self.point = point
@@ -88,12 +97,19 @@ class PathTracker:
         else:
             projection = self._projector.reset_from_start(x, y, observation.yaw)
             self._started = True
-        self.state = TrackingState(s=projection.s, index=projection.index, progress=projection.progress,
-                                   cross_track_error=projection.cross_track_error,
-                                   heading_error=float(projection.heading_error),
-                                   curvature=projection.curvature, heading=projection.heading,
-                                   v_ref=projection.v_ref, x=x, y=y,
-                                   accel_ref=self.reference_accel(projection.s))
+        self.state = TrackingState(
+            s=projection.s,
+            index=projection.index,
+            progress=projection.progress,
+            cross_track_error=projection.cross_track_error,
+            heading_error=float(projection.heading_error),
+            curvature=projection.curvature,
+            heading=projection.heading,
+            v_ref=projection.v_ref,
+            x=x,
+            y=y,
+            accel_ref=self.reference_accel(projection.s),
+        )
         return self.state
 
     def reference_accel(self, s: float) -> float:

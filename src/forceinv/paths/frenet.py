@@ -57,8 +57,11 @@ class Projection:
 
 
 def heading_error(vehicle_heading, path_heading):
-    """``vehicle_heading - path_heading`` wrapped to ``[-pi, pi)``; positive = vehicle points left."""
-    wrapped = np.mod(np.asarray(vehicle_heading, dtype=np.float64) - path_heading + math.pi, 2 * math.pi) - math.pi
+    """``vehicle_heading - path_heading`` wrapped to ``[-pi, pi)``; positive = car points left."""
+    wrapped = (
+        np.mod(np.asarray(vehicle_heading, dtype=np.float64) - path_heading + math.pi, 2 * math.pi)
+        - math.pi
+    )
     return float(wrapped) if wrapped.ndim == 0 else wrapped
 
 
@@ -86,12 +89,19 @@ def _nearest_segment(knot_x, knot_y, px, py, segment_count):
     for segment in range(segment_count):
         distance, fraction, offset = _segment_distance(knot_x, knot_y, segment, px, py)
         if distance < best_distance:
-            best_distance, best_segment, best_fraction, best_offset = distance, segment, fraction, offset
+            best_distance, best_segment, best_fraction, best_offset = (
+                distance,
+                segment,
+                fraction,
+                offset,
+            )
     return best_segment, best_fraction, best_offset
 
 
 @njit(cache=True)
-def _walk_to_local_minimum(knot_x, knot_y, px, py, start, direction, max_steps, segment_count, closed):
+def _walk_to_local_minimum(
+    knot_x, knot_y, px, py, start, direction, max_steps, segment_count, closed
+):
     """Walk from segment ``start`` in ``direction`` (+1 / -1) while the distance to
     (px, py) does not grow, for at most ``max_steps`` segments (wrapping when closed).
     Returns ``(steps taken, fraction, signed offset, squared distance)``."""
@@ -109,7 +119,7 @@ def _walk_to_local_minimum(knot_x, knot_y, px, py, start, direction, max_steps, 
 
 
 def nearest_index(path: Path, x, y) -> np.ndarray | int:
-    """Index of the path sample nearest each query point (global, stateless; ties -> lowest index)."""
+    """Index of the path sample nearest each query point (global, stateless; ties -> lowest)."""
     qx = np.asarray(x, dtype=np.float64)
     qy = np.asarray(y, dtype=np.float64)
     if qx.shape != qy.shape:
@@ -119,13 +129,16 @@ def nearest_index(path: Path, x, y) -> np.ndarray | int:
     chunk = max(1, 4_000_000 // len(path))
     for start in range(0, flat_x.size, chunk):
         stop = start + chunk
-        squared = (flat_x[start:stop, None] - path.x[None, :]) ** 2 + (flat_y[start:stop, None] - path.y[None, :]) ** 2
+        squared = (flat_x[start:stop, None] - path.x[None, :]) ** 2 + (
+            flat_y[start:stop, None] - path.y[None, :]
+        ) ** 2
         result[start:stop] = np.argmin(squared, axis=1)
     return int(result[0]) if qx.ndim == 0 else result.reshape(qx.shape)
 
 
 START_RADIUS = 5.0
-"""Distance [m] from the path start within which :meth:`FrenetProjector.reset_from_start` searches locally."""
+"""Distance [m] from the path start within which :meth:`FrenetProjector.reset_from_start`
+searches locally."""
 
 
 @njit(cache=True)
@@ -134,8 +147,12 @@ def _windowed_match(knot_x, knot_y, px, py, previous, ahead, back, segment_count
 
     Returns ``(segment, laps crossed, fraction, signed offset)``.
     """
-    forward = _walk_to_local_minimum(knot_x, knot_y, px, py, previous, 1, ahead, segment_count, closed)
-    backward = _walk_to_local_minimum(knot_x, knot_y, px, py, previous, -1, back, segment_count, closed)
+    forward = _walk_to_local_minimum(
+        knot_x, knot_y, px, py, previous, 1, ahead, segment_count, closed
+    )
+    backward = _walk_to_local_minimum(
+        knot_x, knot_y, px, py, previous, -1, back, segment_count, closed
+    )
     if forward[3] <= backward[3]:
         moved, fraction, offset = forward[0], forward[1], forward[2]
     else:
@@ -166,7 +183,14 @@ class FrenetProjector:
         if int(window_ahead) != window_ahead or window_ahead < 1:
             raise ValueError(f"window_ahead must be a positive integer, got {window_ahead!r}")
         self.path = path
-        self._knot_s, self._knot_x, self._knot_y, self._knot_heading, self._knot_curvature, self._knot_v = path.polyline
+        (
+            self._knot_s,
+            self._knot_x,
+            self._knot_y,
+            self._knot_heading,
+            self._knot_curvature,
+            self._knot_v,
+        ) = path.polyline
         self._segment_count = len(self._knot_s) - 1
         if path.closed:  # a window longer than the lap would scan segments twice
             window_back = min(int(window_back), self._segment_count // 4)
@@ -204,8 +228,17 @@ class FrenetProjector:
             else:
                 ahead = min(ahead, self._segment_count - 1 - start)
                 back = min(back, start)
-            segment, _, fraction, offset = _windowed_match(self._knot_x, self._knot_y, px, py, start, ahead,
-                                                           back, self._segment_count, self.path.closed)
+            segment, _, fraction, offset = _windowed_match(
+                self._knot_x,
+                self._knot_y,
+                px,
+                py,
+                start,
+                ahead,
+                back,
+                self._segment_count,
+                self.path.closed,
+            )
             segment, fraction, offset = int(segment), float(fraction), float(offset)
             self._laps = 0
             self._index = segment
@@ -213,7 +246,9 @@ class FrenetProjector:
             self._last_fraction_offset = (fraction, offset)
             return self._projection(segment, fraction, offset, vehicle_heading)
         px, py = self._checked(x, y)
-        segment, fraction, offset = _nearest_segment(self._knot_x, self._knot_y, px, py, self._segment_count)
+        segment, fraction, offset = _nearest_segment(
+            self._knot_x, self._knot_y, px, py, self._segment_count
+        )
         segment, fraction = int(segment), float(fraction)
         self._laps = 0
         self._index = segment
@@ -247,8 +282,17 @@ class FrenetProjector:
         if not self.path.closed:
             ahead = min(ahead, self._segment_count - 1 - previous)
             back = min(back, previous)
-        index, laps, fraction, offset = _windowed_match(self._knot_x, self._knot_y, px, py, previous, ahead,
-                                                        back, self._segment_count, self.path.closed)
+        index, laps, fraction, offset = _windowed_match(
+            self._knot_x,
+            self._knot_y,
+            px,
+            py,
+            previous,
+            ahead,
+            back,
+            self._segment_count,
+            self.path.closed,
+        )
         self._laps += laps
         self._index = index
         self._last_fraction_offset = (fraction, offset)

@@ -47,16 +47,24 @@ def _sample_parametric(
     fine_t = np.linspace(0.0, t_end, max(100_001, 10 * math.ceil(rough_length / spacing)))
     _, _, dx, dy, _ = curve(fine_t)
     parameter_speed = np.hypot(dx, dy)
-    fine_s = np.concatenate(([0.0], np.cumsum(0.5 * (parameter_speed[1:] + parameter_speed[:-1]) * np.diff(fine_t))))
+    fine_s = np.concatenate(
+        ([0.0], np.cumsum(0.5 * (parameter_speed[1:] + parameter_speed[:-1]) * np.diff(fine_t)))
+    )
     length = float(fine_s[-1])
     s = even_arc_lengths(length, spacing, closed)
     x, y, dx, dy, curvature = curve(np.interp(s, fine_s, fine_t))
     heading = np.arctan2(dy, dx)
-    return Path.from_samples(s, x, y, heading, curvature, closed=closed, v_ref=speed, name=name, length=length)
+    return Path.from_samples(
+        s, x, y, heading, curvature, closed=closed, v_ref=speed, name=name, length=length
+    )
 
 
 def ellipse(
-    semi_major: float = 20.0, semi_minor: float = 10.0, *, speed: float = DEFAULT_SPEED, spacing: float = DEFAULT_SPACING
+    semi_major: float = 20.0,
+    semi_minor: float = 10.0,
+    *,
+    speed: float = DEFAULT_SPEED,
+    spacing: float = DEFAULT_SPACING,
 ) -> Path:
     """Closed counter-clockwise ellipse centred at the origin, major axis along x.
 
@@ -75,18 +83,28 @@ def ellipse(
     return _sample_parametric(curve, 2 * math.pi, True, speed, spacing, "ellipse")
 
 
-def circle(radius: float = 15.0, *, speed: float = DEFAULT_SPEED, spacing: float = DEFAULT_SPACING) -> Path:
-    """Closed counter-clockwise circle centred at the origin, starting at ``(radius, 0)`` heading +y."""
+def circle(
+    radius: float = 15.0, *, speed: float = DEFAULT_SPEED, spacing: float = DEFAULT_SPACING
+) -> Path:
+    """Closed counter-clockwise circle about the origin, starting at ``(radius, 0)`` heading +y."""
     _check_positive(radius=radius)
     r = float(radius)
 
     def curve(t):
-        return r * np.cos(t), r * np.sin(t), -r * np.sin(t), r * np.cos(t), np.full(np.shape(t), 1.0 / r)
+        return (
+            r * np.cos(t),
+            r * np.sin(t),
+            -r * np.sin(t),
+            r * np.cos(t),
+            np.full(np.shape(t), 1.0 / r),
+        )
 
     return _sample_parametric(curve, 2 * math.pi, True, speed, spacing, "circle")
 
 
-def figure8(radius: float = 10.0, *, speed: float = DEFAULT_SPEED, spacing: float = DEFAULT_SPACING) -> Path:
+def figure8(
+    radius: float = 10.0, *, speed: float = DEFAULT_SPEED, spacing: float = DEFAULT_SPACING
+) -> Path:
     """Closed figure-8 of two circles of ``radius`` touching at the origin.
 
     Starts at the origin heading +y, runs the left loop (centre ``(-radius, 0)``)
@@ -150,7 +168,7 @@ def names() -> list[str]:
 
 
 def make(name: str, **kwargs) -> Path:
-    """Build a reference path by name (``figure-8`` and ``Figure_8`` are accepted for ``figure8``)."""
+    """Build a reference path by name (``figure-8`` and ``Figure_8`` are read as ``figure8``)."""
     key = str(name).lower().replace("-", "").replace("_", "")
     if key not in _GENERATORS:
         raise PathError(f"unknown reference path {name!r}; valid names: {', '.join(names())}")

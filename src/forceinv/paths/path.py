@@ -70,7 +70,9 @@ def _finite_vector(name: str, values, expected_size: int | None = None) -> np.nd
     if array is None:
         raise PathError(f"{name} must be one-dimensional, got shape {np.shape(values)}")
     if expected_size is not None and array.size != expected_size:
-        raise PathError(f"{name} has {array.size} values but x has {expected_size}: lengths must match")
+        raise PathError(
+            f"{name} has {array.size} values but x has {expected_size}: lengths must match"
+        )
     bad = np.flatnonzero(~np.isfinite(array))
     if bad.size:
         raise PathError(f"{name} contains NaN or infinite values (first at index {bad[0]})")
@@ -132,13 +134,17 @@ class Path:
         if np.any(np.diff(s) <= 0.0):
             raise PathError("s must be strictly increasing")
         if np.any(fields["v_ref"] < 0.0):
-            raise PathError(f"v_ref must be non-negative, got minimum {fields['v_ref'].min():.6g} m/s")
+            raise PathError(
+                f"v_ref must be non-negative, got minimum {fields['v_ref'].min():.6g} m/s"
+            )
         length = float(self.length)
         if not math.isfinite(length) or length <= 0.0:
             raise PathError(f"path length must be positive and finite, got {length}")
         end = s[-1] - s[0]
         if self.closed and not length > end:
-            raise PathError("a closed path's length must exceed s[-1] - s[0] (it includes the closing segment)")
+            raise PathError(
+                "a closed path's length must exceed s[-1] - s[0] (it includes the closing segment)"
+            )
         if not self.closed and not math.isclose(length, end, rel_tol=1e-9, abs_tol=1e-12):
             raise PathError(f"an open path's length ({length}) must equal s[-1] - s[0] ({end})")
         object.__setattr__(self, "closed", bool(self.closed))
@@ -186,8 +192,16 @@ class Path:
         if not (math.isfinite(spacing) and spacing > 0.0):
             raise PathError(f"spacing must be positive, got {spacing}")
         per_waypoint = {}
-        for field, values in (("v_ref", v_ref), ("width_left", width_left), ("width_right", width_right)):
-            if values is not None and not callable(values) and (np.ndim(values) > 0 or field != "v_ref"):
+        for field, values in (
+            ("v_ref", v_ref),
+            ("width_left", width_left),
+            ("width_right", width_right),
+        ):
+            if (
+                values is not None
+                and not callable(values)
+                and (np.ndim(values) > 0 or field != "v_ref")
+            ):
                 values = np.full(x.size, values, dtype=float) if np.ndim(values) == 0 else values
                 per_waypoint[field] = _finite_vector(field, values, x.size)
 
@@ -202,7 +216,9 @@ class Path:
         dense_count = int(max(20 * x.size, 4 * knots[-1] / spacing, 2001))
         dense_u = np.linspace(0.0, knots[-1], dense_count)
         speed = np.hypot(*curve(dense_u, 1))
-        dense_s = np.concatenate(([0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(dense_u))))
+        dense_s = np.concatenate(
+            ([0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(dense_u)))
+        )
         length = float(dense_s[-1])
         s = even_arc_lengths(length, spacing, closed)
         u = np.interp(s, dense_s, dense_u)
@@ -257,7 +273,11 @@ class Path:
         arrays = {"s": _finite_vector("s", s, x.size), "x": x}
         for field, values in (("y", y), ("heading", heading), ("curvature", curvature)):
             arrays[field] = _finite_vector(field, values, x.size)
-        for field, values in (("width_left", width_left), ("width_right", width_right), ("v_ref", v_ref)):
+        for field, values in (
+            ("width_left", width_left),
+            ("width_right", width_right),
+            ("v_ref", v_ref),
+        ):
             if values is not None and not callable(values) and np.ndim(values) > 0:
                 arrays[field] = _finite_vector(field, values, x.size)
         if x.size < MIN_SAMPLES:
@@ -266,7 +286,9 @@ class Path:
         total_length = float(arrays["s"][-1])
         if closed:
             gap = math.hypot(x[-1] - x[0], arrays["y"][-1] - arrays["y"][0])
-            if gap <= 1e-3 * float(np.median(np.diff(arrays["s"]))):  # last sample repeats the first
+            if gap <= 1e-3 * float(
+                np.median(np.diff(arrays["s"]))
+            ):  # last sample repeats the first
                 arrays = {field: values[:-1] for field, values in arrays.items()}
             else:
                 total_length += gap
@@ -276,7 +298,13 @@ class Path:
         speed_spec = arrays.pop("v_ref", DEFAULT_SPEED if v_ref is None else v_ref)
         arrays.setdefault("width_left", width_left)
         arrays.setdefault("width_right", width_right)
-        return cls(**arrays, v_ref=_speed_vector(speed_spec, arrays["s"]), closed=closed, length=total_length, name=name)
+        return cls(
+            **arrays,
+            v_ref=_speed_vector(speed_spec, arrays["s"]),
+            closed=closed,
+            length=total_length,
+            name=name,
+        )
 
     # ------------------------------------------------------------------ queries
     def __len__(self) -> int:
@@ -305,8 +333,16 @@ class Path:
             raise PathError(f"length must be finite and longer than 4 samples, got {length!r}")
         s = np.arange(0.0, length + 0.5 * self.spacing, self.spacing)
         point = self.at(s)
-        return Path.from_samples(s, point.x, point.y, point.heading, point.curvature, closed=False,
-                                 v_ref=point.v_ref, name=name or f"{self.name} (first {length:g} m)")
+        return Path.from_samples(
+            s,
+            point.x,
+            point.y,
+            point.heading,
+            point.curvature,
+            closed=False,
+            v_ref=point.v_ref,
+            name=name or f"{self.name} (first {length:g} m)",
+        )
 
     def at(self, s_query) -> PathPoint:
         """Interpolate the path linearly at arc length(s) ``s_query``.
@@ -324,7 +360,9 @@ class Path:
         if not np.all(np.isfinite(s_query)):
             raise PathError("s_query contains NaN or infinite values")
         polyline = self.polyline
-        s_query = np.mod(s_query, self.length) if self.closed else np.clip(s_query, 0.0, self.length)
+        s_query = (
+            np.mod(s_query, self.length) if self.closed else np.clip(s_query, 0.0, self.length)
+        )
         values = [np.interp(s_query, polyline.s, table) for table in polyline[1:]]
         if s_query.ndim == 0:
             return PathPoint(float(s_query), *(float(v) for v in values))
@@ -344,8 +382,17 @@ class Path:
         if not self.closed:
             return tables
         closing_turn = (self.heading[0] - self.heading[-1] + math.pi) % (2 * math.pi) - math.pi
-        ends = (self.length, self.x[0], self.y[0], self.heading[-1] + closing_turn, self.curvature[0], self.v_ref[0])
-        return Polyline(*(_read_only(np.append(table, end)) for table, end in zip(tables, ends, strict=True)))
+        ends = (
+            self.length,
+            self.x[0],
+            self.y[0],
+            self.heading[-1] + closing_turn,
+            self.curvature[0],
+            self.v_ref[0],
+        )
+        return Polyline(
+            *(_read_only(np.append(table, end)) for table, end in zip(tables, ends, strict=True))
+        )
 
 
 def _fit_spline(x: np.ndarray, y: np.ndarray, closed: bool, smoothing: float):

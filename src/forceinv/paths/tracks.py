@@ -109,19 +109,32 @@ def _read_table(file, expected: dict[int, tuple[str, ...]] | None = None) -> _Ta
         if header is None:
             if expected is not None and len(fields) not in expected:
                 counts = " or ".join(str(count) for count in sorted(expected))
-                raise TrackFormatError(file, number, f"expected {counts} values separated by {delimiter!r}, found {len(fields)}")
-            header = expected[len(fields)] if expected else tuple(f"column {k + 1}" for k in range(len(fields)))
+                raise TrackFormatError(
+                    file,
+                    number,
+                    f"expected {counts} values separated by {delimiter!r}, found {len(fields)}",
+                )
+            header = (
+                expected[len(fields)]
+                if expected
+                else tuple(f"column {k + 1}" for k in range(len(fields)))
+            )
         if len(fields) != len(header):
             names = ", ".join(header)
             raise TrackFormatError(
-                file, number, f"expected {len(header)} values ({names}) separated by {delimiter!r}, found {len(fields)}"
+                file,
+                number,
+                f"expected {len(header)} values ({names}) separated by {delimiter!r}, "
+                f"found {len(fields)}",
             )
         row = []
         for name, field in zip(header, fields, strict=True):
             try:
                 value = float(field)
             except ValueError:
-                raise TrackFormatError(file, number, f"{name} value {field!r} is not a number") from None
+                raise TrackFormatError(
+                    file, number, f"{name} value {field!r} is not a number"
+                ) from None
             if not math.isfinite(value):
                 raise TrackFormatError(file, number, f"{name} value {field!r} is not finite")
             if name in NON_NEGATIVE_COLUMNS and value < 0.0:
@@ -130,10 +143,16 @@ def _read_table(file, expected: dict[int, tuple[str, ...]] | None = None) -> _Ta
         rows.append(row)
         line_numbers.append(number)
     if not rows:
-        problem = "file is empty" if not any(line.strip() for line in lines) else "file has no data rows"
+        problem = (
+            "file is empty" if not any(line.strip() for line in lines) else "file has no data rows"
+        )
         raise TrackFormatError(file, max(1, len(lines)), problem)
     if len(rows) < MIN_SAMPLES:
-        raise TrackFormatError(file, line_numbers[-1], f"only {len(rows)} data rows; a path needs at least {MIN_SAMPLES}")
+        raise TrackFormatError(
+            file,
+            line_numbers[-1],
+            f"only {len(rows)} data rows; a path needs at least {MIN_SAMPLES}",
+        )
     data = np.array(rows, dtype=np.float64)
     columns = {name: data[:, k] for k, name in enumerate(header)}
     return _Table(os.fspath(file), header, header_line, columns, np.array(line_numbers))
@@ -144,7 +163,9 @@ def _require(table: _Table, names: tuple[str, ...], kind: str) -> None:
     if missing:
         line = table.header_line if table.header_line is not None else int(table.line_numbers[0])
         raise TrackFormatError(
-            table.file, line, f"{kind} needs columns {', '.join(names)}; missing {', '.join(missing)}"
+            table.file,
+            line,
+            f"{kind} needs columns {', '.join(names)}; missing {', '.join(missing)}",
         )
 
 
@@ -175,7 +196,8 @@ def load_tumftm(
     spacing: float = DEFAULT_SPACING,
     name: str | None = None,
 ) -> Path:
-    """Load a TUMFTM centre line (closed) with its track widths, smoothed (see :data:`CENTERLINE_SMOOTHING`)."""
+    """Load a TUMFTM centre line (closed) with its track widths, smoothed (see
+    :data:`CENTERLINE_SMOOTHING`)."""
     table = _read_table(file, {4: CENTERLINE_COLUMNS})
     _require(table, CENTERLINE_COLUMNS, "a TUMFTM centre line")
     c = table.columns
@@ -228,22 +250,28 @@ def _f1tenth_heading(table: _Table) -> np.ndarray:
 def load_f1tenth_raceline(
     file, closed: bool | None = None, speed: SpeedSpec | None = None, name: str | None = None
 ) -> Path:
-    """Load an F1TENTH / TUM optimiser race line (``s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2``).
+    """Load an F1TENTH / TUM optimiser race line.
 
-    v_ref comes from ``vx_mps`` unless ``speed`` overrides it, curvature from ``kappa_radpm`` (positive left,
-    as in ISO), heading from ``psi_rad`` converted by :func:`_f1tenth_heading`.
+    Columns ``s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2``.  v_ref
+    comes from ``vx_mps`` unless ``speed`` overrides it, curvature from
+    ``kappa_radpm`` (positive left, as in ISO), heading from ``psi_rad``
+    converted by :func:`_f1tenth_heading`.
     The samples are used as stored (they are evenly spaced by the optimiser).
     ``closed=None`` treats the line as closed when its last point returns to
     within two sample spacings of the first (the files repeat the first point).
     Widths are kept when the file has ``w_tr_right_m; w_tr_left_m`` columns.
     """
-    table = _read_table(file, {7: F1TENTH_COLUMNS, 9: F1TENTH_COLUMNS + ("w_tr_right_m", "w_tr_left_m")})
+    table = _read_table(
+        file, {7: F1TENTH_COLUMNS, 9: F1TENTH_COLUMNS + ("w_tr_right_m", "w_tr_left_m")}
+    )
     _require(table, F1TENTH_COLUMNS, "an F1TENTH race line")
     c = table.columns
     steps = np.diff(c["s_m"])
     if np.any(steps <= 0.0):
         bad = int(np.flatnonzero(steps <= 0.0)[0]) + 1
-        raise TrackFormatError(table.file, int(table.line_numbers[bad]), "s_m must increase from row to row")
+        raise TrackFormatError(
+            table.file, int(table.line_numbers[bad]), "s_m must increase from row to row"
+        )
     if closed is None:
         gap = math.hypot(c["x_m"][-1] - c["x_m"][0], c["y_m"][-1] - c["y_m"][0])
         closed = gap <= 2.0 * float(np.median(steps))
@@ -285,7 +313,7 @@ def load_path(file, **kwargs) -> Path:
             file,
             number,
             f"unrecognised track format ({len(columns)} columns); expected a TUMFTM centre line "
-            "(x_m,y_m,w_tr_right_m,w_tr_left_m), a TUMFTM race line (x_m,y_m) or an F1TENTH race line "
-            "(s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2)",
+            "(x_m,y_m,w_tr_right_m,w_tr_left_m), a TUMFTM race line (x_m,y_m) or an F1TENTH "
+            "race line (s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2)",
         )
     raise TrackFormatError(file, 1, "file is empty")

@@ -23,7 +23,12 @@ from forceinv.planning.budget import (
     segment_lengths,
 )
 from forceinv.planning.frontend import MODES, FrontEnd, PreparedReference
-from forceinv.planning.reshape import DEFAULT_CURVATURE_MARGIN, ReshapeReport, project_near, reshape_path
+from forceinv.planning.reshape import (
+    DEFAULT_CURVATURE_MARGIN,
+    ReshapeReport,
+    project_near,
+    reshape_path,
+)
 from forceinv.planning.speed_profile import (
     ENVELOPES,
     achievable_speed_profile,

@@ -109,7 +109,9 @@ class PreparedReference:
             hint = point.s
         elif tracked.closed:
             period = self.original.length
-            lap = np.append(np.unwrap(matched, period=period), np.unwrap(matched, period=period)[0] + period)
+            lap = np.append(
+                np.unwrap(matched, period=period), np.unwrap(matched, period=period)[0] + period
+            )
             hint = np.interp(point.s, tracked.polyline.s, lap)
         else:
             hint = np.interp(point.s, tracked.s, matched)
@@ -141,10 +143,12 @@ class PreparedReference:
             lines.append(self.reshape_report.describe())
             v = self.tracked.v_ref
             lines.append(
-                f"Tracked speed {np.min(v):.2f}-{np.max(v):.2f} m/s (cap {np.max(self.original.v_ref):.2f} m/s), "
+                f"Tracked speed {np.min(v):.2f}-{np.max(v):.2f} m/s "
+                f"(cap {np.max(self.original.v_ref):.2f} m/s), "
                 f"peak utilisation {self.tracked_report.max_utilisation:.0%} "
                 f"(margin {self.margin:.0%}); planned time {self.planned_time:.2f} s, "
-                f"point-mass bound {self.minimum_time:.2f} s.")
+                f"point-mass bound {self.minimum_time:.2f} s."
+            )
         return "\n".join(lines)
 
 
@@ -220,7 +224,9 @@ class FrontEnd:
         """Curvature margins tried in turn: ``curvature_margin``, then the tighter
         limits of :data:`FALLBACK_CURVATURE_MARGINS` above it (a larger radius can
         need a bulge that does not fit before an open path ends)."""
-        return [self.curvature_margin] + [m for m in FALLBACK_CURVATURE_MARGINS if m > self.curvature_margin]
+        return [self.curvature_margin] + [
+            m for m in FALLBACK_CURVATURE_MARGINS if m > self.curvature_margin
+        ]
 
     @property
     def mode(self) -> str:
@@ -259,35 +265,63 @@ class FrontEnd:
             raise OptionError(f"path must be a forceinv.paths.Path, got {type(path).__name__}")
         if start_speed is not None and not (isinstance(start_speed, (int, float))
                                             and math.isfinite(start_speed) and start_speed >= 0):
-            raise OptionError(f"invalid start_speed={start_speed!r}: must be a finite speed >= 0 m/s")
+            raise OptionError(
+                f"invalid start_speed={start_speed!r}: must be a finite speed >= 0 m/s"
+            )
         report = friction_report(path, self.params, margin=self.margin)
         original_bound = minimum_lap_time(path, self.params, start_speed=start_speed)
         if not self.enabled:
             reshape_report = ReshapeReport.unchanged(
-                path, "front end disabled (faithful mode)", self.curvature_margin * report.kappa_max,
-                report.kappa_max)
-            return PreparedReference(path, path, report, report, reshape_report, "faithful", self.margin,
-                                     original_bound, original_bound)
+                path,
+                "front end disabled (faithful mode)",
+                self.curvature_margin * report.kappa_max,
+                report.kappa_max,
+            )
+            return PreparedReference(
+                path,
+                path,
+                report,
+                report,
+                reshape_report,
+                "faithful",
+                self.margin,
+                original_bound,
+                original_bound,
+            )
         geometry = None
         for curvature_margin in self.reshape_margins():
             try:
-                geometry, reshape_report = reshape_path(path, self.params, curvature_margin=curvature_margin)
+                geometry, reshape_report = reshape_path(
+                    path, self.params, curvature_margin=curvature_margin
+                )
                 break
-            except ValueError as error:  # try a tighter limit (less reshaping); if none fits, say why
+            except (
+                ValueError
+            ) as error:  # try a tighter limit (less reshaping); if none fits, say why
                 failure = error
         if geometry is None:  # no local reshaping fits: track the geometry as given
             geometry = path
             reshape_report = ReshapeReport.unchanged(
-                path, f"reshaping failed: {failure}", self.curvature_margin * report.kappa_max, report.kappa_max)
-        # The reshaped geometry carries the original speed demand (matched point by point) as its cap.
+                path,
+                f"reshaping failed: {failure}",
+                self.curvature_margin * report.kappa_max,
+                report.kappa_max,
+            )
+        # The reshaped geometry carries the original speed demand (matched point by point)
+        # as its cap.
         cap = np.asarray(geometry.v_ref, dtype=float)
         if self.cornering:
             envelope = cornering_envelope(self.params, float(np.max(cap)), self.steer_share,
                                           self.cornering_margin)
             cap = np.minimum(cap, envelope.speed_limit(geometry.curvature))
-        profile = achievable_speed_profile(geometry, self.params, margin=self.margin, v_max=cap,
-                                           start_speed=start_speed,
-                                           transition_length=self.transition_time * float(np.max(geometry.v_ref)))
+        profile = achievable_speed_profile(
+            geometry,
+            self.params,
+            margin=self.margin,
+            v_max=cap,
+            start_speed=start_speed,
+            transition_length=self.transition_time * float(np.max(geometry.v_ref)),
+        )
         if geometry is path and np.array_equal(profile, path.v_ref):
             tracked = path
         else:
@@ -295,5 +329,14 @@ class FrontEnd:
         tracked_report = friction_report(tracked, self.params, margin=self.margin)
         bound = original_bound if geometry is path else minimum_lap_time(geometry, self.params,
                                                                          start_speed=start_speed)
-        return PreparedReference(path, tracked, report, tracked_report, reshape_report, "default", self.margin,
-                                 bound, original_bound)
+        return PreparedReference(
+            path,
+            tracked,
+            report,
+            tracked_report,
+            reshape_report,
+            "default",
+            self.margin,
+            bound,
+            original_bound,
+        )

@@ -82,7 +82,9 @@ class ModelPlant:
         self.noise = noise
         self.seed = seed
         self._rng = np.random.default_rng(seed)
-        self._lag_in_model = self.model is enhanced and (config or enhanced.DEFAULT_CONFIG).steering_lag
+        self._lag_in_model = (
+            self.model is enhanced and (config or enhanced.DEFAULT_CONFIG).steering_lag
+        )
         self.state = np.zeros(len(self.model.STATE))
         self.steer = 0.0  # plant-side lag state for models without one
         self.time = 0.0

@@ -42,10 +42,20 @@ def reference_time(path: Path) -> float:
     return float(np.sum(ds / (0.5 * (v[1:] + v[:-1]))))
 
 
-def rollout(plant, controller: Controller, path: Path, params, *, initial: Observation | None = None,
-            dt: float | None = None, max_time: float | None = None,
-            divergence_threshold: float = DIVERGENCE_THRESHOLD, ignore_time: float = IGNORE_TIME,
-            stop_on_divergence: bool = True, keep_info: bool = True) -> Trajectory:
+def rollout(
+    plant,
+    controller: Controller,
+    path: Path,
+    params,
+    *,
+    initial: Observation | None = None,
+    dt: float | None = None,
+    max_time: float | None = None,
+    divergence_threshold: float = DIVERGENCE_THRESHOLD,
+    ignore_time: float = IGNORE_TIME,
+    stop_on_divergence: bool = True,
+    keep_info: bool = True,
+) -> Trajectory:
     """Run ``controller`` on ``plant`` along ``path`` and log every step.
 
     The plant is reset to ``initial``, the controller to ``(path, params)``;
@@ -114,7 +124,7 @@ def rollout(plant, controller: Controller, path: Path, params, *, initial: Obser
                   command.steer, command.drive_force, projection.index,
                   projection.progress - start_progress, projection.cross_track_error,
                   projection.heading_error, projection.v_ref)
-        for column, value in zip(COLUMNS, values):
+        for column, value in zip(COLUMNS, values, strict=True):
             rows[column].append(float(value))
         if keep_info:
             infos.append(info)
@@ -135,6 +145,13 @@ def rollout(plant, controller: Controller, path: Path, params, *, initial: Obser
             completed, reason = True, "completed"
             break
     columns = {c: np.asarray(v, float) for c, v in rows.items()}
-    return Trajectory(columns=columns, info=infos, step_times=np.asarray(step_times), path_name=path.name,
-                      controller=getattr(controller, "name", type(controller).__name__),
-                      completed=completed, diverged=diverged, stop_reason=reason)
+    return Trajectory(
+        columns=columns,
+        info=infos,
+        step_times=np.asarray(step_times),
+        path_name=path.name,
+        controller=getattr(controller, "name", type(controller).__name__),
+        completed=completed,
+        diverged=diverged,
+        stop_reason=reason,
+    )

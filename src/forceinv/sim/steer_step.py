@@ -36,7 +36,12 @@ class SteerStepResult:
 
     def summary_rows(self) -> list[tuple[str, float, float, str]]:
         return [
-            ("yaw rate [rad/s]", self.yaw_rate, self.yaw_rate_linear, f"kinematic {self.yaw_rate_kinematic:.4f}"),
+            (
+                "yaw rate [rad/s]",
+                self.yaw_rate,
+                self.yaw_rate_linear,
+                f"kinematic {self.yaw_rate_kinematic:.4f}",
+            ),
             ("lateral accel [m/s^2]", self.lateral_accel, self.lateral_accel_linear, ""),
         ]
 
@@ -49,7 +54,9 @@ def run_steer_step(params: VehicleParams, speed: float, steer: float, duration: 
         raise OptionError(f"invalid speed={speed!r}: must exceed the kinematic switch speed "
                           f"{params.kinematic_switch_speed} m/s")
     if not np.isfinite(steer) or abs(steer) > params.steer_max:
-        raise OptionError(f"invalid steer={steer!r} rad: must lie within +-steer_max={params.steer_max:.4f} rad")
+        raise OptionError(
+            f"invalid steer={steer!r} rad: must lie within +-steer_max={params.steer_max:.4f} rad"
+        )
     if not (np.isfinite(duration) and duration > step_time + 1.0):
         raise OptionError(f"invalid duration={duration!r}: must exceed step_time + 1 s")
     p = enhanced.pack(params, config)

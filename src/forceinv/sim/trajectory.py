@@ -46,13 +46,19 @@ class Trajectory:
         """One diagnostic from every step's info dict (``default`` where missing)."""
         return np.array([float(step.get(key, default)) for step in self.info])
 
-    def downsampled(self, every: int) -> "Trajectory":
+    def downsampled(self, every: int) -> Trajectory:
         """Every ``every``-th row (for compact storage); metadata is kept."""
         columns = {c: v[::every] for c, v in self.columns.items()}
-        return Trajectory(columns=columns, info=self.info[::every], step_times=self.step_times[::every],
-                          path_name=self.path_name,
-                          controller=self.controller, completed=self.completed,
-                          diverged=self.diverged, stop_reason=self.stop_reason)
+        return Trajectory(
+            columns=columns,
+            info=self.info[::every],
+            step_times=self.step_times[::every],
+            path_name=self.path_name,
+            controller=self.controller,
+            completed=self.completed,
+            diverged=self.diverged,
+            stop_reason=self.stop_reason,
+        )
 
     def to_csv(self, file) -> FilePath:
         file = FilePath(file)
@@ -74,6 +80,6 @@ class Trajectory:
         return file
 
     @classmethod
-    def from_csv(cls, file) -> "Trajectory":
+    def from_csv(cls, file) -> Trajectory:
         data = np.loadtxt(file, delimiter=",", skiprows=1, ndmin=2)
         return cls(columns={c: data[:, i] for i, c in enumerate(COLUMNS)})
