@@ -1,4 +1,4 @@
-"""What every geometric controller shares (thesis sec. 4): trackers, the speed loop, option checks.
+"""What every geometric controller shares (thesis sec. 4): the trackers and the speed loop.
 
 :class:`GeometricController` is the base of Stanley, pure pursuit, arc
 replanning, the blends and the kinematic inverse: a
@@ -13,31 +13,18 @@ from __future__ import annotations
 import math
 from abc import abstractmethod
 
-from forceinv.control.base import Command, Controller, Observation, SpeedPI
+from forceinv.control.base import Command, Controller, Observation, SpeedPI, check_number
 from forceinv.control.tracking import REFERENCE_POINTS, PathTracker, TrackingState
 
 
 def curvature_to_steer(curvature: float, wheelbase: float) -> float:
-    """Road-wheel steer of a kinematic bicycle driving ``curvature`` at its rear axle: atan(L kappa) (eq. 77)."""
+    """Road-wheel steer of a kinematic bicycle driving ``curvature`` at its rear axle:
+    atan(L kappa) (eq. 77)."""
     return math.atan(wheelbase * curvature)
 
 
-def check_gain(name: str, value, minimum: float = 0.0, strict: bool = False) -> float:
-    """``value`` as a float, or a ValueError naming the option when it is not finite and >= (>) ``minimum``."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"invalid {name}={value!r}: must be a number") from None
-    bad = not math.isfinite(number) or (number <= minimum if strict else number < minimum)
-    if bad:
-        relation = ">" if strict else ">="
-        bound = "" if minimum == -math.inf else f" and {relation} {minimum}"
-        raise ValueError(f"invalid {name}={value!r}: must be finite{bound}")
-    return number
-
-
 class GeometricController(Controller):
-    """Shared skeleton: path tracking at ``point``, a CG tracker for the speed reference, a PI speed loop.
+    """Shared skeleton: tracking at ``point``, a CG tracker for the speed reference, a speed PI.
 
     Subclasses set ``point`` (``"cg"``, ``"front"`` or ``"rear"``) and
     implement :meth:`steer_command`; :meth:`_step` projects the car, asks for
@@ -49,14 +36,17 @@ class GeometricController(Controller):
     point = "cg"
 
     def __init__(self, speed_kp: float = 1.0, speed_ki: float = 0.2):
-        self.speed_kp = check_gain("speed_kp", speed_kp)
-        self.speed_ki = check_gain("speed_ki", speed_ki)
+        self.speed_kp = check_number("speed_kp", speed_kp)
+        self.speed_ki = check_number("speed_ki", speed_ki)
         self.speed_loop = SpeedPI(self.speed_kp, self.speed_ki)
 
     def reset(self, path, params) -> None:
         super().reset(path, params)
         if self.point not in REFERENCE_POINTS:
-            raise ValueError(f"unknown reference point {self.point!r}; choose one of {', '.join(REFERENCE_POINTS)}")
+            raise ValueError(
+                f"unknown reference point {self.point!r}; "
+                f"choose one of {', '.join(REFERENCE_POINTS)}"
+            )
         self.tracker = PathTracker(path, params, self.point)
         self.speed_tracker = self.tracker if self.point == "cg" else PathTracker(path, params, "cg")
         self.speed_loop.reset()
@@ -67,9 +57,13 @@ class GeometricController(Controller):
 
     def _step(self, observation: Observation):
         state = self.tracker.update(observation)
-        speed_state = state if self.speed_tracker is self.tracker else self.speed_tracker.update(observation)
+        speed_state = (
+            state if self.speed_tracker is self.tracker else self.speed_tracker.update(observation)
+        )
         steer, info = self.steer_command(observation, state)
-        drive_force, speed_info = self.drive_force(observation, speed_state.v_ref, speed_state.accel_ref)
+        drive_force, speed_info = self.drive_force(
+            observation, speed_state.v_ref, speed_state.accel_ref
+        )
         info.update(speed_info)
         info.setdefault("cte", state.cross_track_error)
         info.setdefault("heading_error", state.heading_error)

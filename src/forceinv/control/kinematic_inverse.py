@@ -23,9 +23,8 @@ from __future__ import annotations
 
 import math
 
-from forceinv.control.base import Observation, register
-from forceinv.control.geometric import GeometricController, check_gain, curvature_to_steer
-from forceinv.control.tracking import TrackingState
+from forceinv.control.base import check_number, register
+from forceinv.control.geometric import GeometricController, curvature_to_steer
 
 # Guards of the Frenet error dynamics (see KinematicInverse): the heading
 # error's cosine and the path-frame speed factor 1 - kappa e never drop below
@@ -51,8 +50,7 @@ class KinematicInverse(GeometricController):
     (eq. 85-86).  Sec. 6.1 says what that does off the path: "generates no
     restoring force when the vehicle is displaced": a car started 1 m off
     the 15 m circle drives a circle of the same radius about a displaced
-    centre, and the CTE keeps swinging by about +-1 m (final-half RMS 1.06 m
-    on the sedan plant at 4 m/s).
+    centre, and the CTE keeps swinging by the initial offset.
 
     The default ``feedback=True`` adds the small geometric correction that
     makes the inverse usable as a controller: the desired curvature is chosen
@@ -78,41 +76,51 @@ class KinematicInverse(GeometricController):
     holds.  The kinematic bicycle assumes it equals the body heading; on the
     real car the rear tyres' slip angle separates the two, and a damping term
     fed the body heading would hold the car off the path by ``2 D alpha_r``
-    (4 cm at 4 m/s on the 15 m circle, ~0.3 m at 8.5 m/s).  What remains is
+    (growing with speed as the slip does).  What remains is
     the understeer bias ``K_us a_y`` the kinematic map does not know, taken
     out only proportionally: ``e ~= -K_us a_y D^2 / L``.
 
     ``kappa_ref`` is read ``|v_x| * curvature_preview`` metres ahead of the
     rear axle's projection (default 0.2 s with feedback, 0 without).
-    Kinematically the rear axle's curvature follows the steer at once; the real car answers a steer step
-    only after the steering lag and the build-up of tyre slip and yaw rate,
-    and without preview a curvature step (the figure-8 crossing) costs
-    ~1 m of overshoot at 7 m/s.  Measured on the thesis sedan (ModelPlant,
-    enhanced model), final-half RMS CTE at the CG: figure-8 at 7 m/s
-    0.69 m with (T, preview) = (1 s, 0) vs 0.09 m with (0.5 s, 0.2 s);
-    slalom at 7 m/s 0.41 m vs 0.06 m; ellipse at 5.5 m/s 0.31 m vs 0.14 m.
+    Kinematically the rear axle's curvature follows the steer at once; the
+    real car answers a steer step only after the steering lag and the
+    build-up of tyre slip and yaw rate, so without preview a curvature step
+    (the figure-8 crossing) overshoots; reading the curvature ahead by about
+    that delay removes most of it.
     ``curvature_preview=0`` reads it at the projection itself (eq. 85).
     """
 
     point = "rear"
 
-    def __init__(self, feedback: bool = True, preview_time: float = 0.5, preview_min: float | None = None,
-                 damping: float = 1.0, use_course: bool = True, curvature_preview: float | None = None,
-                 speed_kp: float = 1.0, speed_ki: float = 0.2):
+    def __init__(
+        self,
+        feedback: bool = True,
+        preview_time: float = 0.5,
+        preview_min: float | None = None,
+        damping: float = 1.0,
+        use_course: bool = True,
+        curvature_preview: float | None = None,
+        speed_kp: float = 1.0,
+        speed_ki: float = 0.2,
+    ):
         super().__init__(speed_kp, speed_ki)
         self.feedback = bool(feedback)
-        self.preview_time = check_gain("preview_time", preview_time)
-        self.preview_min = None if preview_min is None else check_gain("preview_min", preview_min, strict=True)
-        self.damping = check_gain("damping", damping)
+        self.preview_time = check_number("preview_time", preview_time)
+        self.preview_min = (
+            None if preview_min is None else check_number("preview_min", preview_min, strict=True)
+        )
+        self.damping = check_number("damping", damping)
         self.use_course = bool(use_course)
         if curvature_preview is None:
             curvature_preview = DEFAULT_CURVATURE_PREVIEW if self.feedback else 0.0
-        self.curvature_preview = check_gain("curvature_preview", curvature_preview)
+        self.curvature_preview = check_number("curvature_preview", curvature_preview)
 
     def steer_command(self, observation, state):
         kappa_ref = state.curvature
         if self.curvature_preview > 0.0:
-            kappa_ref = float(self.tracker.ahead(abs(observation.v_x) * self.curvature_preview).curvature)
+            kappa_ref = float(
+                self.tracker.ahead(abs(observation.v_x) * self.curvature_preview).curvature
+            )
         info = {"kappa_ref": kappa_ref}
         if self.feedback:
             preview_min = self.params.wheelbase if self.preview_min is None else self.preview_min
@@ -122,7 +130,9 @@ class KinematicInverse(GeometricController):
             rear_slip = 0.0
             if self.use_course and observation.v_x > COURSE_MIN_SPEED:
                 rear_lateral = observation.v_y - self.params.cg_to_rear * observation.yaw_rate
-                rear_slip = min(max(math.atan2(rear_lateral, observation.v_x), -MAX_REAR_SLIP), MAX_REAR_SLIP)
+                rear_slip = min(
+                    max(math.atan2(rear_lateral, observation.v_x), -MAX_REAR_SLIP), MAX_REAR_SLIP
+                )
                 theta += rear_slip
             cos_theta = max(math.cos(theta), MIN_COS_HEADING)
             path_speed_factor = max(1.0 - kappa_ref * e, MIN_PATH_SPEED_FACTOR)
@@ -134,6 +144,9 @@ class KinematicInverse(GeometricController):
         else:
             kappa_des = kappa_ref
         steer = curvature_to_steer(kappa_des, self.params.wheelbase)
-        info.update(kappa_des=kappa_des, steer_ff=curvature_to_steer(kappa_ref, self.params.wheelbase),
-                    steer_unclipped=steer)
+        info.update(
+            kappa_des=kappa_des,
+            steer_ff=curvature_to_steer(kappa_ref, self.params.wheelbase),
+            steer_unclipped=steer,
+        )
         return steer, info

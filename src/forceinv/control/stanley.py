@@ -11,37 +11,30 @@ positive when the car points left) the same law reads::
 so a car left of the path, or pointing left of it, steers right.  The CTE is
 measured at the front axle (Fig. 9).  On a circle the kinematic bicycle whose
 front axle is on the path needs exactly ``-heading_error`` of steer, so
-Stanley has no steady offset at its front axle (kinematically: tyre slip
-moves it by a few cm at 4 m/s); its centre of gravity then
-runs ``R - sqrt(R^2 - L^2 + b^2)`` inside the path (0.157 m on the 15 m
-circle for the thesis sedan), a geometric fact of where the law measures the
-error, not a tracking fault.
+Stanley has no steady offset at its front axle (tyre slip moves it
+slightly); its centre of gravity then runs ``R - sqrt(R^2 - L^2 + b^2)``
+inside the path, a geometric fact of where the law measures the error, not a
+tracking fault.
 
 Default gains k = 2.0 1/s, k_soft = 1.0 m/s (the thesis gives none).  Near
 the path the CTE term gives ``e' ~= -k v/(k_soft + v) e``: a time constant of
-about 1/k = 0.5 s above walking speed, whatever the size of the car (k is
-per second, not per metre), so one set of gains suits the thesis sedan
-(L 2.5 m, 4-8.5 m/s) and the F1TENTH car (L 0.33 m, 1-7 m/s).  0.5 s leaves a
-factor 3-5 over the sedan's steering lag plus yaw build-up (0.1-0.2 s, our
-estimate).
-Measured on the enhanced-model plant (final-half RMS CTE at the CG, k = 1 /
-2 / 3): sedan figure-8 at 7 m/s 0.23 / 0.05 / 0.02 m, slalom at 8.5 m/s
-0.52 / 0.37 / 0.29 m, ellipse at 5.5 m/s 0.10 / 0.06 / 0.07 m, 80 m circle at
-15 m/s 0.44 / 0.22 / 0.15 m; F1TENTH 3 m circle at 2 m/s 0.067 / 0.031 /
-0.018 m.  Only the slow sedan circle gets worse with k (0.09 / 0.12 / 0.13 m
-at 4 m/s), because a tighter front axle moves the CG towards its geometric
-offset.  k = 2 takes most of the gain and keeps margin for lag and noise the
-model plant does not have.  ``k_soft`` bounds the CTE term at standstill:
-without it any error asks for +-90 deg; with 1 m/s, 0.25 m of error at rest
-asks for atan(0.5) = 27 deg.
+about 1/k above walking speed, whatever the size of the car (k is per
+second, not per metre), so one set of gains suits both the thesis sedan and
+the F1TENTH car, with a margin over the steering lag plus the yaw build-up.
+A larger k tightens the front axle on the path, which on a slow, tight
+circle moves the CG towards its geometric offset; the default takes most of
+the gain on the dynamic references and keeps margin for lag and noise.
+``k_soft`` bounds the CTE term at standstill: without it any error asks for
++-90 deg; with 1 m/s, 0.25 m of error at rest asks for atan(0.5) = 27 deg.
 """
 
 from __future__ import annotations
 
 import math
 
-from forceinv.control.base import register
-from forceinv.control.geometric import GeometricController, check_gain, curvature_to_steer
+from forceinv.control.base import check_number, register
+from forceinv.control.geometric import GeometricController, curvature_to_steer
+from forceinv.errors import OptionError
 
 # Stanley PI integrates only above this speed (the thesis' low-speed threshold, sec. 8.1) ...
 INTEGRATION_MIN_SPEED = 0.5
@@ -51,7 +44,9 @@ MAX_INTEGRATION_STEP = 0.1
 DEFAULT_DECAY_WHEELBASES = 12.0
 
 
-def stanley_law(heading_error: float, cte: float, speed: float, k: float, k_soft: float) -> tuple[float, float, float]:
+def stanley_law(
+    heading_error: float, cte: float, speed: float, k: float, k_soft: float
+) -> tuple[float, float, float]:
     """Eq. (64) in ISO signs: (steer, heading term, CTE term).
 
     ``atan2`` with a non-negative denominator ``k_soft + |speed|`` is finite
@@ -70,10 +65,12 @@ def blend_weight(cte: float, decay: float, w_min: float, w_max: float) -> float:
 class _StanleyBase(GeometricController):
     point = "front"
 
-    def __init__(self, k: float = 2.0, k_soft: float = 1.0, speed_kp: float = 1.0, speed_ki: float = 0.2):
+    def __init__(
+        self, k: float = 2.0, k_soft: float = 1.0, speed_kp: float = 1.0, speed_ki: float = 0.2
+    ):
         super().__init__(speed_kp, speed_ki)
-        self.k = check_gain("k", k)
-        self.k_soft = check_gain("k_soft", k_soft)
+        self.k = check_number("k", k)
+        self.k_soft = check_number("k_soft", k_soft)
 
     def stanley(self, observation, state) -> tuple[float, dict]:
         steer, heading_term, cte_term = stanley_law(state.heading_error, state.cross_track_error,
@@ -96,7 +93,7 @@ class Stanley(_StanleyBase):
 
 @register("stanley_pi")
 class StanleyPI(_StanleyBase):
-    """Stanley with an integral of the CTE (Table 2: psi = psi_st + k_I int CTE dt), with anti-windup.
+    """Stanley with an integral of the CTE, Table 2: psi = psi_st + k_I int CTE dt (anti-windup).
 
     ISO form: ``steer = stanley + steer_i``, ``steer_i = -k_i * int CTE dt``.
     The integral removes the steady offset the proportional law leaves when
@@ -105,22 +102,18 @@ class StanleyPI(_StanleyBase):
 
     ``integral_point`` picks the CTE integrated: ``"cg"`` (default) or
     ``"front"`` (the Stanley signal itself).  Integrating the front-axle CTE
-    puts the front axle on the path, which by geometry leaves the CG ~0.15 m
-    inside a 15 m circle; integrating the CG CTE removes the offset the
-    benchmark measures.  Final-half RMS CTE at the CG on the sedan plant at
-    5.5 m/s with the default gains (cg / front): circle 0.001 / 0.135 m,
-    ellipse 0.059 / 0.106 m, figure-8 0.076 / 0.159 m, slalom 0.076 /
-    0.076 m (there the geometric offset changes sign every 20 m, faster than
-    the integral follows, so neither choice helps).
+    puts the front axle on the path, which by geometry leaves the CG inside a
+    circle; integrating the CG CTE removes the offset the benchmark measures.
+    Where the geometric offset changes sign faster than the integral follows
+    (the slalom), neither choice helps.
 
     Anti-windup, three ways: the integral term is clamped to ``|steer_i| <=
-    integral_limit`` (default 0.1 rad, ~6 deg; it needs ~0.01 rad on the
-    figure-8 at 7 m/s, and the understeer term K a_y of either preset at its
-    friction limit is 9 mrad sedan, 29 mrad F1TENTH); the integral is frozen
-    while the steer command is saturated in the direction the update would
-    push it (conditional integration); and it only runs above 0.5 m/s and
-    within ``integral_band`` (default 1 m) of the path, so a start far off the
-    path or at standstill does not charge it.
+    integral_limit`` (default 0.1 rad, ~6 deg, well above the understeer term
+    ``K_us a_y`` of either preset at its friction limit); the integral is
+    frozen while the steer command is saturated in the direction the update
+    would push it (conditional integration); and it only runs above
+    ``INTEGRATION_MIN_SPEED`` and within ``integral_band`` (default 1 m) of
+    the path, so a start far off the path or at standstill does not charge it.
 
     Default ``k_i = 0.1`` rad/(m s).  Linearised, the CTE obeys
     ``e'' + k' e' + v k_i e = 0`` with ``k' = k v/(k_soft + v)``: damping
@@ -128,16 +121,24 @@ class StanleyPI(_StanleyBase):
     (k = 2), 1.49 at 2 m/s for the F1TENTH car.
     """
 
-    def __init__(self, k: float = 2.0, k_soft: float = 1.0, k_i: float = 0.1, integral_limit: float = 0.1,
-                 integral_band: float = 1.0, integral_point: str = "cg", speed_kp: float = 1.0,
-                 speed_ki: float = 0.2):
+    def __init__(
+        self,
+        k: float = 2.0,
+        k_soft: float = 1.0,
+        k_i: float = 0.1,
+        integral_limit: float = 0.1,
+        integral_band: float = 1.0,
+        integral_point: str = "cg",
+        speed_kp: float = 1.0,
+        speed_ki: float = 0.2,
+    ):
         super().__init__(k, k_soft, speed_kp, speed_ki)
         if integral_point not in ("cg", "front"):
-            raise ValueError(f"invalid integral_point={integral_point!r}: choose 'cg' or 'front'")
+            raise OptionError(f"invalid integral_point={integral_point!r}: choose 'cg' or 'front'")
         self.integral_point = integral_point
-        self.k_i = check_gain("k_i", k_i)
-        self.integral_limit = check_gain("integral_limit", integral_limit)
-        self.integral_band = check_gain("integral_band", integral_band)
+        self.k_i = check_number("k_i", k_i)
+        self.integral_limit = check_number("integral_limit", integral_limit)
+        self.integral_band = check_number("integral_band", integral_band)
 
     def reset_state(self) -> None:
         self.cte_integral = 0.0
@@ -145,9 +146,17 @@ class StanleyPI(_StanleyBase):
 
     def steer_command(self, observation, state):
         steer_stanley, info = self.stanley(observation, state)
-        dt = 0.0 if self._time is None else min(max(observation.time - self._time, 0.0), MAX_INTEGRATION_STEP)
+        dt = (
+            0.0
+            if self._time is None
+            else min(max(observation.time - self._time, 0.0), MAX_INTEGRATION_STEP)
+        )
         self._time = observation.time
-        cte = state.cross_track_error if self.integral_point == "front" else self.speed_tracker.state.cross_track_error
+        cte = (
+            state.cross_track_error
+            if self.integral_point == "front"
+            else self.speed_tracker.state.cross_track_error
+        )
         integral = self.cte_integral
         frozen = "no"
         if self.k_i > 0.0:
@@ -181,31 +190,35 @@ class BlendedStanley(_StanleyBase):
     ``w_min = 0.30``, ``w_max = 0.90``; the feedforward is the kinematic
     inverse of the reference curvature at the front axle's projection,
     ``steer_ff = atan(L kappa_ref)`` (eq. 86).  The decay ``a`` [1/m] is not
-    given in the thesis; the default (``decay=None``) is ``12 / L`` (4.8 1/m
-    for the sedan), so w has fallen to w_min at |CTE| = 0.1 L (0.25 m for the
-    sedan, 3.3 cm for the F1TENTH car) and is at w_max within 0.009 L of the
-    path.  A slower decay keeps more of the feedforward and tracks worse on
-    every reference but the circle: sedan, k = 1, final-half RMS CTE for
-    a = 1 / 2 / 5 1/m: figure-8 at 7 m/s 0.36 / 0.30 / 0.27 m, slalom at
-    7 m/s 0.44 / 0.28 / 0.17 m, ellipse at 5.5 m/s 0.36 / 0.25 / 0.17 m.
+    given in the thesis; the default (``decay=None``) is ``12 / L``, so w has
+    fallen to w_min at |CTE| = 0.1 L and is at w_max within 0.009 L of the
+    path.  A slower decay keeps more of the feedforward, which tracks worse
+    on every reference but the circle.
 
-    Near the path only ``1 - w_max = 10 %`` of the Stanley command acts, so
-    the lateral loop is an order of magnitude slower and less damped than
-    plain Stanley, and the kinematic feedforward does not make up for it on
-    the dynamic references: sedan, k = 2, final-half RMS CTE at the CG,
-    blended vs plain Stanley: figure-8 at 7 m/s 0.09 vs 0.05 m, slalom at
-    7 m/s 0.15 vs 0.04 m, ellipse at 5.5 m/s 0.15 vs 0.06 m (circle at
-    4 m/s: 0.09 vs 0.12 m).
+    Near the path only ``1 - w_max`` of the Stanley command acts, so the
+    lateral loop is an order of magnitude slower and less damped than plain
+    Stanley, and the kinematic feedforward does not make up for it on the
+    dynamic references (figure-8, slalom, ellipse).
     """
 
-    def __init__(self, k: float = 2.0, k_soft: float = 1.0, w_min: float = 0.30, w_max: float = 0.90,
-                 decay: float | None = None, speed_kp: float = 1.0, speed_ki: float = 0.2):
+    def __init__(
+        self,
+        k: float = 2.0,
+        k_soft: float = 1.0,
+        w_min: float = 0.30,
+        w_max: float = 0.90,
+        decay: float | None = None,
+        speed_kp: float = 1.0,
+        speed_ki: float = 0.2,
+    ):
         super().__init__(k, k_soft, speed_kp, speed_ki)
-        self.w_min = check_gain("w_min", w_min)
-        self.w_max = check_gain("w_max", w_max)
+        self.w_min = check_number("w_min", w_min)
+        self.w_max = check_number("w_max", w_max)
         if not self.w_min <= self.w_max <= 1.0:
-            raise ValueError(f"invalid weights w_min={w_min!r}, w_max={w_max!r}: need 0 <= w_min <= w_max <= 1")
-        self.decay = None if decay is None else check_gain("decay", decay, strict=True)
+            raise OptionError(
+                f"invalid weights w_min={w_min!r}, w_max={w_max!r}: need 0 <= w_min <= w_max <= 1"
+            )
+        self.decay = None if decay is None else check_number("decay", decay, strict=True)
 
     def feedforward(self, observation, state) -> tuple[float, dict]:
         steer_ff = curvature_to_steer(state.curvature, self.params.wheelbase)
@@ -214,7 +227,9 @@ class BlendedStanley(_StanleyBase):
     def steer_command(self, observation, state):
         steer_stanley, info = self.stanley(observation, state)
         steer_ff, ff_info = self.feedforward(observation, state)
-        decay = DEFAULT_DECAY_WHEELBASES / self.params.wheelbase if self.decay is None else self.decay
+        decay = (
+            DEFAULT_DECAY_WHEELBASES / self.params.wheelbase if self.decay is None else self.decay
+        )
         weight = blend_weight(state.cross_track_error, decay, self.w_min, self.w_max)
         info.update(ff_info)
         info.update(steer_ff=steer_ff, weight=weight, decay=decay)

@@ -22,6 +22,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from forceinv.errors import PathError
 from forceinv.paths.path import DEFAULT_SPACING, DEFAULT_SPEED, Path, even_arc_lengths
 
 # curve(t) -> (x, y, dx/dt, dy/dt, curvature)
@@ -31,7 +32,7 @@ ParametricCurve = Callable[[np.ndarray], tuple[np.ndarray, ...]]
 def _check_positive(**values: float) -> None:
     for name, value in values.items():
         if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+            raise PathError(f"{name} must be a positive finite number, got {value!r}")
 
 
 def _sample_parametric(
@@ -40,22 +41,30 @@ def _sample_parametric(
     """Resample ``curve`` on ``t in [0, t_end]`` evenly in arc length and wrap it as a Path."""
     _check_positive(spacing=spacing)
     if not (math.isfinite(speed) and speed >= 0.0):
-        raise ValueError(f"speed must be a non-negative finite number, got {speed!r}")
+        raise PathError(f"speed must be a non-negative finite number, got {speed!r}")
     coarse = np.linspace(0.0, t_end, 1001)
     rough_length = float(np.sum(np.hypot(*np.diff(curve(coarse)[:2], axis=1))))
     fine_t = np.linspace(0.0, t_end, max(100_001, 10 * math.ceil(rough_length / spacing)))
     _, _, dx, dy, _ = curve(fine_t)
     parameter_speed = np.hypot(dx, dy)
-    fine_s = np.concatenate(([0.0], np.cumsum(0.5 * (parameter_speed[1:] + parameter_speed[:-1]) * np.diff(fine_t))))
+    fine_s = np.concatenate(
+        ([0.0], np.cumsum(0.5 * (parameter_speed[1:] + parameter_speed[:-1]) * np.diff(fine_t)))
+    )
     length = float(fine_s[-1])
     s = even_arc_lengths(length, spacing, closed)
     x, y, dx, dy, curvature = curve(np.interp(s, fine_s, fine_t))
     heading = np.arctan2(dy, dx)
-    return Path.from_samples(s, x, y, heading, curvature, closed=closed, v_ref=speed, name=name, length=length)
+    return Path.from_samples(
+        s, x, y, heading, curvature, closed=closed, v_ref=speed, name=name, length=length
+    )
 
 
 def ellipse(
-    semi_major: float = 20.0, semi_minor: float = 10.0, *, speed: float = DEFAULT_SPEED, spacing: float = DEFAULT_SPACING
+    semi_major: float = 20.0,
+    semi_minor: float = 10.0,
+    *,
+    speed: float = DEFAULT_SPEED,
+    spacing: float = DEFAULT_SPACING,
 ) -> Path:
     """Closed counter-clockwise ellipse centred at the origin, major axis along x.
 
@@ -74,18 +83,28 @@ def ellipse(
     return _sample_parametric(curve, 2 * math.pi, True, speed, spacing, "ellipse")
 
 
-def circle(radius: float = 15.0, *, speed: float = DEFAULT_SPEED, spacing: float = DEFAULT_SPACING) -> Path:
-    """Closed counter-clockwise circle centred at the origin, starting at ``(radius, 0)`` heading +y."""
+def circle(
+    radius: float = 15.0, *, speed: float = DEFAULT_SPEED, spacing: float = DEFAULT_SPACING
+) -> Path:
+    """Closed counter-clockwise circle about the origin, starting at ``(radius, 0)`` heading +y."""
     _check_positive(radius=radius)
     r = float(radius)
 
     def curve(t):
-        return r * np.cos(t), r * np.sin(t), -r * np.sin(t), r * np.cos(t), np.full(np.shape(t), 1.0 / r)
+        return (
+            r * np.cos(t),
+            r * np.sin(t),
+            -r * np.sin(t),
+            r * np.cos(t),
+            np.full(np.shape(t), 1.0 / r),
+        )
 
     return _sample_parametric(curve, 2 * math.pi, True, speed, spacing, "circle")
 
 
-def figure8(radius: float = 10.0, *, speed: float = DEFAULT_SPEED, spacing: float = DEFAULT_SPACING) -> Path:
+def figure8(
+    radius: float = 10.0, *, speed: float = DEFAULT_SPEED, spacing: float = DEFAULT_SPACING
+) -> Path:
     """Closed figure-8 of two circles of ``radius`` touching at the origin.
 
     Starts at the origin heading +y, runs the left loop (centre ``(-radius, 0)``)
@@ -149,8 +168,8 @@ def names() -> list[str]:
 
 
 def make(name: str, **kwargs) -> Path:
-    """Build a reference path by name (``figure-8`` and ``Figure_8`` are accepted for ``figure8``)."""
+    """Build a reference path by name (``figure-8`` and ``Figure_8`` are read as ``figure8``)."""
     key = str(name).lower().replace("-", "").replace("_", "")
     if key not in _GENERATORS:
-        raise ValueError(f"unknown reference path {name!r}; valid names: {', '.join(names())}")
+        raise PathError(f"unknown reference path {name!r}; valid names: {', '.join(names())}")
     return _GENERATORS[key](**kwargs)
