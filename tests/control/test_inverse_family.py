@@ -221,8 +221,8 @@ def test_a_warm_start_stuck_past_the_tire_peak_falls_back_to_the_tire_law_guess(
     controller = control.make("curvature_feedback_inverse")
     controller.reset(circle(15.0, speed=6.0), SEDAN)
     stuck = inverse.solve(enhanced, controller.model_params, controller.model_state(observation),
-                          [0.0, -5.4, 0.0], u0=warm_start, max_iter=controller.max_iter,
-                          tol=controller.tol, weights=controller.weights, accel_limits=True)
+                          [0.0, -5.4, 0.0], u0=warm_start, max_iter=controller.inverse.max_iter,
+                          tol=controller.inverse.tol, weights=controller.weights, accel_limits=True)
     assert not stuck.converged and stuck.steer == pytest.approx(-SEDAN.steer_max)
     controller._u_previous = warm_start
     result = controller.solve(observation, 0.0, -5.4)

@@ -9,8 +9,9 @@ from hypothesis import strategies as st
 
 from forceinv.control import Observation, make, names
 from forceinv.control.kapania_gerdes import fiala_slip_for_force
-from forceinv.control.steady_state import (INTERNAL_MODELS, internal_model, lateral_accel_table,
-                                           steady_state)
+from forceinv.internal_model import INTERNAL_MODELS
+from forceinv.internal_model import resolve_internal_model as internal_model
+from forceinv.planning.steady_state import lateral_accel_table, steady_state
 from forceinv.params import GRAVITY, load_preset
 from forceinv.paths import Path, circle, ellipse
 from forceinv.plants import ModelPlant
@@ -110,7 +111,8 @@ def test_table_marks_entries_without_a_steady_state():
 
 
 def test_internal_model_resolution_and_errors():
-    assert set(INTERNAL_MODELS) == {"kinematic", "kinematic_friction", "dynamic", "enhanced"}
+    assert set(INTERNAL_MODELS) == {"kinematic", "kinematic_friction", "dynamic", "enhanced",
+                                    "enhanced_calibrated"}
     assert internal_model("dynamic", "thesis_sedan").params == SEDAN  # preset name resolves
     assert internal_model("enhanced", SEDAN).tire == "pacejka"
     assert internal_model("kinematic", SEDAN).tire is None
@@ -120,7 +122,7 @@ def test_internal_model_resolution_and_errors():
         internal_model("dynamic", SEDAN, LINEAR)
     with pytest.raises(ValueError, match="speed"):
         steady_state("enhanced", SEDAN, 0.0, 0.1)
-    with pytest.raises(ValueError, match="unknown internal_model"):
+    with pytest.raises(ValueError, match="unknown internal model"):
         make("map", internal_model="warp")
     with pytest.raises(ValueError, match="sideslip"):
         make("kapania_gerdes", sideslip="sometimes")

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from forceinv.control.steady_state import steady_state
+from forceinv.planning.steady_state import steady_state
 from forceinv.params import GRAVITY, load_preset
 from forceinv.planning import FrontEnd
 from forceinv.planning.budget import curvature_limit

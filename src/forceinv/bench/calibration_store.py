@@ -12,11 +12,16 @@ calibrated enhanced model believe about this car on this plant":
   ``forceinv calibrate --plant mujoco --preset <preset> --out ...``), when
   its fingerprint matches the current preset, MuJoCo model and calibration
   recipe.  Otherwise (a user's own preset, another tire mode, a changed
-  preset) the calibration runs once, with a message on stderr, and the
-  result is cached as TOML under ``$FORCEINV_CACHE`` (default
-  ``$XDG_CACHE_HOME/forceinv`` or ``~/.cache/forceinv``), keyed by the
-  fingerprint; a file lock keeps parallel sweep workers from calibrating the
-  same car twice.  Results are also memoised per process.
+  preset) the calibration comes from the cache, TOML files under
+  ``$FORCEINV_CACHE`` (default ``$XDG_CACHE_HOME/forceinv`` or
+  ``~/.cache/forceinv``) keyed by the fingerprint.  When it is not there
+  either, :func:`calibrated_params` runs the calibration once, with a
+  message on stderr, and caches the result (a file lock keeps parallel sweep
+  workers from calibrating the same car twice); with ``calibrate=False``, as
+  the internal-model resolver (:mod:`forceinv.internal_model`) and so every
+  run asks, it raises a :class:`~forceinv.errors.ParameterError` instead
+  whose message gives the ``forceinv calibrate`` command that writes the
+  missing file.  Results are also memoised per process.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from importlib import resources
 from pathlib import Path
 
 from forceinv import params as parameters
+from forceinv.errors import ParameterError
 from forceinv.params import VehicleParams
 
 CACHE_ENV = "FORCEINV_CACHE"
@@ -45,7 +51,12 @@ def cache_dir() -> Path:
 def shipped_path(preset_name: str, plant: str = "mujoco", tire: str = "contact"):
     """The shipped calibration file for a shipped preset (a Traversable), or None."""
     suffix = "" if tire == "contact" else f"_{tire}"
-    entry = resources.files("forceinv") / "presets" / "calibrated" / f"{preset_name}_{plant}{suffix}.toml"
+    entry = (
+        resources.files("forceinv")
+        / "presets"
+        / "calibrated"
+        / f"{preset_name}_{plant}{suffix}.toml"
+    )
     return entry if entry.is_file() else None
 
 
@@ -110,14 +121,36 @@ class _FileLock:
         return False
 
 
-def calibrated_params(preset: str, plant: str, *, tire: str = "contact",
-                      plant_mu: float | None = None) -> VehicleParams:
+def calibrated_params(preset, plant: str, *, tire: str = "contact",
+                      plant_mu: float | None = None, calibrate: bool = True) -> VehicleParams:
     """Parameters of the ``enhanced_calibrated`` internal model for ``preset`` on ``plant``.
 
-    ``preset`` is a preset name or a TOML file; ``plant`` is ``"model"`` or
-    ``"mujoco"``; ``tire`` and ``plant_mu`` describe the MuJoCo plant the
-    calibration is for (default: contact tires, mu 1.0, as the benchmark's
-    plant).  See the module docstring for where the values come from.
+    See the module docstring for where the values come from.
+
+    Parameters
+    ----------
+    preset : str, pathlib.Path or VehicleParams
+        A preset name, a TOML parameter file or the parameters themselves.
+    plant : {"model", "mujoco"}
+        The plant the calibration is for.
+    tire, plant_mu
+        The MuJoCo plant's tire mode and friction (default: contact tires,
+        mu 1.0, as the benchmark's plant).
+    calibrate : bool
+        Run (and cache) the calibration when neither a shipped nor a cached
+        one matches (default); ``False`` raises instead.
+
+    Returns
+    -------
+    VehicleParams
+
+    Raises
+    ------
+    ParameterError
+        With ``calibrate=False``, when the calibration does not exist yet
+        (the message gives the ``forceinv calibrate`` command).
+    ValueError
+        An unknown plant, tire mode or preset, or a bad ``plant_mu``.
     """
     from forceinv.calibration import pipeline
 
@@ -127,31 +160,53 @@ def calibrated_params(preset: str, plant: str, *, tire: str = "contact",
     base = parameters.resolve(preset)
     if plant == "model":
         return base
-    key = (str(preset), base, tire, plant_mu)
+    key = (base.name if isinstance(preset, VehicleParams) else str(preset), base, tire, plant_mu)
     if key in _MEMO:
         return _MEMO[key]
     expected = pipeline.fingerprint(base, plant, tire, plant_mu, dt)
-    name = str(preset) if str(preset) in parameters.preset_names() else base.name
+    presets = parameters.preset_names()
+    # Parameters given as values find the shipped file by their name; the fingerprint
+    # decides whether it is theirs (a changed copy of a preset silently is not).
+    by_value = isinstance(preset, VehicleParams)
+    shipped_name = base.name if by_value else str(preset)
+    name = shipped_name if shipped_name in presets else base.name
     result = None
-    entry = shipped_path(name, plant, tire) if str(preset) in parameters.preset_names() else None
+    entry = shipped_path(name, plant, tire) if shipped_name in presets else None
     if entry is not None:
         shipped, text = _read(entry.read_text(), f"shipped calibration {entry.name}")
         if pipeline.stored_fingerprint(text) == expected:
             result = shipped
-        else:
+        elif not by_value:
+            action = "recalibrating" if calibrate else "looking for a cached calibration"
             _warn(f"the shipped calibration {entry.name} was made for other preset values, MuJoCo "
-                  "model or calibration recipe; recalibrating (regenerate it with: "
+                  f"model or calibration recipe; {action} (regenerate it with: "
                   f"forceinv calibrate --plant mujoco --preset {name} --out "
                   f"src/forceinv/presets/calibrated/{entry.name})")
     if result is None:
-        result = _cached_or_calibrate(base, name, tire, plant_mu, expected)
+        result = _cached_or_calibrate(base, name, tire, plant_mu, expected, calibrate)
     _MEMO[key] = result
     return result
 
 
+def cache_path(name: str, tire: str, fingerprint: str) -> Path:
+    """Where the cached MuJoCo calibration of ``name`` with ``tire`` and ``fingerprint`` lives."""
+    return cache_dir() / "calibrated" / f"{name}_mujoco_{tire}_{fingerprint}.toml"
+
+
+def _missing(path: Path, name: str, tire: str, plant_mu: float) -> ParameterError:
+    command = f"forceinv calibrate --plant mujoco --preset {name}"
+    if tire != "contact":
+        command += f" --tire {tire}"
+    if plant_mu != 1.0:
+        command += f" --plant-mu {plant_mu:g}"
+    return ParameterError(f"no calibration of preset {name} for MuJoCo (tire={tire}, "
+                          f"mu={plant_mu:g}) yet; make it first (about a minute) with: "
+                          f"{command} --out {path}")
+
+
 def _cached_or_calibrate(base: VehicleParams, name: str, tire: str, plant_mu: float,
-                         expected: str) -> VehicleParams:
-    path = cache_dir() / "calibrated" / f"{name}_mujoco_{tire}_{expected}.toml"
+                         expected: str, calibrate: bool = True) -> VehicleParams:
+    path = cache_path(name, tire, expected)
 
     def cached():
         if path.is_file():
@@ -165,11 +220,15 @@ def _cached_or_calibrate(base: VehicleParams, name: str, tire: str, plant_mu: fl
     found = cached()
     if found is not None:
         return found
+    if not calibrate:
+        raise _missing(path, name, tire, plant_mu)
     lock = _FileLock(path.with_suffix(".lock"))
     try:
         lock.__enter__()
     except OSError as exc:
-        _warn(f"cannot use the calibration cache {path.parent} ({exc}); calibrating without caching")
+        _warn(
+            f"cannot use the calibration cache {path.parent} ({exc}); calibrating without caching"
+        )
         return _calibrate(base, name, tire, plant_mu)[0]
     with lock:
         found = cached()  # another process may have finished while this one waited
@@ -190,4 +249,5 @@ def clear_memo() -> None:
     _MEMO.clear()
 
 
-__all__ = ["calibrated_params", "cache_dir", "shipped_path", "clear_memo", "CACHE_ENV"]
+__all__ = ["calibrated_params", "cache_dir", "cache_path", "shipped_path", "clear_memo",
+           "CACHE_ENV"]

@@ -5,27 +5,38 @@ internal model and assumed mu, reference and speed, default or faithful
 mode, plant and its friction, preset, seed), so a sweep is a list of specs
 and a row of metrics per spec, and a run can be repeated exactly.  Runs
 start at the path origin from rest, as in the thesis protocol (sec. 8.1).
+
+:func:`resolve` looks every name of a spec up once (the preset, the path or
+track file, the internal model with its calibration, the controller, the
+plant) and returns a :class:`ResolvedRun` of concrete objects;
+:func:`execute` resolves a spec and runs it.
 """
 
 from __future__ import annotations
 
 import json
 import math
-
-import numpy as np
 from dataclasses import asdict, dataclass, field
 from pathlib import Path as FilePath
+
+import numpy as np
 
 from forceinv import control, paths
 from forceinv import params as parameters
 from forceinv.bench.metrics import compute_metrics
+from forceinv.control.inverse_base import InverseController
+from forceinv.control.model_based import ModelBasedController
+from forceinv.errors import ForceinvError, OptionError, ParameterError, PathError
+from forceinv.interfaces import Plant
+from forceinv.internal_model import InternalModel, internal_model_names, resolve_internal_model
 from forceinv.params import VehicleParams
 from forceinv.plants import ModelPlant
 from forceinv.sim.rollout import rollout, start_observation
 
 MODES = ("default", "faithful")
 PLANTS = ("model", "mujoco")
-INTERNAL_MODELS = ("kinematic", "kinematic_friction", "dynamic", "enhanced", "enhanced_calibrated")
+INTERNAL_MODELS = internal_model_names()
+"""The internal-model names a spec may give (or a TOML parameter file for the enhanced model)."""
 FIDELITY_LEVELS = ("kinematic", "kinematic_friction", "enhanced", "enhanced_calibrated")
 """The internal-model levels of thesis Table 12 (the fidelity suite's default)."""
 
@@ -47,20 +58,24 @@ class RunSpec:
     options: tuple = field(default_factory=tuple)
 
     def __post_init__(self):
-        if not (isinstance(self.speed, (int, float)) and math.isfinite(self.speed) and self.speed > 0):
-            raise ValueError(f"invalid speed={self.speed!r}: must be a positive number of m/s")
+        if not (
+            isinstance(self.speed, (int, float)) and math.isfinite(self.speed) and self.speed > 0
+        ):
+            raise OptionError(f"invalid speed={self.speed!r}: must be a positive number of m/s")
         if self.mode not in MODES:
-            raise ValueError(f"invalid mode={self.mode!r}: choose {' or '.join(MODES)}")
+            raise OptionError(f"invalid mode={self.mode!r}: choose {' or '.join(MODES)}")
         if self.plant not in PLANTS:
-            raise ValueError(f"invalid plant={self.plant!r}: choose {' or '.join(PLANTS)}")
-        if self.mu_assumed is not None and not (math.isfinite(self.mu_assumed) and self.mu_assumed > 0):
-            raise ValueError(f"invalid mu_assumed={self.mu_assumed!r}: must be > 0")
+            raise OptionError(f"invalid plant={self.plant!r}: choose {' or '.join(PLANTS)}")
+        if self.mu_assumed is not None and not (
+            math.isfinite(self.mu_assumed) and self.mu_assumed > 0
+        ):
+            raise OptionError(f"invalid mu_assumed={self.mu_assumed!r}: must be > 0")
         if self.plant_mu is not None and not (math.isfinite(self.plant_mu) and self.plant_mu > 0):
-            raise ValueError(f"invalid plant_mu={self.plant_mu!r}: must be > 0")
+            raise OptionError(f"invalid plant_mu={self.plant_mu!r}: must be > 0")
         if not (math.isfinite(self.start_speed) and self.start_speed >= 0):
-            raise ValueError(f"invalid start_speed={self.start_speed!r}: must be >= 0")
+            raise OptionError(f"invalid start_speed={self.start_speed!r}: must be >= 0")
         if self.distance is not None and not (math.isfinite(self.distance) and self.distance > 0):
-            raise ValueError(f"invalid distance={self.distance!r}: must be > 0 m")
+            raise OptionError(f"invalid distance={self.distance!r}: must be > 0 m")
 
     def run_id(self) -> str:
         """A stable key identifying the run (used to resume sweeps)."""
@@ -79,7 +94,7 @@ def _generator_call(text: str):
         return text, {}
     name, _, rest = text.partition("(")
     if not rest.endswith(")"):
-        raise ValueError(f"malformed path {text!r}: expected name(key=value, ...)")
+        raise PathError(f"malformed path {text!r}: expected name(key=value, ...)")
     options = {}
     for item in filter(None, (part.strip() for part in rest[:-1].split(","))):
         key, sep, value = item.partition("=")
@@ -88,7 +103,7 @@ def _generator_call(text: str):
         except ValueError:
             sep = ""
         if not sep:
-            raise ValueError(f"malformed path option {item!r} in {text!r}: expected key=number")
+            raise PathError(f"malformed path option {item!r} in {text!r}: expected key=number")
     return name.strip(), options
 
 
@@ -107,47 +122,88 @@ def _build_full_path(name: str, speed: float) -> paths.Path:
         try:
             return paths.make(generator, speed=speed, **options)
         except TypeError as exc:
-            raise ValueError(f"bad option for path {generator!r}: {exc}") from None
+            raise PathError(f"bad option for path {generator!r}: {exc}") from None
     if FilePath(name).suffix.lower() == ".csv" or FilePath(name).exists():
         track = paths.load_path(name)
         if np.ptp(track.v_ref) > 0:  # a race line with its own speed profile: cap it
             return track.with_speed(np.minimum(track.v_ref, speed))
         return track.with_speed(speed)
-    raise ValueError(f"unknown path {name!r}: use one of {', '.join(paths.names())} or a track CSV file")
+    raise PathError(
+        f"unknown path {name!r}: use one of {', '.join(paths.names())} or a track CSV file"
+    )
+
+
+def resolve_vehicle(preset) -> VehicleParams:
+    """The car's parameters from a preset name or a TOML file (ParameterError otherwise)."""
+    try:
+        return parameters.resolve(preset)
+    except ForceinvError:
+        raise
+    except ValueError as exc:
+        raise ParameterError(str(exc)) from None
+
+
+def resolve_internal(spec: RunSpec, vehicle: VehicleParams,
+                     config=None) -> InternalModel | None:
+    """The internal model a spec asks for (``None``: the controller's own default).
+
+    ``spec.internal_model`` is a name of :data:`INTERNAL_MODELS` (with the
+    car's parameters; ``enhanced_calibrated`` calibrated for ``spec.plant``)
+    or a TOML parameter file for the enhanced model; ``spec.mu_assumed``
+    replaces its mu.  ``config``: the enhanced model's configuration from the
+    spec's options.  Raises OptionError for an unknown name, ParameterError
+    for a missing calibration (naming ``forceinv calibrate``).
+    """
+    if spec.internal_model is None and spec.mu_assumed is None:
+        return None
+    model = spec.internal_model or "enhanced"
+    if model in INTERNAL_MODELS:
+        return resolve_internal_model(model, vehicle, config, plant=spec.plant,
+                                      mu=spec.mu_assumed)
+    if FilePath(model).is_file():
+        return resolve_internal_model("enhanced", resolve_vehicle(model), config,
+                                      mu=spec.mu_assumed)
+    raise OptionError(f"unknown internal model {model!r}; choose one of "
+                      f"{', '.join(INTERNAL_MODELS)} or a parameter file")
 
 
 def internal_params(spec: RunSpec, vehicle: VehicleParams) -> VehicleParams:
     """The parameters the controller's internal model believes in."""
-    believed = vehicle
-    if spec.internal_model == "enhanced_calibrated":
-        from forceinv.bench.calibration_store import calibrated_params
-        believed = calibrated_params(spec.preset, spec.plant)
-    if spec.mu_assumed is not None:
-        believed = believed.replace(mu=spec.mu_assumed)
-    return believed
+    internal = resolve_internal(spec, vehicle)
+    return vehicle if internal is None else internal.params
+
+
+def build_controller(spec: RunSpec, vehicle: VehicleParams
+                     ) -> tuple[control.Controller, InternalModel | None]:
+    """The spec's controller with its options and internal model, and that internal model.
+
+    Raises OptionError for an unknown controller or option, or an internal
+    model (or assumed mu) for a controller without one; see
+    :func:`resolve_internal` for the internal model's errors.
+    """
+    options = dict(spec.options)
+    controller = control.make(spec.controller, **options)
+    if spec.internal_model is None and spec.mu_assumed is None:
+        return controller, None
+    if not controller.uses_internal_model:
+        raise OptionError(f"controller {spec.controller!r} has no internal model; "
+                          "leave internal_model and mu_assumed unset for it")
+    internal = resolve_internal(spec, vehicle, options.pop("internal_config", None))
+    options.pop("internal_params", None)
+    if isinstance(controller, (InverseController, ModelBasedController)):
+        options["internal_model"] = internal
+    else:  # MPC and MPPI take names until they resolve through forceinv.internal_model
+        options.update(internal.controller_options())
+    return control.make(spec.controller, **options), internal
 
 
 def make_controller(spec: RunSpec, vehicle: VehicleParams) -> control.Controller:
-    options = dict(spec.options)
-    controller = control.make(spec.controller, **options)
-    if spec.internal_model is not None or spec.mu_assumed is not None:
-        if not controller.uses_internal_model:
-            raise ValueError(f"controller {spec.controller!r} has no internal model; "
-                             "leave internal_model and mu_assumed unset for it")
-        model = spec.internal_model or "enhanced"
-        if model not in INTERNAL_MODELS and not FilePath(model).is_file():
-            raise ValueError(f"unknown internal model {model!r}; choose one of "
-                             f"{', '.join(INTERNAL_MODELS)} or a parameter file")
-        if FilePath(model).is_file():
-            options.update(internal_model="enhanced", internal_params=parameters.load(model))
-        else:
-            name = "enhanced" if model == "enhanced_calibrated" else model
-            options.update(internal_model=name, internal_params=internal_params(spec, vehicle))
-        controller = control.make(spec.controller, **options)
-    return controller
+    """The spec's controller with its options and internal model (see :func:`build_controller`)."""
+    return build_controller(spec, vehicle)[0]
 
 
-def make_plant(spec: RunSpec, vehicle: VehicleParams):
+def make_plant(spec: RunSpec, vehicle: VehicleParams) -> Plant:
+    """The spec's plant (the model plant with its seed, or MuJoCo) with its friction."""
     if spec.plant == "mujoco":
         from forceinv.plants.mujoco import MujocoPlant
         return MujocoPlant(vehicle, mu=1.0 if spec.plant_mu is None else spec.plant_mu)
@@ -155,24 +211,79 @@ def make_plant(spec: RunSpec, vehicle: VehicleParams):
     return ModelPlant(plant_params, seed=spec.seed)
 
 
-def execute(spec: RunSpec):
-    """Run one spec; returns (metrics row, trajectory, prepared reference)."""
+@dataclass(frozen=True, eq=False)
+class ResolvedRun:
+    """A :class:`RunSpec` resolved into the concrete objects its run needs."""
+
+    spec: RunSpec
+    """The spec (its labels and identity)."""
+    vehicle: VehicleParams
+    """The car's parameters (the preset)."""
+    original: paths.Path
+    """The reference as named by the spec (before the front end)."""
+    prepared: object
+    """The front end's :class:`~forceinv.planning.frontend.PreparedReference`."""
+    internal_model: InternalModel | None
+    """The controller's internal model (``None``: the controller's own default)."""
+    controller: control.Controller
+    """The controller, built with its options and internal model."""
+    plant: Plant
+    """The plant, with its friction and seed."""
+
+    def execute(self):
+        """Run it; returns (metrics row, trajectory, prepared reference) as :func:`execute`."""
+        spec, prepared = self.spec, self.prepared
+        initial = start_observation(prepared.tracked, speed=spec.start_speed)
+        trajectory = rollout(self.plant, self.controller, prepared.tracked, self.vehicle,
+                             initial=initial)
+        row = compute_metrics(trajectory, self.original,
+                              minimum_time=prepared.original_minimum_time, labels=spec.labels())
+        step_us = trajectory.step_times * 1e6
+        row.update(
+            {
+                "step_time_us_median": float(np.median(step_us)) if step_us.size else math.nan,
+                "step_time_us_p95": float(np.percentile(step_us, 95)) if step_us.size else math.nan,
+            }
+        )
+        row.update({"plant": spec.plant, "preset": spec.preset, "seed": spec.seed,
+                    "completed": trajectory.completed, "stop_reason": trajectory.stop_reason,
+                    "infeasible": prepared.report.infeasibility_reason()})
+        return row, trajectory, prepared
+
+
+def resolve(spec: RunSpec) -> ResolvedRun:
+    """Look every name of ``spec`` up once and build the objects of its run.
+
+    Parameters
+    ----------
+    spec : RunSpec
+
+    Returns
+    -------
+    ResolvedRun
+
+    Raises
+    ------
+    OptionError
+        An unknown controller, controller option or internal model, or an
+        internal model for a controller without one.
+    ParameterError
+        An unknown preset or bad parameter file, or a missing calibration.
+    PathError
+        An unknown path or a malformed path or track file.
+    """
     from forceinv.planning import FrontEnd
 
-    vehicle = parameters.resolve(spec.preset)
+    vehicle = resolve_vehicle(spec.preset)
     original = build_path(spec.path, spec.speed, spec.distance)
-    front_end = FrontEnd(vehicle, enabled=spec.mode == "default")
-    prepared = front_end.prepare(original, start_speed=spec.start_speed)
-    controller = make_controller(spec, vehicle)
-    plant = make_plant(spec, vehicle)
-    initial = start_observation(prepared.tracked, speed=spec.start_speed)
-    trajectory = rollout(plant, controller, prepared.tracked, vehicle, initial=initial)
-    row = compute_metrics(trajectory, original, minimum_time=prepared.original_minimum_time,
-                          labels=spec.labels())
-    step_us = trajectory.step_times * 1e6
-    row.update({"step_time_us_median": float(np.median(step_us)) if step_us.size else math.nan,
-                "step_time_us_p95": float(np.percentile(step_us, 95)) if step_us.size else math.nan})
-    row.update({"plant": spec.plant, "preset": spec.preset, "seed": spec.seed,
-                "completed": trajectory.completed, "stop_reason": trajectory.stop_reason,
-                "infeasible": prepared.report.infeasibility_reason()})
-    return row, trajectory, prepared
+    prepared = FrontEnd(vehicle, enabled=spec.mode == "default").prepare(
+        original, start_speed=spec.start_speed)
+    controller, internal = build_controller(spec, vehicle)
+    return ResolvedRun(spec=spec, vehicle=vehicle, original=original, prepared=prepared,
+                       internal_model=internal, controller=controller,
+                       plant=make_plant(spec, vehicle))
+
+
+def execute(spec: RunSpec):
+    """Run one spec; returns (metrics row, trajectory, prepared reference)."""
+    return resolve(spec).execute()

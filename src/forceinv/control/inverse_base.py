@@ -1,36 +1,53 @@
 """What every inverse-family controller shares: the internal model, the solve, the fallback.
 
-The internal model is chosen by name (thesis Table 12): ``kinematic`` and
-``kinematic_friction`` (:mod:`forceinv.vehicle.kinematic_body`), ``dynamic``
-(Fiala single track) or ``enhanced`` (the enhanced bicycle), with
-``internal_params`` for what the controller believes about the car (a
-mismatched or calibrated parameter set, an assumed mu).  The solve is
-:func:`forceinv.inverse.solve` (scaled LM by default), warm-started from the
-previous solution (and, when that solve ends on the input box without meeting
-its demand, also from the tire-law guess, keeping the better point), with the drive-force box limited to
-the vehicle's acceleration range.  The yaw channel is left free (weight 0) unless a
+The internal model (thesis Table 12) is resolved by
+:func:`forceinv.internal_model.resolve_internal_model`: a name
+(``kinematic``, ``kinematic_friction``, ``dynamic``, ``enhanced``,
+``enhanced_calibrated``) or an :class:`~forceinv.internal_model.InternalModel`,
+with ``internal_params`` for what the controller believes about the car (a
+mismatched or calibrated parameter set, an assumed mu; a preset name or a TOML
+file work too).  The solve is :func:`forceinv.inverse.solve` (scaled LM by
+default), warm-started from the previous solution (and, when that solve ends
+on the input box without meeting its demand, also from the tire-law guess,
+keeping the better point), with the drive-force box limited to the vehicle's
+acceleration range.  The yaw channel is left free (weight 0) unless a
 controller demands a yaw acceleration of its own: a zero yaw-acceleration
 demand in a transient is not achievable together with the lateral demand
 (three equations, two inputs), so with the thesis weight 0.2 the solve
-trades lateral accuracy for it and reports the step as infeasible.  Below ``MIN_SPEED`` (0.5 m/s) the inverse declines and
-the controller falls back to Stanley (sec. 5.2, 8.1).
+trades lateral accuracy for it and reports the step as infeasible.  Below
+``fallback_speed`` (default :data:`forceinv.inverse.MIN_SPEED`) the inverse
+declines and the controller falls back to Stanley (sec. 5.2, 8.1).
+
+Options come as settings objects (:class:`InverseSettings`,
+:class:`SpeedLoopSettings`, and each controller's own group) or as flat
+keywords converted once by :func:`~forceinv.control.settings.settings_from_options`.
 """
 
 from __future__ import annotations
 
 import math
 from abc import abstractmethod
+from typing import ClassVar
 
 import numpy as np
 
 from forceinv import inverse
 from forceinv.control.base import Command, Controller, Observation, SpeedPI, make
+from forceinv.control.inverse_settings import InverseSettings, SpeedLoopSettings
 from forceinv.control.model_state import ModelStateBuilder
+from forceinv.control.settings import Settings, settings_from_options
 from forceinv.control.tracking import PathTracker
+from forceinv.internal_model import (
+    CONTROLLER_OPTIONS,
+    InternalModelChoice,
+    internal_model_names,
+    resolve_internal_model,
+)
 from forceinv.params import VehicleParams
-from forceinv.vehicle import dynamic, enhanced, kinematic_body
 
-INTERNAL_MODELS = ("kinematic", "kinematic_friction", "dynamic", "enhanced")
+INTERNAL_MODELS = internal_model_names()
+"""Deprecated: the internal-model names (kept for :mod:`forceinv.control.mpc` until it
+resolves through :func:`forceinv.internal_model.resolve_internal_model`)."""
 
 SPEED_INTEGRAL_LIMIT = 0.5
 """The speed integrator of the inverse controllers asks for at most 0.5 m/s^2: enough to
@@ -47,52 +64,64 @@ insist on a speed the tires cannot carry.  Being too fast is always integrated."
 
 
 def internal_model(name: str, params: VehicleParams):
-    """(model module, packed parameters) for an internal-model name."""
-    if name == "kinematic":
-        return kinematic_body, kinematic_body.pack(params, friction_limited=False)
-    if name == "kinematic_friction":
-        return kinematic_body, kinematic_body.pack(params, friction_limited=True)
-    if name == "dynamic":
-        return dynamic, dynamic.pack(params)
-    if name == "enhanced":
-        return enhanced, enhanced.pack(params)
-    raise ValueError(f"unknown internal model {name!r}; choose one of {', '.join(INTERNAL_MODELS)}")
+    """Deprecated: (model module, packed parameters) for an internal-model name.
+
+    Kept for :mod:`forceinv.control.mpc`; use
+    ``resolve_internal_model(name, params)`` and its ``module`` and ``packed``.
+    """
+    resolved = resolve_internal_model(name, params)
+    return resolved.module, resolved.packed
 
 
 class InverseController(Controller):
-    """Base class: subclasses compute a demand and turn the solve into a command."""
+    """Base class: subclasses compute a demand and turn the solve into a command.
+
+    Parameters
+    ----------
+    inverse : InverseSettings, optional
+        The solve (method, iterations, tolerance, channel weights, fallback speed).
+    speed : SpeedLoopSettings, optional
+        The PI speed loop's gains.
+    internal_model : str or InternalModel
+        The internal model's name (default ``"enhanced"``) or a resolved one.
+    internal_params : VehicleParams, str or pathlib.Path, optional
+        What the model believes about the car (default: the parameters given
+        to ``reset``).
+    internal_config : ModelConfig, optional
+        The enhanced model's layers and tire law.
+    **options
+        Flat options: any field of the controller's settings groups
+        (``max_iter=5``), overriding that field of its group.
+
+    Raises
+    ------
+    OptionError
+        An unknown option or internal model, or an invalid value.
+    ParameterError
+        Internal parameters that do not resolve.
+    """
 
     uses_internal_model = True
+    settings_groups: ClassVar[dict[str, Settings]] = {"inverse": InverseSettings(),
+                                                      "speed": SpeedLoopSettings()}
+    """Constructor keyword -> default settings object, for every settings group."""
 
-    def __init__(self, internal_model: str = "enhanced", internal_params: VehicleParams | None = None,
-                 method: str = "lm_scaled", max_iter: int = 10, tol: float = 1e-3,
-                 yaw_weight: float = 0.0, speed_gain: float = 1.0, fallback_speed: float = inverse.MIN_SPEED,
-                 longitudinal_weight: float = 1.0, slip_compensation: bool = True,
-                 speed_integral_gain: float = 0.2):
-        if internal_model not in INTERNAL_MODELS:
-            raise ValueError(f"unknown internal model {internal_model!r}; choose one of "
-                             f"{', '.join(INTERNAL_MODELS)}")
-        if internal_params is not None and not isinstance(internal_params, VehicleParams):
-            raise ValueError("internal_params must be VehicleParams")
-        if speed_gain <= 0 or max_iter < 1 or tol <= 0 or yaw_weight < 0 or not longitudinal_weight > 0:
-            raise ValueError("speed_gain, max_iter, tol and longitudinal_weight must be positive, "
-                             "yaw_weight >= 0")
-        self.internal_model_name = internal_model
-        self.internal_params = internal_params
-        self.method = method
-        self.max_iter = int(max_iter)
-        self.tol = float(tol)
-        self.weights = (float(longitudinal_weight), 1.0, float(yaw_weight))
-        self.speed_gain = float(speed_gain)
-        self.fallback_speed = float(fallback_speed)
-        self.slip_compensation = bool(slip_compensation)
-        self.speed_loop = SpeedPI(kp=self.speed_gain, ki=speed_integral_gain,  # ValueError if < 0
+    def __init__(self, *, internal_model="enhanced", internal_params=None, internal_config=None,
+                 **options):
+        self.internal_choice = InternalModelChoice.from_options(internal_model, internal_params,
+                                                                internal_config)
+        self.internal_model_name = self.internal_choice.name
+        for key, settings in settings_from_options(self.settings_groups, options, self.name,
+                                                   CONTROLLER_OPTIONS).items():
+            setattr(self, key, settings)
+        self.weights = self.inverse.weights
+        self.speed_loop = SpeedPI(kp=self.speed.speed_gain, ki=self.speed.speed_integral_gain,
                                   integral_limit=SPEED_INTEGRAL_LIMIT)
 
     def reset(self, path, params) -> None:
         super().reset(path, params)
-        believed = self.internal_params or params
-        self.model, self.model_params = internal_model(self.internal_model_name, believed)
+        self.internal = self.internal_choice.resolve(params)
+        self.model, self.model_params = self.internal.module, self.internal.packed
         self.cg = PathTracker(path, params, "cg")
         self.fallback = make("stanley")
         self._in_fallback = False
@@ -108,15 +137,17 @@ class InverseController(Controller):
     def longitudinal_demand(self, observation: Observation, v_ref: float,
                             accel_ref: float | None = None) -> float:
         """Along-path acceleration demand: the profile's acceleration plus PI speed
-        tracking (``speed_gain``, ``speed_integral_gain``; the integrator asks for
+        tracking (:class:`SpeedLoopSettings`; the integrator asks for
         at most ``SPEED_INTEGRAL_LIMIT`` and winds up only as described at
         ``INTEGRATOR_HOLD_USAGE``/``INTEGRAL_BAND``), inside the acceleration
         range (speed = |v| with slip compensation, v_x as in the thesis
         without).  The integral removes the steady speed error a longitudinal
         model mismatch leaves (rolling and scrub resistance the internal model
         does not know)."""
-        feedforward = self.cg.state.accel_ref if accel_ref is None and self.cg.state else (accel_ref or 0.0)
-        speed = observation.speed if self.slip_compensation else observation.v_x
+        feedforward = (
+            self.cg.state.accel_ref if accel_ref is None and self.cg.state else (accel_ref or 0.0)
+        )
+        speed = observation.speed if self.inverse.slip_compensation else observation.v_x
         # The integrator never winds towards more speed while the last solve could not meet
         # its demand, had the tires at their limit, or the car is far below the reference
         # (more speed cannot be afforded there, and a wound-up integrator would push the car
@@ -132,15 +163,16 @@ class InverseController(Controller):
 
         The path asks for a tangential acceleration a_t (speed loop) and a
         normal one a_n = |v|^2 kappa, both relative to the direction of travel.
-        With ``slip_compensation`` (default) they are rotated into the body
-        frame by the body slip angle beta: a_x = a_t cos(beta) - a_n sin(beta),
-        a_y = a_t sin(beta) + a_n cos(beta).  Without it (the thesis' form)
-        a_x = a_t and a_y = v_x^2 kappa: at the sideslip of hard cornering
-        (beta ~ 7 deg at 0.8 g) a_n sin(beta) ~ 0.8 m/s^2 of the lateral demand
-        then reads as forward acceleration and the car speeds up in the corner.
+        With ``slip_compensation`` (:class:`InverseSettings`, default) they
+        are rotated into the body frame by the body slip angle beta:
+        a_x = a_t cos(beta) - a_n sin(beta), a_y = a_t sin(beta) + a_n cos(beta).
+        Without it (the thesis' form) a_x = a_t and a_y = v_x^2 kappa: at the
+        sideslip of hard cornering the share a_n sin(beta) of the lateral
+        demand then reads as forward acceleration and the car speeds up in
+        the corner.
         """
         tangential = self.longitudinal_demand(observation, v_ref, accel_ref)
-        if not self.slip_compensation:
+        if not self.inverse.slip_compensation:
             return tangential, observation.v_x ** 2 * curvature
         normal = observation.speed ** 2 * curvature
         beta = observation.slip_angle
@@ -149,19 +181,24 @@ class InverseController(Controller):
 
     def solve(self, observation: Observation, a_x: float, a_y: float, yaw_accel: float = 0.0,
               weights=None):
+        """Solve the internal model for the inputs giving (a_x, a_y, yaw_accel), warm-started.
+
+        The one place the family calls the inverse solver.
+        """
         state = self.model_state(observation)
         target = [a_x, a_y, yaw_accel]
         weights = weights or self.weights
+        method, max_iter, tol = self.inverse.method, self.inverse.max_iter, self.inverse.tol
         result = inverse.solve(self.model, self.model_params, state, target,
-                               method=self.method, u0=self._u_previous, max_iter=self.max_iter,
-                               tol=self.tol, weights=weights, accel_limits=True)
+                               method=method, u0=self._u_previous, max_iter=max_iter,
+                               tol=tol, weights=weights, accel_limits=True)
         if self._u_previous is not None and result.reason == "unreachable":
             # A warm start left past the front tire's peak (e.g. at full lock after a
             # curvature flip) can hold LM in a local minimum on the input box for good:
             # try the tire-law guess too and keep the better point.  Only then: the
             # weighted three-channel solves rarely converge and must not pay twice.
             cold = inverse.solve(self.model, self.model_params, state, target,
-                                 method=self.method, max_iter=self.max_iter, tol=self.tol,
+                                 method=method, max_iter=max_iter, tol=tol,
                                  weights=weights, accel_limits=True)
             if cold.residual_norm < result.residual_norm:
                 result = cold
@@ -171,13 +208,14 @@ class InverseController(Controller):
 
     @staticmethod
     def solver_info(result) -> dict:
+        """The solve's diagnostics for ``info``."""
         return {"feasible": float(result.feasible), "iterations": float(result.iterations),
                 "residual_norm": result.residual_norm, "reason": result.reason,
                 "friction_usage": result.friction_usage, "inverse_steer": result.steer,
                 "inverse_force": result.drive_force}
 
     def _step(self, observation: Observation):
-        if observation.v_x < self.fallback_speed:
+        if observation.v_x < self.inverse.fallback_speed:
             if not self._in_fallback:  # (re)start Stanley from a global projection
                 self.fallback.reset(self.path, self.params)
                 self._in_fallback = True

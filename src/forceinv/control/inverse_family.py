@@ -14,7 +14,11 @@
 * ``full_state_lm_inverse``: targets the next-step body velocities of the
   reference with yaw-rate anticipation, eq. (84)/(96).
 
-All compute the drive force jointly with the steer in the same solve.
+All compute the drive force jointly with the steer in the same solve.  Their
+options are settings objects (:mod:`forceinv.control.inverse_settings`):
+every controller takes ``inverse=InverseSettings(...)`` and
+``speed=SpeedLoopSettings(...)``, and its own group (``lookahead=``,
+``prediction=``, ``feedback=``); flat keywords (``kp_heading=0.9``) keep working.
 """
 
 from __future__ import annotations
@@ -23,8 +27,16 @@ import math
 
 import numpy as np
 
-from forceinv.control.base import Command, check_number, register
+from forceinv.control.base import Command, register
 from forceinv.control.inverse_base import InverseController
+from forceinv.control.inverse_settings import (
+    CurvatureFeedbackSettings,
+    FullStateSettings,
+    InverseSettings,
+    LookaheadSettings,
+    PredictionSettings,
+    SpeedLoopSettings,
+)
 from forceinv.control.tracking import PathTracker, lateral_offset, wrap_angle
 from forceinv.vehicle import integrators
 
@@ -46,23 +58,22 @@ class BodyAccelInverse(InverseController):
 class LookaheadInverse(InverseController):
     """Body-acceleration inverse + lookahead steer correction, eq. (87)-(90)."""
 
-    def __init__(self, t_look: float = 1.0, k_la: float = 1.0, lookahead_min: float = 0.5,
-                 debias: bool = True, reference: str = "course", **kw):
-        super().__init__(**kw)
-        if t_look <= 0 or k_la < 0 or lookahead_min <= 0:
-            raise ValueError("t_look and lookahead_min must be > 0, k_la >= 0")
-        if reference not in ("course", "front_axle"):
-            raise ValueError(f"invalid reference={reference!r}: 'course' or 'front_axle'")
-        self.t_look, self.k_la, self.lookahead_min = t_look, k_la, lookahead_min
-        self.debias, self.reference = debias, reference
+    settings_groups = {**InverseController.settings_groups, "lookahead": LookaheadSettings()}
+
+    def __init__(self, *, inverse: InverseSettings | None = None,
+                 speed: SpeedLoopSettings | None = None,
+                 lookahead: LookaheadSettings | None = None, **options):
+        """See :class:`~forceinv.control.inverse_base.InverseController`; ``lookahead``:
+        :class:`LookaheadSettings` (T_look, K_la, L_d,min, debias, reference)."""
+        super().__init__(inverse=inverse, speed=speed, lookahead=lookahead, **options)
 
     def _raw_correction(self, point, x, y, heading, distance):
-        if self.reference == "front_axle":  # thesis eq. (89): the front axle and the yaw
+        if self.lookahead.reference == "front_axle":  # thesis eq. (89): the front axle and the yaw
             x = x + self.params.cg_to_front * math.cos(heading)
             y = y + self.params.cg_to_front * math.sin(heading)
         heading_term = wrap_angle(point.heading - heading)
         offset = lateral_offset(point, x, y)  # + = left of the tangent at the lookahead point
-        return heading_term + math.atan(-self.k_la * offset / distance)
+        return heading_term + math.atan(-self.lookahead.k_la * offset / distance)
 
     def correction(self, x, y, yaw, v_x, v_y=0.0):
         """psi_corr = theta_e^(j) + atan(K_la e^(j) / L_d) at the lookahead point, eq. (88)-(90).
@@ -77,13 +88,14 @@ class LookaheadInverse(InverseController):
         gravity and its direction of travel yaw + beta, which are on the path
         in steady cornering; ``"front_axle"`` is the thesis' front axle and yaw.
         """
-        distance = max(self.lookahead_min, v_x * self.t_look)
+        settings = self.lookahead
+        distance = max(settings.lookahead_min, v_x * settings.t_look)
         point = self.cg.ahead(distance)
         heading = yaw
-        if self.reference == "course" and math.hypot(v_x, v_y) > 1e-6:
+        if settings.reference == "course" and math.hypot(v_x, v_y) > 1e-6:
             heading = yaw + math.atan2(v_y, v_x)  # direction of travel of the CG
         correction = self._raw_correction(point, x, y, heading, distance)
-        if self.debias:
+        if settings.debias:
             foot = self.cg.ahead(0.0)
             correction -= self._raw_correction(point, float(foot.x), float(foot.y),
                                                float(foot.heading), distance)
@@ -107,18 +119,22 @@ class LookaheadInverse(InverseController):
 class PredictiveLookaheadInverse(LookaheadInverse):
     """Lookahead correction from the state predicted one step ahead (sec. 6.2)."""
 
-    def __init__(self, dt: float = 0.004, **kw):
-        super().__init__(**kw)
-        if dt <= 0:
-            raise ValueError(f"invalid dt={dt!r}: must be > 0")
-        self.dt = dt
+    settings_groups = {**LookaheadInverse.settings_groups, "prediction": PredictionSettings()}
+
+    def __init__(self, *, inverse: InverseSettings | None = None,
+                 speed: SpeedLoopSettings | None = None,
+                 lookahead: LookaheadSettings | None = None,
+                 prediction: PredictionSettings | None = None, **options):
+        """As :class:`LookaheadInverse`; ``prediction``: :class:`PredictionSettings` (dt)."""
+        super().__init__(inverse=inverse, speed=speed, lookahead=lookahead,
+                         prediction=prediction, **options)
 
     def inverse_step(self, observation):
         state, a_x, a_y, result = self.feedforward(observation)
         model_state = self.model_state(observation)
         command = np.array([result.drive_force, result.steer])
         predicted = integrators.rk4_step(self.model.derivatives_packed, model_state, command,
-                                         self.model_params, self.dt)
+                                         self.model_params, self.prediction.dt)
         correction, distance = self.correction(predicted[0], predicted[1], predicted[2],
                                                max(predicted[3], 0.0), predicted[4])
         info = self.solver_info(result)
@@ -146,15 +162,14 @@ class CurvatureFeedbackInverse(InverseController):
     (schedule_speed / v_x)^2.  A curvature correction asks for v^2 kappa of
     lateral acceleration, so fixed curvature gains make the loop's natural
     frequency grow with v (about v sqrt(K_p,e)): fine at the thesis' 4-8.5 m/s,
-    30 rad/s on a 40 m/s straight, far beyond the car's yaw bandwidth, and the
-    car fishtails.  The scaling keeps the lateral-acceleration authority of
+    beyond the car's yaw bandwidth on a fast straight, where the car
+    fishtails.  The scaling keeps the lateral-acceleration authority of
     the correction at its 10 m/s value; below that the thesis gains act as
     written.
 
     At high speed the lateral-acceleration inverse alone (yaw channel free)
     excites the yaw mode: near the front tire's flat peak small changes of
-    v_y swing the solved steer, and on Monza's 35-40 m/s curves the car
-    fishtails.  Above ``schedule_speed`` the solve therefore also asks for the
+    v_y swing the solved steer, and on fast curves the car fishtails.  Above ``schedule_speed`` the solve therefore also asks for the
     yaw acceleration (v kappa - r) / ``yaw_time`` that pulls the yaw rate
     towards the path's, with a weight rising from 0 to ``yaw_damping`` at twice
     that speed (the solve becomes the thesis' weighted three-channel form, so
@@ -168,41 +183,52 @@ class CurvatureFeedbackInverse(InverseController):
     the direction of travel (yaw + beta), which is zero in steady tracking.
     """
 
-    def __init__(self, kp_heading: float = 0.8, kd_heading: float = 0.10, kp_lateral: float = 0.6,
-                 kd_lateral: float = 0.15, v_mid: float = 0.7, k_sigma: float = 0.25,
-                 alpha: float = 0.85, error_point: str = "cg", heading_reference: str = "course",
-                 preview_time: float | None = None, schedule_speed: float = 10.0,
-                 yaw_time: float = 0.2, yaw_damping: float = 1.0, **kw):
-        super().__init__(**kw)
-        self.yaw_time = check_number("yaw_time", yaw_time, 0.0, strict=True)
-        self.yaw_damping = check_number("yaw_damping", yaw_damping)
-        if not schedule_speed > 0:  # inf: the thesis' fixed gains and no yaw damping at any speed
-            raise ValueError(f"invalid schedule_speed={schedule_speed!r}: must be > 0 m/s (inf: off)")
-        self.schedule_speed = float(schedule_speed)
-        if not 0.0 <= alpha < 1.0 or k_sigma <= 0:
-            raise ValueError("alpha must lie in [0, 1) and k_sigma be > 0")
-        if heading_reference not in ("course", "yaw"):
-            raise ValueError(f"invalid heading_reference={heading_reference!r}: 'course' or 'yaw'")
-        self.gains = (kp_heading, kd_heading, kp_lateral, kd_lateral)
-        self.v_mid, self.k_sigma, self.alpha = v_mid, k_sigma, alpha
-        self.error_point, self.heading_reference = error_point, heading_reference
-        self.preview_option = None if preview_time is None else check_number("preview_time", preview_time)
-        self.preview_time = 0.0 if preview_time is None else self.preview_option
+    settings_groups = {**InverseController.settings_groups, "feedback": CurvatureFeedbackSettings()}
+
+    def __init__(self, *, inverse: InverseSettings | None = None,
+                 speed: SpeedLoopSettings | None = None,
+                 feedback: CurvatureFeedbackSettings | None = None, **options):
+        """Curvature-feedback inverse.
+
+        Parameters
+        ----------
+        inverse : InverseSettings, optional
+            The solve.
+        speed : SpeedLoopSettings, optional
+            The PI speed loop.
+        feedback : CurvatureFeedbackSettings, optional
+            The PD gains, gate, filter, error point, preview and speed schedule.
+        **options
+            ``internal_model``, ``internal_params``, ``internal_config`` (see
+            :class:`~forceinv.control.inverse_base.InverseController`) and flat
+            options: any field of the three groups.
+
+        Raises
+        ------
+        OptionError
+            An unknown option or an invalid value.
+        """
+        super().__init__(inverse=inverse, speed=speed, feedback=feedback, **options)
+        self.preview_time = (
+            0.0 if self.feedback.preview_time is None else self.feedback.preview_time
+        )
 
     def yaw_weight_at(self, v_x: float) -> float:
         """Weight of the yaw-damping channel: 0 up to ``schedule_speed``, rising linearly to
         ``yaw_damping`` at twice that speed (in steps of 0.1, so the solver's option cache
         stays small)."""
-        if v_x <= self.schedule_speed or self.yaw_damping <= 0.0:
+        schedule_speed, yaw_damping = self.feedback.schedule_speed, self.feedback.yaw_damping
+        if v_x <= schedule_speed or yaw_damping <= 0.0:
             return 0.0
-        share = (v_x - self.schedule_speed) / self.schedule_speed
-        return round(min(share, 1.0) * self.yaw_damping, 1)
+        share = (v_x - schedule_speed) / schedule_speed
+        return round(min(share, 1.0) * yaw_damping, 1)
 
     def reset(self, path, params):
         super().reset(path, params)
-        if self.preview_option is None:
+        if self.feedback.preview_time is None:
             self.preview_time = PREVIEW_LAGS * params.steer_lag
-        self.front = self.cg if self.error_point == "cg" else PathTracker(path, params, self.error_point)
+        error_point = self.feedback.error_point
+        self.front = self.cg if error_point == "cg" else PathTracker(path, params, error_point)
         self._filtered = 0.0
         self._previous: tuple[float, float, float] | None = None
 
@@ -216,7 +242,8 @@ class CurvatureFeedbackInverse(InverseController):
         yaw_accel, weights = 0.0, None
         yaw_weight = self.yaw_weight_at(observation.v_x)
         if yaw_weight > 0.0:  # pull the yaw rate towards the path's: damps the yaw mode
-            yaw_accel = (observation.speed * curvature - observation.yaw_rate) / self.yaw_time
+            yaw_accel = ((observation.speed * curvature - observation.yaw_rate)
+                         / self.feedback.yaw_time)
             weights = (self.weights[0], self.weights[1], yaw_weight)
         result = self.solve(observation, a_x, a_y, yaw_accel, weights=weights)
         wheelbase = self.params.wheelbase
@@ -224,7 +251,8 @@ class CurvatureFeedbackInverse(InverseController):
         # theta_e = path heading - car heading; with "course" the car's heading is its
         # direction of travel yaw + beta, so steady cornering with sideslip is no error.
         heading_error = -front.heading_error
-        if self.heading_reference == "course":
+        settings = self.feedback
+        if settings.heading_reference == "course":
             heading_error -= observation.slip_angle
         lateral_error = -front.cross_track_error  # + when the car is right of the path (steer left)
         heading_rate = lateral_rate = 0.0
@@ -233,12 +261,13 @@ class CurvatureFeedbackInverse(InverseController):
             heading_rate = (heading_error - self._previous[1]) / dt
             lateral_rate = (lateral_error - self._previous[2]) / dt
         self._previous = (observation.time, heading_error, lateral_error)
-        kp_h, kd_h, kp_e, kd_e = self.gains
-        raw = kp_h * heading_error + kd_h * heading_rate + kp_e * lateral_error + kd_e * lateral_rate
-        if observation.v_x > self.schedule_speed:  # constant lateral-acceleration authority
-            raw *= (self.schedule_speed / observation.v_x) ** 2
-        gate = 1.0 / (1.0 + math.exp(-(observation.v_x - self.v_mid) / self.k_sigma))
-        self._filtered = self.alpha * self._filtered + (1.0 - self.alpha) * gate * raw
+        raw = (settings.kp_heading * heading_error + settings.kd_heading * heading_rate
+               + settings.kp_lateral * lateral_error + settings.kd_lateral * lateral_rate)
+        if observation.v_x > settings.schedule_speed:  # constant lateral-acceleration authority
+            raw *= (settings.schedule_speed / observation.v_x) ** 2
+        gate = 1.0 / (1.0 + math.exp(-(observation.v_x - settings.v_mid) / settings.k_sigma))
+        alpha = settings.alpha
+        self._filtered = alpha * self._filtered + (1.0 - alpha) * gate * raw
         steer = math.atan(wheelbase * (curvature_ff + self._filtered))
         info = self.solver_info(result)
         info.update(cte=front.cross_track_error, curvature_ff=curvature_ff,
@@ -250,21 +279,27 @@ class CurvatureFeedbackInverse(InverseController):
 class FullStateLMInverse(InverseController):
     """Next-step body-velocity targets with yaw-rate anticipation, eq. (84)/(96)."""
 
-    def __init__(self, dt: float = 0.004, yaw_time_constant: float = 0.1, yaw_weight: float = 0.2,
-                 **kw):
-        super().__init__(yaw_weight=yaw_weight, **kw)
-        if dt <= 0 or yaw_time_constant <= 0:
-            raise ValueError("dt and yaw_time_constant must be > 0")
-        self.dt, self.yaw_time_constant = dt, yaw_time_constant
+    settings_groups = {"inverse": InverseSettings(yaw_weight=0.2), "speed": SpeedLoopSettings(),
+                       "targets": FullStateSettings()}
+    """The thesis' three-channel solve: the yaw channel weighs 0.2 by default."""
+
+    def __init__(self, *, inverse: InverseSettings | None = None,
+                 speed: SpeedLoopSettings | None = None,
+                 targets: FullStateSettings | None = None, **options):
+        """See :class:`~forceinv.control.inverse_base.InverseController`; ``targets``:
+        :class:`FullStateSettings` (dt, yaw_time_constant)."""
+        super().__init__(inverse=inverse, speed=speed, targets=targets, **options)
 
     def inverse_step(self, observation):
         state = self.cg.update(observation)
         v_ref = state.v_ref
-        ahead = self.cg.ahead(max(observation.v_x, 0.0) * self.dt)
+        dt = self.targets.dt
+        ahead = self.cg.ahead(max(observation.v_x, 0.0) * dt)
         yaw_rate_ref = v_ref * state.curvature
         yaw_rate_next = float(ahead.v_ref) * float(ahead.curvature)
-        anticipation = (yaw_rate_next - yaw_rate_ref) / self.dt           # eq. (96)
-        yaw_accel = anticipation + (yaw_rate_ref - observation.yaw_rate) / self.yaw_time_constant
+        anticipation = (yaw_rate_next - yaw_rate_ref) / dt           # eq. (96)
+        yaw_accel = anticipation + ((yaw_rate_ref - observation.yaw_rate)
+                                    / self.targets.yaw_time_constant)
         a_y = observation.v_x * yaw_rate_ref
         a_x = self.longitudinal_demand(observation, v_ref)
         result = self.solve(observation, a_x, a_y, yaw_accel)

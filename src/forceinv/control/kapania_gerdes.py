@@ -64,9 +64,11 @@ controller is a separate feedforward-feedback on the speed profile).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
-from forceinv.control.base import check_number, register
-from forceinv.control.steady_state import ModelBasedController
+from forceinv.control.base import register
+from forceinv.control.model_based import ModelBasedController, SpeedPISettings
+from forceinv.control.settings import Settings, choice, flag, number
 
 PAPER_WHEELBASE = 2.46
 """Wheelbase [m] of the paper's test car, the reference for the default gains."""
@@ -79,7 +81,9 @@ MAX_LINEAR_SLIP = 0.5
 SIDESLIP_MODES = ("steady_state", "measured", "none")
 
 
-def fiala_slip_for_force(force: float, stiffness: float, load: float, mu: float) -> tuple[float, bool]:
+def fiala_slip_for_force(
+    force: float, stiffness: float, load: float, mu: float
+) -> tuple[float, bool]:
     """Slip angle of the Fiala tire (stick branch) giving lateral ``force``: (alpha, saturated).
 
     Closed-form inverse of F = P (1 - (1 - C tan(alpha) / (3 P))^3), P = mu F_z
@@ -98,7 +102,8 @@ def fiala_slip_for_force(force: float, stiffness: float, load: float, mu: float)
 
 def linear_slip_for_force(force: float, stiffness: float, load: float, mu: float,
                           friction_limited: bool) -> tuple[float, bool]:
-    """alpha = F / C (|alpha| <= MAX_LINEAR_SLIP); with ``friction_limited`` |F| is capped at mu F_z first."""
+    """alpha = F / C (|alpha| <= MAX_LINEAR_SLIP); with ``friction_limited`` |F| is capped at
+    mu F_z first."""
     saturated = False
     if friction_limited:
         peak = mu * max(load, 0.0)
@@ -110,43 +115,67 @@ def linear_slip_for_force(force: float, stiffness: float, load: float, mu: float
     return slip, saturated
 
 
+@dataclass(frozen=True)
+class KapaniaGerdesSettings(Settings):
+    """The feedforward and lookahead feedback of Kapania & Gerdes (``None``: the paper's
+    gains scaled by the wheelbase, see the module docstring)."""
+
+    k_p: float | None = number(None, optional=True)
+    """Lookahead feedback gain k_p [rad/m]."""
+    lookahead: float | None = number(None, optional=True)
+    """Lookahead distance x_LA [m]."""
+    sideslip: str = choice("steady_state", SIDESLIP_MODES)
+    """The sideslip in the lookahead error: beta_ss (the paper), measured, or none."""
+    feedforward: bool = flag(True)
+    """Add the steady-state feedforward (False: the pure lookahead feedback)."""
+
+
 @register("kapania_gerdes")
 class KapaniaGerdes(ModelBasedController):
-    """Kapania & Gerdes (VSD 2015): Fiala steady-state feedforward + lookahead feedback with beta_ss.
+    """Kapania & Gerdes (VSD 2015): Fiala steady-state feedforward + lookahead feedback with
+    beta_ss.
 
     ``steer = alpha_f + atan(L kappa - tan(alpha_r)) - k_p (e + x_LA (delta_psi + beta_ss))``;
     see the module docstring for the equations, signs and defaults.
-    Options: ``k_p`` [rad/m] and ``lookahead`` x_LA [m] (defaults scaled
-    from the paper's gains by the wheelbase), ``sideslip``
-    (``"steady_state"`` | ``"measured"`` | ``"none"``), ``feedforward``
-    (default True; False leaves the pure lookahead feedback), plus
-    ``internal_model`` (default ``"enhanced"``), ``internal_params``,
-    ``internal_config``, ``speed_kp``, ``speed_ki``.
+
+    Parameters
+    ----------
+    steering : KapaniaGerdesSettings, optional
+        ``k_p``, ``lookahead`` x_LA, ``sideslip`` and ``feedforward``.
+    speed : SpeedPISettings, optional
+        The speed loop's gains ``speed_kp``, ``speed_ki``.
+    **options
+        ``internal_model`` (default ``"enhanced"``), ``internal_params``,
+        ``internal_config`` (see
+        :class:`~forceinv.control.model_based.ModelBasedController`) and flat
+        options: any field of the two groups.
+
+    Raises
+    ------
+    OptionError
+        An unknown option or internal model, or an invalid value.
     """
 
-    def __init__(self, k_p: float | None = None, lookahead: float | None = None,
-                 sideslip: str = "steady_state", feedforward: bool = True,
-                 internal_model: str = "enhanced", internal_params=None, internal_config=None,
-                 speed_kp: float = 1.0, speed_ki: float = 0.2):
-        super().__init__(internal_model, internal_params, internal_config, speed_kp, speed_ki)
-        self.k_p = None if k_p is None else check_number("k_p", k_p)
-        self.lookahead = None if lookahead is None else check_number("lookahead", lookahead)
-        if sideslip not in SIDESLIP_MODES:
-            raise ValueError(f"invalid sideslip={sideslip!r}: choose one of {', '.join(SIDESLIP_MODES)}")
-        self.sideslip = sideslip
-        self.feedforward = bool(feedforward)
+    settings_groups = {"steering": KapaniaGerdesSettings(), "speed": SpeedPISettings()}
+
+    def __init__(self, *, steering: KapaniaGerdesSettings | None = None,
+                 speed: SpeedPISettings | None = None, **options):
+        super().__init__(steering=steering, speed=speed, **options)
 
     def reset_internal(self) -> None:
         L = self.params.wheelbase
-        self.gain = PAPER_GAIN * PAPER_WHEELBASE / L if self.k_p is None else self.k_p
-        self.lookahead_distance = PAPER_LOOKAHEAD * L / PAPER_WHEELBASE if self.lookahead is None else self.lookahead
+        settings = self.steering
+        self.gain = PAPER_GAIN * PAPER_WHEELBASE / L if settings.k_p is None else settings.k_p
+        self.lookahead_distance = (PAPER_LOOKAHEAD * L / PAPER_WHEELBASE
+                                   if settings.lookahead is None else settings.lookahead)
         internal = self.internal.params
         self._tire = self.internal.tire  # None, "linear", "fiala", "pacejka", "dugoff"
         self._load_front = internal.static_load_front
         self._load_rear = internal.static_load_rear
 
     def axle_slip(self, force: float, stiffness: float, load: float) -> tuple[float, bool]:
-        """The internal model's slip angle for an axle force: Fiala inverse, or linear without tires."""
+        """The internal model's slip angle for an axle force: Fiala inverse, or linear without
+        tires."""
         mu = self.internal.params.mu
         if self._tire is None:
             return linear_slip_for_force(force, stiffness, load, mu, self.internal.friction_limited)
@@ -155,36 +184,56 @@ class KapaniaGerdes(ModelBasedController):
         return fiala_slip_for_force(force, stiffness, load, mu)
 
     def feedforward_terms(self, curvature: float, speed: float) -> dict:
-        """delta_FFW, the axle forces and slips and beta_ss for curvature ``curvature`` at ``speed``."""
+        """delta_FFW, the axle forces and slips and beta_ss for curvature ``curvature`` at
+        ``speed``."""
         internal = self.internal.params
         m, a, b, L = internal.mass, internal.cg_to_front, internal.cg_to_rear, internal.wheelbase
         lateral = speed * speed * curvature
         force_front = m * b / L * lateral
         force_rear = m * a / L * lateral
-        slip_front, front_saturated = self.axle_slip(force_front, internal.tire.cornering_stiffness_front,
-                                                     self._load_front)
-        slip_rear, rear_saturated = self.axle_slip(force_rear, internal.tire.cornering_stiffness_rear,
-                                                   self._load_rear)
+        slip_front, front_saturated = self.axle_slip(
+            force_front, internal.tire.cornering_stiffness_front, self._load_front
+        )
+        slip_rear, rear_saturated = self.axle_slip(
+            force_rear, internal.tire.cornering_stiffness_rear, self._load_rear
+        )
         tan_rear = math.tan(slip_rear)
         steer = slip_front + math.atan(L * curvature - tan_rear)
         beta_ss = math.atan(b * curvature - tan_rear)
-        return {"steer_ff": steer, "beta_ss": beta_ss, "force_front": force_front, "force_rear": force_rear,
-                "slip_front": slip_front, "slip_rear": slip_rear, "front_saturated": front_saturated,
-                "rear_saturated": rear_saturated}
+        return {
+            "steer_ff": steer,
+            "beta_ss": beta_ss,
+            "force_front": force_front,
+            "force_rear": force_rear,
+            "slip_front": slip_front,
+            "slip_rear": slip_rear,
+            "front_saturated": front_saturated,
+            "rear_saturated": rear_saturated,
+        }
 
     def steer_command(self, observation, state):
         speed = observation.speed
         terms = self.feedforward_terms(state.curvature, speed)
-        steer_ff = terms["steer_ff"] if self.feedforward else 0.0
-        if self.sideslip == "steady_state":
+        steer_ff = terms["steer_ff"] if self.steering.feedforward else 0.0
+        sideslip = self.steering.sideslip
+        if sideslip == "steady_state":
             beta = terms["beta_ss"]
-        elif self.sideslip == "measured":
+        elif sideslip == "measured":
             beta = observation.slip_angle
         else:
             beta = 0.0
-        lookahead_error = state.cross_track_error + self.lookahead_distance * (state.heading_error + beta)
+        lookahead_error = state.cross_track_error + self.lookahead_distance * (
+            state.heading_error + beta
+        )
         steer_fb = -self.gain * lookahead_error
-        terms.update(steer_ff=steer_ff, steer_fb=steer_fb, lookahead_error=lookahead_error,
-                     beta_feedback=beta, kappa_ref=state.curvature, k_p=self.gain,
-                     lookahead_distance=self.lookahead_distance, steer_unclipped=steer_ff + steer_fb)
+        terms.update(
+            steer_ff=steer_ff,
+            steer_fb=steer_fb,
+            lookahead_error=lookahead_error,
+            beta_feedback=beta,
+            kappa_ref=state.curvature,
+            k_p=self.gain,
+            lookahead_distance=self.lookahead_distance,
+            steer_unclipped=steer_ff + steer_fb,
+        )
         return steer_ff + steer_fb, terms

@@ -21,7 +21,7 @@ that breaks pure pursuit at speed is in the inverse:
    quantity the table holds, is ``a_y = a_lat cos(beta) = kappa_L1 v_x^2 /
    cos(beta)`` with ``kappa_L1 = 2 sin(eta) / c``.
 3. **Steer**: invert the steady-state table a_y(v_x, delta) of the INTERNAL
-   MODEL (:func:`forceinv.control.steady_state.lateral_accel_table`, built at
+   MODEL (:func:`forceinv.planning.steady_state.lateral_accel_table`, built at
    ``reset`` over ``[max(1 m/s, 2 v_switch), table_speed_max]`` in 0.5 m/s
    steps (1 m/s above 10 m/s) x 41 steers in ``[0, steer_max]``, and cached), interpolated
    bilinearly in speed and a_y; a demand above the table's peak a_y at that
@@ -31,18 +31,16 @@ that breaks pure pursuit at speed is in the inverse:
 
 **Direction of travel** (option ``direction``), the one thing the paper
 leaves to the implementation.  At the CG the heading and the velocity
-differ by the body slip angle beta (-2 to +5 degrees on the thesis sedan
-between 18 and 5 m/s):
+differ by the body slip angle beta (a few degrees, its sign changing with
+speed):
 
 * ``"heading"``: eta from the heading.  In steady cornering the car then
   sees a lookahead point rotated by -beta, asks for the wrong a_y and
-  settles off the path (0.17 m on the sedan's 15 m circle at 5 m/s, 0.68 m
-  on a 100 m circle at 25 m/s);
+  settles off the path by about L_d beta;
 * ``"velocity"``: eta from the measured CG velocity (L1 guidance as
   published).  Exact in steady state, but the velocity direction lags the
   heading (it turns only as the tires build lateral force), and the extra
-  phase lag makes the loop ring, and in our runs it diverges on the sedan
-  at 18 m/s (60 m circle) and 25 m/s (100 m circle);
+  phase lag makes the loop ring, up to divergence at speed;
 * ``"steady_state"`` (default, ours): eta from the heading rotated by the
   internal model's steady body slip on the reference curvature, beta_ss =
   atan(v_y / v_x) from the same table at (v_x, a_y = kappa_ref v_x^2) --
@@ -56,30 +54,35 @@ lookahead scales with the car by Froude similarity from a full-size
 reference (L = 2.5 m: m = 0.5 s), ``m = 0.5 s * sqrt(L / 2.5 m)``, ``q = 0``,
 ``L_d_min = L``, ``L_d_max = 40 L`` (F1TENTH: m = 0.18 s, L_d in [0.33,
 13.2] m).  Linearised on a straight path the L1 law is
-``e'' + 2 (V / L_d) e' + 2 (V / L_d)^2 e = 0`` (damping 0.71, natural
-frequency sqrt(2) V / L_d = 2.8 rad/s at speed for the sedan); m = 1 s
-corner-cuts twice as much on the ellipse and slalom, m = 0.4 s starts to
-ring at 25 m/s.
+``e'' + 2 (V / L_d) e' + 2 (V / L_d)^2 e = 0`` (damping 1/sqrt(2), natural
+frequency sqrt(2) V / L_d, i.e. sqrt(2) / m once L_d = m V): a longer
+lookahead time cuts corners more, a shorter one rings at speed.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from forceinv.control.base import check_number, register
-from forceinv.control.steady_state import ModelBasedController, cached_lateral_accel_table, point_ahead
+from forceinv.control.base import register
+from forceinv.control.model_based import ModelBasedController, SpeedPISettings, point_ahead
+from forceinv.control.settings import Settings, choice, number
 from forceinv.control.tracking import to_vehicle_frame
+from forceinv.errors import OptionError
+from forceinv.planning.steady_state import cached_lateral_accel_table
 
 DIRECTION_MIN_SPEED = 0.5
-"""Below this speed [m/s] eta is measured from the heading (the velocity direction is ill-defined)."""
+"""Below this speed [m/s] eta is measured from the heading (the velocity direction is
+ill-defined)."""
 MIN_CHORD = 1e-6
 """A lookahead point closer than this [m] gives zero curvature."""
 MIN_COS_SLIP = 0.5
 """cos(beta) in the body-lateral conversion is floored here (|beta| <= 60 deg)."""
 TABLE_SPEED_STEP = 0.5
-"""Speed spacing [m/s] of the default lookup table up to TABLE_FINE_SPEED_LIMIT (twice that above)."""
+"""Speed spacing [m/s] of the default lookup table up to TABLE_FINE_SPEED_LIMIT (twice that
+above)."""
 TABLE_FINE_SPEED_LIMIT = 10.0
 TABLE_STEERS = 41
 """Steer samples in [0, steer_max] of the default lookup table."""
@@ -87,64 +90,84 @@ FROUDE_REFERENCE_WHEELBASE = 2.5
 DIRECTIONS = ("steady_state", "heading", "velocity")
 
 
-@register("map")
-class ModelAccelerationPursuit(ModelBasedController):
-    """MAP (Becker et al., ICRA 2023): L1 lookahead -> a_y = 2 V^2 sin(eta)/L_d -> steady-state table inverse.
+@dataclass(frozen=True)
+class MAPSettings(Settings):
+    """MAP's lookahead, direction of travel and lookup-table range (``None``: the defaults of
+    the module docstring, scaled with the wheelbase)."""
 
-    Options: ``lookahead_time`` m [s], ``lookahead_offset`` q [m],
-    ``lookahead_min``, ``lookahead_max`` [m] (``L_d = clip(m |v_x| + q, min,
-    max)``; defaults scaled with the wheelbase, see the module docstring),
-    ``direction`` (``"steady_state"`` default, ``"heading"``, ``"velocity"``:
-    what eta is measured from, see the module docstring),
-    ``table_speed_max`` [m/s] (default: 1.5 x the path's top reference speed,
-    rounded up to 5 m/s, at least 10 m/s), plus ``internal_model`` (default
-    ``"enhanced"``), ``internal_params``, ``internal_config``, ``speed_kp``,
-    ``speed_ki``.
-    """
+    lookahead_time: float | None = number(None, optional=True)
+    """m [s]: the lookahead distance grows by m |v_x| ..."""
+    lookahead_offset: float | None = number(None, minimum=-math.inf, optional=True)
+    """... from q [m] ..."""
+    lookahead_min: float | None = number(None, strict=True, optional=True)
+    """... clipped to at least L_d_min [m] ..."""
+    lookahead_max: float | None = number(None, strict=True, optional=True)
+    """... and at most L_d_max [m]."""
+    direction: str = choice("steady_state", DIRECTIONS)
+    """What eta is measured from: the steady-state course (ours), the heading or the velocity."""
+    table_speed_max: float | None = number(None, strict=True, optional=True)
+    """Top speed [m/s] of the lookup table (``None``: from the path's reference speed)."""
 
-    def __init__(self, lookahead_time: float | None = None, lookahead_offset: float | None = None,
-                 lookahead_min: float | None = None, lookahead_max: float | None = None,
-                 direction: str = "steady_state", table_speed_max: float | None = None,
-                 internal_model: str = "enhanced", internal_params=None, internal_config=None,
-                 speed_kp: float = 1.0, speed_ki: float = 0.2):
-        super().__init__(internal_model, internal_params, internal_config, speed_kp, speed_ki)
-        self.lookahead_time = None if lookahead_time is None else check_number("lookahead_time", lookahead_time)
-        self.lookahead_offset = None if lookahead_offset is None else float(
-            check_number("lookahead_offset", lookahead_offset, minimum=-math.inf))
-        self.lookahead_min = None if lookahead_min is None else check_number("lookahead_min", lookahead_min,
-                                                                             strict=True)
-        self.lookahead_max = None if lookahead_max is None else check_number("lookahead_max", lookahead_max,
-                                                                             strict=True)
+    def check(self) -> None:
         if (self.lookahead_min is not None and self.lookahead_max is not None
                 and self.lookahead_max < self.lookahead_min):
-            raise ValueError(f"invalid lookahead_max={lookahead_max!r}: must be >= lookahead_min={lookahead_min!r}")
-        if direction not in DIRECTIONS:
-            raise ValueError(f"invalid direction={direction!r}: choose one of {', '.join(DIRECTIONS)}")
-        self.direction = direction
-        self.table_speed_max = None if table_speed_max is None else check_number(
-            "table_speed_max", table_speed_max, strict=True)
+            raise OptionError(f"invalid lookahead_max={self.lookahead_max!r}: must be >= "
+                              f"lookahead_min={self.lookahead_min!r}")
+
+
+@register("map")
+class ModelAccelerationPursuit(ModelBasedController):
+    """MAP (Becker et al., ICRA 2023): L1 lookahead -> a_y = 2 V^2 sin(eta)/L_d -> steady-state
+    table inverse.
+
+    Parameters
+    ----------
+    pursuit : MAPSettings, optional
+        Lookahead (``L_d = clip(m |v_x| + q, min, max)``), direction of
+        travel and table range; see the module docstring.
+    speed : SpeedPISettings, optional
+        The speed loop's gains ``speed_kp``, ``speed_ki``.
+    **options
+        ``internal_model`` (default ``"enhanced"``), ``internal_params``,
+        ``internal_config`` (see
+        :class:`~forceinv.control.model_based.ModelBasedController`) and flat
+        options: any field of the two groups.
+
+    Raises
+    ------
+    OptionError
+        An unknown option or internal model, or an invalid value.
+    """
+
+    settings_groups = {"pursuit": MAPSettings(), "speed": SpeedPISettings()}
+
+    def __init__(self, *, pursuit: MAPSettings | None = None,
+                 speed: SpeedPISettings | None = None, **options):
+        super().__init__(pursuit=pursuit, speed=speed, **options)
 
     # -- set-up --------------------------------------------------------------
     def reset_internal(self) -> None:
         L = self.params.wheelbase
+        settings = self.pursuit
         scale = math.sqrt(L / FROUDE_REFERENCE_WHEELBASE)
-        self.gain = 0.5 * scale if self.lookahead_time is None else self.lookahead_time
-        self.offset = 0.0 if self.lookahead_offset is None else self.lookahead_offset
-        self.distance_min = L if self.lookahead_min is None else self.lookahead_min
-        self.distance_max = 40.0 * L if self.lookahead_max is None else self.lookahead_max
+        self.gain = 0.5 * scale if settings.lookahead_time is None else settings.lookahead_time
+        self.offset = 0.0 if settings.lookahead_offset is None else settings.lookahead_offset
+        self.distance_min = L if settings.lookahead_min is None else settings.lookahead_min
+        self.distance_max = 40.0 * L if settings.lookahead_max is None else settings.lookahead_max
         if self.distance_max < self.distance_min:
-            raise ValueError(f"lookahead_max={self.distance_max!r} is below lookahead_min={self.distance_min!r}")
+            raise OptionError(f"lookahead_max={self.distance_max!r} is below "
+                              f"lookahead_min={self.distance_min!r}")
         self.table = cached_lateral_accel_table(self.internal, *self.table_grid())
 
     def table_grid(self) -> tuple[np.ndarray, np.ndarray]:
         """(speeds, steers) of the lookup table for this path and internal model."""
         internal = self.internal.params
         low = max(1.0, 2.0 * internal.kinematic_switch_speed)
-        if self.table_speed_max is None:
+        if self.pursuit.table_speed_max is None:
             top = float(np.max(self.path.v_ref)) if len(self.path.v_ref) else 0.0
             high = max(10.0, 5.0 * math.ceil(1.5 * top / 5.0))
         else:
-            high = self.table_speed_max
+            high = self.pursuit.table_speed_max
         high = max(high, low + TABLE_SPEED_STEP)
         # 0.5 m/s steps up to 10 m/s, 1 m/s steps above (the table changes slowly with speed there).
         fine = np.arange(low, min(high, TABLE_FINE_SPEED_LIMIT) + 1e-9, TABLE_SPEED_STEP)
@@ -166,15 +189,20 @@ class ModelAccelerationPursuit(ModelBasedController):
         speeds = self.table.speeds
         lookup_speed = min(max(abs(v_x), float(speeds[0])), float(speeds[-1]))
         measured_slip = observation.slip_angle if speed > DIRECTION_MIN_SPEED else 0.0
-        if self.direction == "velocity":
+        direction = self.pursuit.direction
+        if direction == "velocity":
             slip = measured_slip
-        elif self.direction == "steady_state":
-            # The model's steady body slip on the reference curvature (Kapania-Gerdes' beta_ss idea).
-            steer_ref, _ = self.table.steer_for(lookup_speed, state.curvature * lookup_speed * lookup_speed)
+        elif direction == "steady_state":
+            # The model's steady body slip on the reference curvature (Kapania-Gerdes' beta_ss).
+            steer_ref, _ = self.table.steer_for(
+                lookup_speed, state.curvature * lookup_speed * lookup_speed
+            )
             slip = self.table.side_slip_at(lookup_speed, steer_ref)
         else:
             slip = 0.0
-        local_x, local_y = to_vehicle_frame(target_x, target_y, state.x, state.y, observation.yaw + slip)
+        local_x, local_y = to_vehicle_frame(
+            target_x, target_y, state.x, state.y, observation.yaw + slip
+        )
         chord = math.hypot(local_x, local_y)
         eta = math.atan2(local_y, local_x)
         kappa = 2.0 * math.sin(eta) / chord if chord > MIN_CHORD else 0.0
@@ -182,9 +210,18 @@ class ModelAccelerationPursuit(ModelBasedController):
         lateral_accel = kappa * v_x * v_x / cos_slip  # = 2 V^2 sin(eta) / c * cos(beta)
         lookup_accel = kappa * lookup_speed * lookup_speed / cos_slip
         steer, clipped = self.table.steer_for(lookup_speed, lookup_accel)
-        return steer, {"lookahead_distance": distance, "lookahead_x": local_x, "lookahead_y": local_y,
-                       "eta": eta, "direction_slip": slip, "kappa_l1": kappa,
-                       "lateral_accel_demand": lateral_accel, "lookup_speed": lookup_speed,
-                       "lookup_lateral_accel": lookup_accel, "lateral_accel_clipped": bool(clipped),
-                       "lateral_accel_peak": self.table.peak_at(lookup_speed),
-                       "kappa_ref": state.curvature, "steer_unclipped": steer}
+        return steer, {
+            "lookahead_distance": distance,
+            "lookahead_x": local_x,
+            "lookahead_y": local_y,
+            "eta": eta,
+            "direction_slip": slip,
+            "kappa_l1": kappa,
+            "lateral_accel_demand": lateral_accel,
+            "lookup_speed": lookup_speed,
+            "lookup_lateral_accel": lookup_accel,
+            "lateral_accel_clipped": bool(clipped),
+            "lateral_accel_peak": self.table.peak_at(lookup_speed),
+            "kappa_ref": state.curvature,
+            "steer_unclipped": steer,
+        }

@@ -10,11 +10,10 @@ with ``mu g`` of grip.  A real car has two more limits in a corner:
   reshaped to the kinematic limit ``tan(steer_max) / L`` any speed above a
   crawl asks for more steer than the car has;
 * **balance**: load transfer, the load sensitivity of the tires and the
-  front/rear balance cap the steady lateral acceleration below ``mu g``
-  (``thesis_sedan``'s enhanced model tops out near 0.78 g with mu = 0.9).
+  front/rear balance cap the steady lateral acceleration below ``mu g``.
 
 The envelope is computed from the vehicle's own enhanced model
-(:func:`forceinv.control.steady_state.lateral_accel_table`): per speed
+(:func:`forceinv.planning.steady_state.lateral_accel_table`): per speed
 ``v`` the steady curvature ``kappa = a_y / v^2`` reachable with at most
 ``steer_share * steer_max`` of steer on the rising branch of a_y(delta),
 and, where the grip rather than the steering range limits a_y (a_y(delta)
@@ -38,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forceinv.params import VehicleParams
+from forceinv.planning.steady_state import lateral_accel_table
 
 DEFAULT_STEER_SHARE = 0.93
 """Share of ``steer_max`` the planned steady cornering may use (the rest is for feedback)."""
@@ -112,10 +112,6 @@ def cornering_envelope(params: VehicleParams, top_speed: float,
     and speed cap.  ValueError for a non-positive or non-finite speed or a
     share outside (0, 1].
     """
-    # Imported here: forceinv.control pulls in every controller (CasADi for MPC), which the
-    # rest of the planning package does not need.
-    from forceinv.control.steady_state import lateral_accel_table
-
     if not isinstance(params, VehicleParams):
         raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
     top_speed = float(top_speed)

@@ -1,28 +1,23 @@
-"""Steady-state cornering of an internal model, and the lateral-acceleration lookup table.
+"""Steady-state cornering of a vehicle model, and the lateral-acceleration lookup table.
 
-A controller's *internal model* is the vehicle model it believes in, chosen by
-name (:data:`INTERNAL_MODELS`) with its own parameters (which may differ from
-the plant's):
-
-* ``"kinematic"`` -- :mod:`forceinv.vehicle.kinematic_body` (no tires, no grip limit);
-* ``"kinematic_friction"`` -- the same with ``friction_limited=True``
-  (a_y = mu g tanh(a_y,kin / mu g));
-* ``"dynamic"`` -- :mod:`forceinv.vehicle.dynamic` (Fiala axles, eq. 11-32);
-* ``"enhanced"`` -- :mod:`forceinv.vehicle.enhanced` with a
-  :class:`~forceinv.vehicle.parameter_vector.ModelConfig` (default: every
-  layer on, Pacejka tires -- the same model the default ModelPlant integrates).
+This is vehicle analysis, not control: the planner's cornering envelope
+(:mod:`forceinv.planning.cornering`) and the model-based published
+controllers (MAP's lookup table) both use it.  The model is an internal
+model (:mod:`forceinv.internal_model`): a name with its parameters, or a
+resolved :class:`~forceinv.internal_model.InternalModel`.
 
 **Steady-state cornering** (:func:`steady_state`): at a fixed body speed v_x
 and road-wheel steer delta, find the lateral velocity v_y, the yaw rate r and
-the drive force F_in with dv_x/dt = dv_y/dt = dr/dt = 0 (for the enhanced
-model with the roll layer also the roll angle with d(roll rate)/dt = 0; the
-lagged steer state sits at the command).  Then the body lateral acceleration
-is a_y = v_x r (the ``R_LATERAL_ACCEL`` of the planar kernel: sum of lateral
-forces / m, which equals v_x r when dv_y/dt = 0).  The solve is a damped
-Newton iteration with a forward-difference Jacobian on the model's compiled
-``derivatives_packed`` (scaled unknowns, backtracking line search, bounded
-steps), warm-started by the linear-tire solution or by a neighbouring
-solution (the table marches outwards from delta = 0 at each speed).
+the drive force F_in with dv_x/dt = dv_y/dt = dr/dt = 0 (the planar model of
+eq. 11-32; for the enhanced model with the roll layer also the roll angle
+with d(roll rate)/dt = 0; the lagged steer state sits at the command).  Then
+the body lateral acceleration is a_y = v_x r (the ``R_LATERAL_ACCEL`` of the
+planar kernel: sum of lateral forces / m, which equals v_x r when
+dv_y/dt = 0).  The solve is a damped Newton iteration with a
+forward-difference Jacobian on the model's compiled ``derivatives_packed``
+(scaled unknowns, backtracking line search, bounded steps), warm-started by
+the linear-tire solution or by a neighbouring solution (the table marches
+outwards from delta = 0 at each speed).
 
 The kinematic models have a closed form: r = v_x tan(delta) / L (dr/dt = 0),
 v_y = b r (the kinematic body slip), F_in from dv_x/dt = 0, and a_y is the
@@ -43,35 +38,26 @@ inverse :meth:`LateralAccelTable.steer_for` uses only the rising branch up to
 the peak and clips demands above it to the peak steer.
 
 Tables are memoised per process (:func:`cached_lateral_accel_table`, keyed on
-model, parameters, configuration and grids): the first MAP reset on the
-thesis sedan costs about 0.5 s (19 x 41 solves), later resets nothing.
-
-:class:`ModelBasedController` is the skeleton the two published model-based
-controllers share (``map`` in :mod:`forceinv.control.map_pursuit`,
-``kapania_gerdes`` in :mod:`forceinv.control.kapania_gerdes`): the internal
-model options, a CG path tracker and the PI speed loop.
+model, parameters, configuration and grids), so only the first controller
+reset with a given internal model and grid solves the grid.
 """
 
 from __future__ import annotations
 
 import math
-from abc import abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path as FilePath
-from types import ModuleType
 
 import numpy as np
 
-from forceinv import params as params_module
-from forceinv.control.base import Command, Controller, Observation, SpeedPI, check_number
-from forceinv.control.tracking import PathTracker, TrackingState
+from forceinv.errors import OptionError
+from forceinv.internal_model import InternalModel, resolve_internal_model
 from forceinv.params import GRAVITY, VehicleParams
-from forceinv.vehicle import dynamic, enhanced, kinematic_body
-from forceinv.vehicle import parameter_vector as pv
+from forceinv.vehicle import enhanced, kinematic_body
 from forceinv.vehicle.parameter_vector import ModelConfig
 
-INTERNAL_MODELS = ("kinematic", "kinematic_friction", "dynamic", "enhanced")
+__all__ = ["LateralAccelTable", "SteadyState", "cached_lateral_accel_table", "lateral_accel_table",
+           "linear_guess", "steady_state"]
 
 # Body-velocity slots shared by all three model state layouts.
 _VX, _VY, _R = 3, 4, 5
@@ -79,89 +65,9 @@ _VX, _VY, _R = 3, 4, 5
 NEWTON_TOLERANCE = 1e-9
 """Max-norm of the scaled residual [m/s^2] at which the Newton solve stops."""
 NEWTON_MAX_ITER = 60
+"""Newton iterations before a steady-state solve gives up."""
 MAX_STEADY_SLIP = 1.0
 """A 'steady state' with |beta| above this [rad] is rejected as a spurious (spinning) root."""
-
-
-# ---------------------------------------------------------------------------
-# Internal model resolution
-# ---------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class InternalModel:
-    """A named internal model with its parameters, packed once.
-
-    ``tire`` is the lateral tire law the model uses (``None`` for the
-    kinematic models, which have no tires).
-    """
-
-    name: str
-    params: VehicleParams
-    config: ModelConfig | None
-    module: ModuleType = field(repr=False)
-    packed: np.ndarray = field(repr=False)
-
-    @property
-    def is_kinematic(self) -> bool:
-        return self.name in ("kinematic", "kinematic_friction")
-
-    @property
-    def friction_limited(self) -> bool:
-        return self.name != "kinematic"
-
-    @property
-    def tire(self) -> str | None:
-        if self.is_kinematic:
-            return None
-        if self.name == "dynamic":
-            return dynamic.CONFIG.tire
-        return (self.config or enhanced.DEFAULT_CONFIG).tire
-
-    @property
-    def has_roll(self) -> bool:
-        return self.name == "enhanced" and self.packed[pv.P_ROLL] > 0.5
-
-    @property
-    def key(self) -> tuple:
-        """Hashable identity (for table caches)."""
-        return (self.name, self.params, self.config)
-
-
-def resolve_params(spec) -> VehicleParams:
-    """VehicleParams, a preset name or a TOML parameter file path -> VehicleParams."""
-    if isinstance(spec, VehicleParams):
-        return spec
-    if isinstance(spec, (str, FilePath)):
-        return params_module.resolve(spec)
-    raise ValueError(f"internal parameters must be VehicleParams, a preset name or a parameter file "
-                     f"path, got {type(spec).__name__}")
-
-
-def internal_model(model="enhanced", params=None, config: ModelConfig | None = None) -> InternalModel:
-    """Resolve an internal model by name (see :data:`INTERNAL_MODELS`) with its parameters.
-
-    ``model`` may already be an :class:`InternalModel` (returned as is).
-    ``params``: VehicleParams, a preset name or a parameter file path.
-    ``config`` only applies to ``"enhanced"`` (default: every layer on, Pacejka).
-    """
-    if isinstance(model, InternalModel):
-        return model
-    if not isinstance(model, str) or model not in INTERNAL_MODELS:
-        raise ValueError(f"unknown internal model {model!r}; choose one of {', '.join(INTERNAL_MODELS)}")
-    if params is None:
-        raise ValueError(f"internal model {model!r} needs vehicle parameters")
-    vehicle = resolve_params(params)
-    if config is not None and model != "enhanced":
-        raise ValueError(f"a ModelConfig applies only to the 'enhanced' internal model, not {model!r}")
-    if model == "enhanced":
-        config = config or enhanced.DEFAULT_CONFIG
-        module, packed = enhanced, enhanced.pack(vehicle, config)
-    elif model == "dynamic":
-        module, packed = dynamic, dynamic.pack(vehicle)
-    else:
-        module = kinematic_body
-        packed = kinematic_body.pack(vehicle, friction_limited=(model == "kinematic_friction"))
-    return InternalModel(model, vehicle, config, module, packed)
-
 
 # ---------------------------------------------------------------------------
 # One steady state
@@ -205,7 +111,9 @@ def linear_guess(params: VehicleParams, speed: float, steer: float) -> np.ndarra
     denominator = max(denominator, 0.2 * L)  # beyond the critical speed of an oversteering car
     yaw_rate = speed * math.tan(steer) / denominator
     lateral = speed * yaw_rate
-    rear_slip = params.mass * params.cg_to_front / L * lateral / params.tire.cornering_stiffness_rear
+    rear_slip = (
+        params.mass * params.cg_to_front / L * lateral / params.tire.cornering_stiffness_rear
+    )
     lateral_velocity = params.cg_to_rear * yaw_rate - speed * math.tan(rear_slip)
     drag = 0.5 * params.air_density * params.drag_coefficient * params.frontal_area * speed * speed
     tire_drag = params.mass * params.cg_to_rear / L * lateral * math.sin(steer)
@@ -230,7 +138,9 @@ class _Problem:
         self.command = np.array([0.0, self.steer])
         v = max(abs(self.speed), 1.0)
         # Unknown scales (v_y, r, F_in, roll) and residual scales (-> m/s^2).
-        self.z_scale = np.array([0.1 * v, 0.1 * v / p.wheelbase, 0.1 * p.mass * GRAVITY, 0.02])[: self.n]
+        self.z_scale = np.array([0.1 * v, 0.1 * v / p.wheelbase, 0.1 * p.mass * GRAVITY, 0.02])[
+            : self.n
+        ]
         self.r_scale = np.array([1.0, 1.0, p.yaw_inertia / (p.mass * p.wheelbase),
                                  p.roll_inertia / (p.mass * max(p.cg_height, 1e-3))])[: self.n]
 
@@ -281,7 +191,10 @@ def _newton(problem: _Problem, z0: np.ndarray, tol: float, max_iter: int):
         while t > 1e-6:
             trial = z + t * step
             f_trial = problem.residual(trial)
-            if np.all(np.isfinite(f_trial)) and float(f_trial @ f_trial) <= (1.0 - 1e-4 * t) * merit:
+            if (
+                np.all(np.isfinite(f_trial))
+                and float(f_trial @ f_trial) <= (1.0 - 1e-4 * t) * merit
+            ):
                 break
             t *= 0.5
         else:
@@ -319,21 +232,47 @@ def _kinematic_steady_state(model: InternalModel, speed: float, steer: float) ->
 def steady_state(model, params=None, speed: float = 10.0, steer: float = 0.0, *,
                  config: ModelConfig | None = None, guess=None, tol: float = NEWTON_TOLERANCE,
                  max_iter: int = NEWTON_MAX_ITER) -> SteadyState:
-    """Steady cornering (v_y, r, F_in[, roll]) of the internal model at body speed ``speed``, steer ``steer``.
+    """Steady cornering (v_y, r, F_in[, roll]) of a model at body speed ``speed``, steer ``steer``.
 
-    ``model``: a name from :data:`INTERNAL_MODELS` (with ``params`` and, for
-    ``"enhanced"``, ``config``) or an :class:`InternalModel`.  ``guess``: a
-    warm start, a :class:`SteadyState` or [v_y, r, F_in, roll]; default the
-    linear-tire solution.  ``speed`` must be positive (a body speed above the
-    kinematic switch speed exercises the tire model; below it the planar
-    model's kinematic branch gives r = v tan(delta) / L).
+    Parameters
+    ----------
+    model : str or InternalModel
+        An internal-model name (with ``params`` and, for the enhanced models,
+        ``config``) or a resolved :class:`~forceinv.internal_model.InternalModel`.
+    params : VehicleParams, str or pathlib.Path, optional
+        The model's parameters (a parameter set, a preset name or a TOML file).
+    speed : float
+        Body speed v_x [m/s], finite and > 0 (above the kinematic switch speed
+        the tire model acts; below it the planar model's kinematic branch
+        gives r = v tan(delta) / L).
+    steer : float
+        Road-wheel steer [rad], |steer| < pi/2.
+    config : ModelConfig, optional
+        The enhanced model's layers and tire law.
+    guess : SteadyState or array_like, optional
+        A warm start ([v_y, r, F_in, roll]); default the linear-tire solution.
+    tol : float
+        Max-norm of the scaled residual [m/s^2] at which Newton stops.
+    max_iter : int
+        Newton iterations before giving up.
+
+    Returns
+    -------
+    SteadyState
+        ``converged`` is False where no steady state was found.
+
+    Raises
+    ------
+    OptionError
+        A non-positive or non-finite speed, or a steer outside (-pi/2, pi/2);
+        the resolver's errors for a bad model.
     """
-    model = internal_model(model, params, config)
+    model = resolve_internal_model(model, params, config)
     speed, steer = float(speed), float(steer)
     if not (math.isfinite(speed) and speed > 0.0):
-        raise ValueError(f"invalid speed={speed!r}: steady cornering needs a finite speed > 0")
+        raise OptionError(f"invalid speed={speed!r}: steady cornering needs a finite speed > 0")
     if not (math.isfinite(steer) and abs(steer) < math.pi / 2):
-        raise ValueError(f"invalid steer={steer!r}: must be finite with |steer| < pi/2")
+        raise OptionError(f"invalid steer={steer!r}: must be finite with |steer| < pi/2")
     if model.is_kinematic:
         return _kinematic_steady_state(model, speed, steer)
     if guess is None:
@@ -350,7 +289,9 @@ def steady_state(model, params=None, speed: float = 10.0, steer: float = 0.0, *,
         converged = False
     if not converged and guess is not None:
         # A poor warm start: one more try from the linear solution.
-        z_lin, ok, norm_lin, it_lin = _newton(problem, linear_guess(model.params, speed, steer), tol, max_iter)
+        z_lin, ok, norm_lin, it_lin = _newton(
+            problem, linear_guess(model.params, speed, steer), tol, max_iter
+        )
         if ok and abs(math.atan2(z_lin[0], speed)) <= MAX_STEADY_SLIP:
             z, converged, norm, iterations = z_lin, ok, norm_lin, iterations + it_lin
     z = _pad(z)
@@ -394,10 +335,13 @@ class LateralAccelTable:
 
     @cached_property
     def _branches(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Per speed: (steers, a_y) of the rising branch 0 <= delta <= delta_peak, a_y non-decreasing."""
+        """Per speed: (steers, a_y) of the rising branch 0 <= delta <= delta_peak (a_y
+        non-decreasing)."""
         positive = self.steers >= 0.0
         if not np.any(positive):
-            raise ValueError("the table has no steer >= 0; steer_for needs the left-turn half (odd symmetry)")
+            raise ValueError(
+                "the table has no steer >= 0; steer_for needs the left-turn half (odd symmetry)"
+            )
         steers = self.steers[positive]
         branches = []
         for i in range(len(self.speeds)):
@@ -409,7 +353,10 @@ class LateralAccelTable:
             if len(s_row) == 0 or s_row[0] > 0.0:
                 s_row, a_row = np.concatenate([[0.0], s_row]), np.concatenate([[0.0], a_row])
             peak = int(np.argmax(a_row))
-            s_row, a_row = s_row[: peak + 1], np.maximum.accumulate(np.maximum(a_row[: peak + 1], 0.0))
+            s_row, a_row = (
+                s_row[: peak + 1],
+                np.maximum.accumulate(np.maximum(a_row[: peak + 1], 0.0)),
+            )
             branches.append((s_row, a_row))
         return branches
 
@@ -417,7 +364,9 @@ class LateralAccelTable:
         steers, accel = self._branches[i]
         magnitude = abs(lateral_accel)
         if len(steers) < 2 or magnitude >= accel[-1]:
-            return math.copysign(float(steers[-1]), lateral_accel), magnitude > accel[-1] * (1.0 + 1e-9)
+            return math.copysign(float(steers[-1]), lateral_accel), magnitude > accel[-1] * (
+                1.0 + 1e-9
+            )
         return math.copysign(float(np.interp(magnitude, accel, steers)), lateral_accel), False
 
     def steer_for(self, speed: float, lateral_accel: float) -> tuple[float, bool]:
@@ -484,23 +433,45 @@ def lateral_accel_table(model, params=None, speeds=None, steers=None,
                         config: ModelConfig | None = None) -> LateralAccelTable:
     """Steady-state a_y over a (speed x steer) grid; see :class:`LateralAccelTable`.
 
-    ``speeds`` (> 0, strictly increasing) and ``steers`` (strictly increasing,
-    |steer| < pi/2) are 1-D grids.  At each speed the solve marches outwards
-    from the steer nearest zero in each direction, each solution warm-starting
-    the next; the first steer without a steady state ends that direction.
+    At each speed the solve marches outwards from the steer nearest zero in
+    each direction, each solution warm-starting the next; the first steer
+    without a steady state ends that direction.
+
+    Parameters
+    ----------
+    model : str or InternalModel
+        As for :func:`steady_state`.
+    params : VehicleParams, str or pathlib.Path, optional
+        As for :func:`steady_state`.
+    speeds : array_like
+        Body speeds [m/s], > 0 and strictly increasing.
+    steers : array_like
+        Road-wheel steers [rad], strictly increasing, |steer| < pi/2.
+    config : ModelConfig, optional
+        The enhanced model's layers and tire law.
+
+    Returns
+    -------
+    LateralAccelTable
+
+    Raises
+    ------
+    OptionError
+        An empty, non-finite or non-increasing grid, a speed <= 0 or a steer
+        with |steer| >= pi/2.
     """
-    model = internal_model(model, params, config)
+    model = resolve_internal_model(model, params, config)
     speeds = np.asarray(speeds, dtype=float).ravel()
     steers = np.asarray(steers, dtype=float).ravel()
     for name, grid in (("speeds", speeds), ("steers", steers)):
         if grid.size == 0 or not np.all(np.isfinite(grid)):
-            raise ValueError(f"{name} must be a non-empty finite 1-D grid")
+            raise OptionError(f"{name} must be a non-empty finite 1-D grid")
         if grid.size > 1 and np.any(np.diff(grid) <= 0.0):
-            raise ValueError(f"{name} must be strictly increasing")
+            raise OptionError(f"{name} must be strictly increasing")
     if speeds[0] <= 0.0:
-        raise ValueError(f"speeds must be > 0, got {speeds[0]!r}")
+        raise OptionError(f"speeds must be > 0, got {speeds[0]!r}")
     if np.max(np.abs(steers)) >= math.pi / 2:
-        raise ValueError("steers must satisfy |steer| < pi/2")
+        raise OptionError("steers must satisfy |steer| < pi/2")
     shape = (speeds.size, steers.size)
     accel, yaw_rate, lateral_velocity, drive_force = (np.full(shape, np.nan) for _ in range(4))
     reachable = np.zeros(shape, dtype=bool)
@@ -512,7 +483,11 @@ def lateral_accel_table(model, params=None, speeds=None, steers=None,
         for direction in (range(start, steers.size), range(start - 1, -1, -1)):
             guess = first if first.converged else None
             for j in direction:
-                result = first if j == start else steady_state(model, speed=speed, steer=steers[j], guess=guess)
+                result = (
+                    first
+                    if j == start
+                    else steady_state(model, speed=speed, steer=steers[j], guess=guess)
+                )
                 if not result.converged:
                     break
                 accel[i, j] = result.lateral_accel
@@ -541,7 +516,23 @@ _TABLE_CACHE: dict = {}
 
 
 def cached_lateral_accel_table(model: InternalModel, speeds, steers) -> LateralAccelTable:
-    """:func:`lateral_accel_table`, memoised on (model, params, config, grids): resets stay cheap."""
+    """:func:`lateral_accel_table` of a resolved model, memoised per process.
+
+    The key is (model name, parameters, configuration, grids), so controllers
+    reset again with the same internal model reuse the table.
+
+    Parameters
+    ----------
+    model : InternalModel
+        The resolved internal model.
+    speeds, steers : array_like
+        The grids, as for :func:`lateral_accel_table`.
+
+    Returns
+    -------
+    LateralAccelTable
+        Shared between callers: its arrays are read-only.
+    """
     speeds = np.asarray(speeds, dtype=float).ravel()
     steers = np.asarray(steers, dtype=float).ravel()
     key = (model.key, speeds.tobytes(), steers.tobytes())
@@ -552,81 +543,3 @@ def cached_lateral_accel_table(model: InternalModel, speeds, steers) -> LateralA
             _TABLE_CACHE.pop(next(iter(_TABLE_CACHE)))
         _TABLE_CACHE[key] = table
     return table
-
-
-# ---------------------------------------------------------------------------
-# Plumbing shared by the model-based published controllers (map, kapania_gerdes)
-# ---------------------------------------------------------------------------
-def point_ahead(path, s: float) -> tuple[float, float]:
-    """World (x, y) of the path at arc length ``s``; an open path is continued along its end tangents."""
-    if path.closed:
-        point = path.at(s)
-        return float(point.x), float(point.y)
-    clipped = min(max(s, 0.0), path.length)
-    point = path.at(clipped)
-    beyond = s - clipped
-    return (float(point.x) + beyond * math.cos(point.heading),
-            float(point.y) + beyond * math.sin(point.heading))
-
-
-class ModelBasedController(Controller):
-    """Skeleton of the model-based published controllers (``map``, ``kapania_gerdes``).
-
-    Options shared by both: ``internal_model`` (one of :data:`INTERNAL_MODELS`,
-    default ``"enhanced"``), ``internal_params`` (VehicleParams, a preset name
-    or a TOML parameter file path; default: the parameters given to
-    ``reset``, i.e. the model knows the plant -- pass others to study
-    mismatch), ``internal_config`` (a ModelConfig for ``"enhanced"``), and the
-    speed loop gains ``speed_kp``, ``speed_ki``.
-
-    :meth:`step` projects the centre of gravity on the path, asks the
-    subclass for the steer (:meth:`steer_command`), adds the drive force of
-    the PI speed loop on v_x towards the reference speed at the CG's
-    projection (with the profile's along-path acceleration as feedforward)
-    plus the aero-drag feedforward, and returns through
-    :meth:`~forceinv.control.base.Controller.finalize`.
-    """
-
-    point = "cg"
-    uses_internal_model = True
-
-    def __init__(self, internal_model: str = "enhanced", internal_params=None,
-                 internal_config: ModelConfig | None = None, speed_kp: float = 1.0, speed_ki: float = 0.2):
-        if not isinstance(internal_model, str) or internal_model not in INTERNAL_MODELS:
-            raise ValueError(f"unknown internal_model {internal_model!r}; choose one of "
-                             f"{', '.join(INTERNAL_MODELS)}")
-        if internal_config is not None and internal_model != "enhanced":
-            raise ValueError(f"internal_config applies only to internal_model='enhanced', "
-                             f"not {internal_model!r}")
-        if internal_config is not None and not isinstance(internal_config, ModelConfig):
-            raise ValueError(f"internal_config must be a ModelConfig, got {type(internal_config).__name__}")
-        self.internal_model_name = internal_model
-        self.internal_params = None if internal_params is None else resolve_params(internal_params)
-        self.internal_config = internal_config
-        self.speed_kp = check_number("speed_kp", speed_kp)
-        self.speed_ki = check_number("speed_ki", speed_ki)
-        self.speed_loop = SpeedPI(self.speed_kp, self.speed_ki)
-
-    def reset(self, path, params: VehicleParams) -> None:
-        super().reset(path, params)
-        self.internal = internal_model(self.internal_model_name, self.internal_params or params,
-                                       self.internal_config)
-        self.tracker = PathTracker(path, params, self.point)
-        self.speed_loop.reset()
-        self.reset_internal()
-
-    def reset_internal(self) -> None:
-        """Hook: build what the controller needs from ``self.internal`` and ``self.path``."""
-
-    def _step(self, observation: Observation):
-        state = self.tracker.update(observation)
-        steer, info = self.steer_command(observation, state)
-        drive_force, speed_info = self.speed_loop.drive_force(observation, state.v_ref, self.params,
-                                                              state.accel_ref)
-        info.update(speed_info, cte=state.cross_track_error, heading_error=state.heading_error,
-                    internal_model=self.internal.name)
-        return Command(steer, drive_force), info
-
-    @abstractmethod
-    def steer_command(self, observation: Observation, state: TrackingState) -> tuple[float, dict]:
-        """Road-wheel steer [rad] and diagnostics for the tracked CG state."""
