@@ -9,13 +9,20 @@ import pytest
 from forceinv import control, params
 from forceinv.bench import calibration_store as store
 from forceinv.bench.experiment import ResolvedRun, RunSpec, resolve
-from forceinv.control.inverse_settings import (CurvatureFeedbackSettings, InverseSettings,
-                                               SpeedLoopSettings)
+from forceinv.control.inverse_settings import (
+    CurvatureFeedbackSettings,
+    InverseSettings,
+    SpeedLoopSettings,
+)
 from forceinv.control.kapania_gerdes import KapaniaGerdesSettings
 from forceinv.control.map_pursuit import MAPSettings
 from forceinv.errors import OptionError, ParameterError, PathError
-from forceinv.internal_model import (INTERNAL_MODELS, InternalModel, internal_model_names,
-                                     resolve_internal_model)
+from forceinv.internal_model import (
+    INTERNAL_MODELS,
+    InternalModel,
+    internal_model_names,
+    resolve_internal_model,
+)
 from forceinv.vehicle import dynamic, enhanced, kinematic_body
 from forceinv.vehicle.parameter_vector import ModelConfig
 
@@ -32,14 +39,20 @@ def isolated_store(monkeypatch, tmp_path):
 
 
 def test_the_registry_is_one_table_of_every_name():
-    assert internal_model_names() == ("kinematic", "kinematic_friction", "dynamic", "enhanced",
-                                      "enhanced_calibrated")
+    assert internal_model_names() == (
+        "kinematic",
+        "kinematic_friction",
+        "dynamic",
+        "enhanced",
+        "enhanced_calibrated",
+    )
     assert set(INTERNAL_MODELS) == set(internal_model_names())
 
 
 @pytest.mark.parametrize("name, module, packed", [
     ("kinematic", kinematic_body, lambda: kinematic_body.pack(SEDAN, friction_limited=False)),
-    ("kinematic_friction", kinematic_body, lambda: kinematic_body.pack(SEDAN, friction_limited=True)),
+    ("kinematic_friction", kinematic_body,
+     lambda: kinematic_body.pack(SEDAN, friction_limited=True)),
     ("dynamic", dynamic, lambda: dynamic.pack(SEDAN)),
     ("enhanced", enhanced, lambda: enhanced.pack(SEDAN)),
     ("enhanced_calibrated", enhanced, lambda: enhanced.pack(SEDAN)),  # model plant: the preset
@@ -154,14 +167,18 @@ def test_a_spec_resolves_once_into_the_objects_of_its_run():
     run = resolve(RunSpec("map", "circle", 4.0, internal_model="kinematic", mu_assumed=0.8))
     assert isinstance(run, ResolvedRun)
     assert run.vehicle == SEDAN and run.internal_model.name == "kinematic"
-    assert run.internal_model.params.mu == 0.8 and run.controller.internal_choice.model is run.internal_model
+    assert (
+        run.internal_model.params.mu == 0.8
+        and run.controller.internal_choice.model is run.internal_model
+    )
     assert run.prepared.original is run.original
 
 
 @pytest.mark.parametrize("spec, error, message", [
     (dict(controller="map", path="circle", speed=-1.0), OptionError, "invalid speed"),
     (dict(controller="map", path="moon", speed=4.0), PathError, "unknown path"),
-    (dict(controller="map", path="circle", speed=4.0, preset="nope"), ParameterError, "neither a preset"),
+    (dict(controller="map", path="circle", speed=4.0, preset="nope"), ParameterError,
+     "neither a preset"),
     (dict(controller="stanley", path="circle", speed=4.0, internal_model="dynamic"), OptionError,
      "has no internal model"),
     (dict(controller="map", path="circle", speed=4.0, internal_model="warp"), OptionError,

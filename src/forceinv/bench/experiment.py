@@ -161,16 +161,10 @@ def resolve_internal(spec: RunSpec, vehicle: VehicleParams,
         return resolve_internal_model(model, vehicle, config, plant=spec.plant,
                                       mu=spec.mu_assumed)
     if FilePath(model).is_file():
-        return resolve_internal_model("enhanced", resolve_vehicle(model), config,
+        return resolve_internal_model("enhanced", parameters.load(model), config,
                                       mu=spec.mu_assumed)
     raise OptionError(f"unknown internal model {model!r}; choose one of "
                       f"{', '.join(INTERNAL_MODELS)} or a parameter file")
-
-
-def internal_params(spec: RunSpec, vehicle: VehicleParams) -> VehicleParams:
-    """The parameters the controller's internal model believes in."""
-    internal = resolve_internal(spec, vehicle)
-    return vehicle if internal is None else internal.params
 
 
 def build_controller(spec: RunSpec, vehicle: VehicleParams

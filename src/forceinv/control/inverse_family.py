@@ -169,11 +169,12 @@ class CurvatureFeedbackInverse(InverseController):
 
     At high speed the lateral-acceleration inverse alone (yaw channel free)
     excites the yaw mode: near the front tire's flat peak small changes of
-    v_y swing the solved steer, and on fast curves the car fishtails.  Above ``schedule_speed`` the solve therefore also asks for the
-    yaw acceleration (v kappa - r) / ``yaw_time`` that pulls the yaw rate
-    towards the path's, with a weight rising from 0 to ``yaw_damping`` at twice
-    that speed (the solve becomes the thesis' weighted three-channel form, so
-    its steps count as infeasible when the three cannot all be met).
+    v_y swing the solved steer, and on fast curves the car fishtails.  Above
+    ``schedule_speed`` the solve therefore also asks for the yaw acceleration
+    (v kappa - r) / ``yaw_time`` that pulls the yaw rate towards the path's,
+    with a weight rising from 0 to ``yaw_damping`` at twice that speed (the
+    solve becomes the thesis' weighted three-channel form, so its steps count
+    as infeasible when the three cannot all be met).
 
     The thesis measures the errors at the front axle against the car's yaw
     (``error_point="front", heading_reference="yaw"``).  On any curve that

@@ -132,8 +132,7 @@ class KapaniaGerdesSettings(Settings):
 
 @register("kapania_gerdes")
 class KapaniaGerdes(ModelBasedController):
-    """Kapania & Gerdes (VSD 2015): Fiala steady-state feedforward + lookahead feedback with
-    beta_ss.
+    """Kapania & Gerdes (VSD 2015): Fiala steady-state feedforward + lookahead feedback.
 
     ``steer = alpha_f + atan(L kappa - tan(alpha_r)) - k_p (e + x_LA (delta_psi + beta_ss))``;
     see the module docstring for the equations, signs and defaults.

@@ -117,8 +117,10 @@ class MAPSettings(Settings):
 
 @register("map")
 class ModelAccelerationPursuit(ModelBasedController):
-    """MAP (Becker et al., ICRA 2023): L1 lookahead -> a_y = 2 V^2 sin(eta)/L_d -> steady-state
-    table inverse.
+    """MAP (Becker et al., ICRA 2023): L1 lookahead acceleration -> steady-state table inverse.
+
+    a_y = 2 V^2 sin(eta) / L_d from the L1 lookahead point, inverted through
+    the internal model's steady-state table a_y(v_x, delta).
 
     Parameters
     ----------
