@@ -174,6 +174,14 @@ def test_a_spec_resolves_once_into_the_objects_of_its_run():
     assert run.prepared.original is run.original
 
 
+def test_a_parameter_file_as_internal_model_is_the_enhanced_model_with_the_assumed_mu(tmp_path):
+    own = params.save(SEDAN.replace(mass=1600.0), tmp_path / "car.toml")
+    run = resolve(RunSpec("kapania_gerdes", "circle", 4.0, internal_model=str(own),
+                          mu_assumed=0.7))
+    assert run.internal_model.name == "enhanced"
+    assert run.internal_model.params == SEDAN.replace(mass=1600.0, mu=0.7)
+
+
 @pytest.mark.parametrize("spec, error, message", [
     (dict(controller="map", path="circle", speed=-1.0), OptionError, "invalid speed"),
     (dict(controller="map", path="moon", speed=4.0), PathError, "unknown path"),

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from forceinv.control.base import Observation
+from forceinv.interfaces import Observation
 from forceinv.vehicle import enhanced
 
 
