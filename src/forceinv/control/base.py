@@ -211,9 +211,15 @@ def accepted_options(cls: type) -> tuple[list[str], bool]:
     """The keyword options ``cls(...)`` accepts, following ``**kw`` chains up the MRO.
 
     Returns the sorted names and whether any keyword is accepted (a chain of
-    ``**kw`` that reaches no explicit signature).
+    ``**kw`` that reaches no explicit signature).  A class's ``settings_groups``
+    (constructor keyword -> default settings object) adds those keywords and
+    every field of their settings classes.
     """
     accepted: set[str] = set()
+    # Controllers with settings objects take each settings field as a flat option too.
+    for key, default in (getattr(cls, "settings_groups", None) or {}).items():
+        accepted.add(key)
+        accepted.update(default.option_names())
     for klass in cls.__mro__:
         if "__init__" not in vars(klass):
             continue
