@@ -142,6 +142,16 @@ class VehicleParams:
         return self.mass * GRAVITY * self.cg_to_front / self.wheelbase
 
     @property
+    def drag_factor(self) -> float:
+        """Aero drag factor 0.5 rho C_d A [kg/m]: the drag is drag_factor v^2 (sec. 2.4)."""
+        return 0.5 * self.air_density * self.drag_coefficient * self.frontal_area
+
+    @property
+    def rolling_resistance_force(self) -> float:
+        """Rolling resistance c_rr m g [N] of the moving car."""
+        return self.rolling_resistance * self.mass * GRAVITY
+
+    @property
     def understeer_gradient(self) -> float:
         """Linear-tire understeer gradient K = m/L (b/C_f - a/C_r) [rad/(m/s^2)]."""
         t = self.tire

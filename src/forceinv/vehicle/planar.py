@@ -32,13 +32,12 @@ import math
 from numba import njit
 
 from forceinv.vehicle import parameter_vector as pv
+from forceinv.vehicle.resistance import ROLLING_RESISTANCE_SPEED  # noqa: F401 (re-exported)
+from forceinv.vehicle.resistance import resistance_force_packed as resistance_force
 from forceinv.vehicle.tires import friction_limited_longitudinal, lateral_force
 
 LOW_SPEED_RELAXATION = 0.1
 """Time constant [s] of the low-speed kinematic branch."""
-
-ROLLING_RESISTANCE_SPEED = 0.2
-"""Speed scale [m/s] of tanh(v_x / scale) that smooths rolling resistance through 0."""
 
 # Layout of the response vector.
 (R_DVX, R_DVY, R_DR, R_DVX_DF, R_DVX_DSTEER, R_DVY_DF, R_DVY_DSTEER, R_DR_DF, R_DR_DSTEER,
@@ -107,18 +106,6 @@ def _axle(slip, axle_load, side_transfer, dload_ddrive, drive_share, drive_force
         dfy_dslip += fy_slip
         dfx_dslip += fx_lat * fy_slip
     return fx, fy, dfx_ddrive, dfy_ddrive, dfx_dslip, dfy_dslip
-
-
-@njit(cache=True, error_model="numpy")
-def resistance_force(v_x, p):
-    """Aero drag 0.5 rho C_d A v_x|v_x| (when the aero layer is on) + rolling resistance."""
-    force = 0.0
-    if p[pv.P_AERO] > 0.5:
-        force += p[pv.P_DRAG_FACTOR] * v_x * abs(v_x)
-    if p[pv.P_ROLLING_RESISTANCE] > 0.0:
-        force += (p[pv.P_ROLLING_RESISTANCE] * p[pv.P_MASS] * p[pv.P_GRAVITY]
-                  * math.tanh(v_x / ROLLING_RESISTANCE_SPEED))
-    return force
 
 
 @njit(cache=True, error_model="numpy")

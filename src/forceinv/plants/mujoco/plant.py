@@ -78,9 +78,9 @@ from forceinv.control.base import Command, Observation
 from forceinv.params import GRAVITY, VehicleParams
 from forceinv.plants.mujoco import mjcf
 from forceinv.plants.mujoco.mjcf import CORNERS, FRONT
+from forceinv.vehicle.resistance import resistance_force
 
 TIRE_MODELS = ("contact", "calibrated")
-ROLLING_RESISTANCE_SPEED = 0.2  # same tanh smoothing through 0 as the planar models [m/s]
 PHANTOM_MASS_SHARE = 0.25
 """Calibrated tires: the contact's phantom inertia 1/R as a share of the static corner mass."""
 STABILITY_FACTOR = 0.5
@@ -223,7 +223,6 @@ class MujocoPlant:
         self.max_viscous = STABILITY_FACTOR * (inverse_mass + r) / (self.timestep * inverse_mass * r)
         self.floor_speed = self.cornering_stiffness / self.max_viscous
         self._lag = max(p.steer_lag - g.steer_servo_delay, 0.0)
-        self._drag_factor = 0.5 * p.air_density * p.drag_coefficient * p.frontal_area
         self._cg_from_com = tuple(-float(v) for v in m.body_ipos[self.chassis_id])  # chassis frame
         self._torque_share = np.array([0.5 * p.drive_split] * 2
                                       + [0.5 * (1 - p.drive_split)] * 2) * self.rolling_radius
@@ -594,10 +593,7 @@ class MujocoPlant:
         """Aero drag and rolling resistance at the CG (xfrc_applied acts at the chassis COM)."""
         p, d = self.params, self.data
         _, _, yaw, v_x, _, _, rot = self._chassis_state()
-        force = self._drag_factor * v_x * abs(v_x)
-        if p.rolling_resistance > 0:
-            force += (p.rolling_resistance * p.mass * GRAVITY
-                      * math.tanh(v_x / ROLLING_RESISTANCE_SPEED))
+        force = resistance_force(v_x, p)
         f = (-force * math.cos(yaw), -force * math.sin(yaw), 0.0)
         offset = self._cg_from_com
         arm = [rot[i][0] * offset[0] + rot[i][1] * offset[1] + rot[i][2] * offset[2]
