@@ -1,4 +1,6 @@
-"""MPC (thesis sec. 4.7, eq. 72-73): the CasADi model, tracking, bounds, budgets and failures.
+"""MPC (thesis sec. 4.7, eq. 72-73): tracking, bounds, budgets, failures and settings.
+
+The CasADi model is checked against the compiled kernels in tests/vehicle/test_backends.py.
 
 Closed-loop runs use the thesis sedan on the ModelPlant (enhanced model,
 4 ms).  "Perfect model" means the MPC's internal model is the plant's own
@@ -9,102 +11,20 @@ from __future__ import annotations
 
 import math
 
-import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from forceinv.control import Observation, make, names
-from forceinv.control import mpc, mpc_model
+from forceinv.control import Observation, make, mpc, names
 from forceinv.params import load_preset
 from forceinv.paths import circle, ellipse
 from forceinv.plants import ModelPlant
 from forceinv.sim.rollout import rollout, start_observation
-from forceinv.vehicle import dynamic, enhanced, kinematic_body
 from forceinv.vehicle.parameter_vector import ModelConfig
 
 SEDAN = load_preset("thesis_sedan")
 FULL = ModelConfig()
-
-
-def _random_state(rng, n_states: int, physical: bool) -> tuple[np.ndarray, np.ndarray]:
-    """A state/command pair above the kinematic switch speed.
-
-    ``physical`` keeps the point inside the normal operating range (moderate
-    slip, |v_x r| below the friction limit, drive force inside the friction
-    circle), where the smooth NLP model must agree with the kernels too.
-    """
-    state = np.zeros(n_states)
-    state[:3] = rng.uniform(-50.0, 50.0, 3)
-    if physical:
-        v_x = rng.uniform(2.0, 20.0)
-        steer = rng.uniform(-0.1, 0.1) * min(1.0, 6.0 * SEDAN.wheelbase / v_x ** 2)  # slip well below the peak
-        yaw_rate = v_x * math.tan(steer) / SEDAN.wheelbase
-        state[3:6] = v_x, rng.uniform(-0.02, 0.02) * v_x, yaw_rate
-        command = np.array([rng.uniform(-1500.0, 1500.0), steer + rng.uniform(-0.01, 0.01)])
-    else:
-        state[3:6] = rng.uniform(0.6, 30.0), rng.uniform(-3.0, 3.0), rng.uniform(-1.5, 1.5)
-        command = np.array([rng.uniform(-6000.0, 6000.0), rng.uniform(-0.45, 0.45)])
-    if n_states == 9:
-        state[6:] = rng.uniform(-0.05, 0.05), rng.uniform(-0.3, 0.3), rng.uniform(-0.4, 0.4)
-        if physical:
-            state[8] = command[1]
-    return state, command
-
-
-MODELS = [
-    ("enhanced full", enhanced, enhanced.pack(SEDAN)),
-    ("enhanced no roll", enhanced, enhanced.pack(SEDAN, ModelConfig(roll=False))),
-    ("enhanced no roll, no lag", enhanced, enhanced.pack(SEDAN, ModelConfig(roll=False, steering_lag=False))),
-    ("enhanced fiala", enhanced, enhanced.pack(SEDAN, ModelConfig(tire="fiala"))),
-    ("enhanced dugoff", enhanced, enhanced.pack(SEDAN, ModelConfig(tire="dugoff", aero=False))),
-    ("enhanced linear", enhanced, enhanced.pack(SEDAN.replace(rolling_resistance=0.01), ModelConfig(tire="linear"))),
-    ("dynamic", dynamic, dynamic.pack(SEDAN)),
-    ("kinematic", kinematic_body, kinematic_body.pack(SEDAN)),
-    ("kinematic friction", kinematic_body, kinematic_body.pack(SEDAN, friction_limited=True)),
-]
-
-
-@pytest.mark.parametrize("label, module, p", MODELS, ids=[m[0] for m in MODELS])
-def test_casadi_model_matches_the_compiled_kernels(label, module, p):
-    """The exact transcription agrees with derivatives_packed to ~1e-9 everywhere above the
-    switch speed (saturated tires, lifted wheels, friction-limited drive force included)."""
-    exact = mpc_model.dynamics_function(module, p, smooth=False)
-    rng = np.random.default_rng(7)
-    worst = 0.0
-    for _ in range(400):
-        state, command = _random_state(rng, len(module.STATE), physical=False)
-        reference = module.derivatives_packed(state, command, p)
-        got = np.asarray(exact(state, command)).ravel()
-        worst = max(worst, float(np.max(np.abs(got - reference) / (1.0 + np.abs(reference)))))
-    assert worst < 1e-9, worst
-
-
-@pytest.mark.parametrize("label, module, p", MODELS[:7], ids=[m[0] for m in MODELS[:7]])
-def test_smooth_nlp_model_agrees_inside_the_friction_circle(label, module, p):
-    """The NLP's smooth variant differs from the kernels only near the friction circle."""
-    smooth = mpc_model.dynamics_function(module, p, smooth=True)
-    rng = np.random.default_rng(3)
-    worst = 0.0
-    for _ in range(300):
-        state, command = _random_state(rng, len(module.STATE), physical=True)
-        reference = module.derivatives_packed(state, command, p)
-        got = np.asarray(smooth(state, command)).ravel()
-        worst = max(worst, float(np.max(np.abs(got - reference) / (1.0 + np.abs(reference)))))
-    assert worst < 1e-4, worst
-
-
-def test_smooth_friction_limit_saturates_like_the_kernel():
-    """Far outside the circle the smooth limit gives the kernel's sqrt((mu Fz)^2 - Fy^2)."""
-    p = dynamic.pack(SEDAN)
-    demand, lateral, load = ca.SX.sym("d"), ca.SX.sym("fy"), ca.SX.sym("fz")
-    limit = ca.Function("limit", [demand, lateral, load],
-                        [mpc_model.friction_limited_longitudinal(demand, lateral, load, p, 3000.0, True)])
-    room = math.sqrt((0.9 * 3000.0) ** 2 - 1500.0 ** 2)
-    assert float(limit(1.0e4, 1500.0, 3000.0)) == pytest.approx(room, rel=1e-3)
-    assert float(limit(-1.0e4, 1500.0, 3000.0)) == pytest.approx(-room, rel=1e-3)
-    assert float(limit(100.0, 1500.0, 3000.0)) == pytest.approx(100.0, rel=1e-9)
 
 
 def test_registered_with_its_options_documented():
@@ -119,6 +39,28 @@ def test_registered_with_its_options_documented():
         make("mpc", internal_model="bicycle")
     with pytest.raises(ValueError, match="horizon"):
         make("mpc", horizon=0)
+
+
+def test_settings_objects_and_flat_options_are_the_same_controller():
+    """Settings are frozen dataclasses validated once; flat options convert into them."""
+    flat = make("mpc", horizon=25, q_cte=5.0, solver="ipopt")
+    explicit = mpc.MPC(weights=mpc.Weights(cte=5.0), settings=mpc.MpcSettings(horizon=25, solver="ipopt"))
+    assert flat.weights == explicit.weights and flat.settings == explicit.settings
+    assert flat.horizon == 25 and flat.solver_name == "ipopt" and flat.weights.cte == 5.0
+    on_top = mpc.MPC(settings=mpc.MpcSettings(horizon=25), max_iter=2)  # a flat option overrides
+    assert on_top.settings == mpc.MpcSettings(horizon=25, max_iter=2)
+    with pytest.raises(ValueError, match="q_cte"):
+        mpc.Weights(cte=-1.0)
+    with pytest.raises(ValueError, match="friction_margin"):
+        mpc.MpcSettings(friction_margin=0.0)
+    with pytest.raises(ValueError, match="input_reference"):
+        make("mpc", input_reference="previous")
+    with pytest.raises(ValueError, match="bad option.*horizn"):
+        make("mpc", horizn=5)
+    with pytest.raises(TypeError, match="MpcSettings"):
+        mpc.MPC(settings=mpc.Weights())
+    with pytest.raises(AttributeError):
+        explicit.settings.horizon = 3  # frozen
 
 
 def _check_commands(trajectory, params, tolerance: float = 1e-9) -> None:

@@ -1,4 +1,7 @@
-"""MPPI (thesis sec. 4.8, eq. 74-76): kernel fidelity, determinism, improvement, budgets, tracking."""
+"""MPPI (thesis sec. 4.8, eq. 74-76): integrator, determinism, improvement, budgets, tracking.
+
+The batch kernel's accelerations are checked against the compiled kernels in
+tests/vehicle/test_backends.py."""
 
 from __future__ import annotations
 
@@ -14,30 +17,9 @@ from forceinv.params import load_preset
 from forceinv.paths import circle, ellipse
 from forceinv.plants import ModelPlant
 from forceinv.sim.rollout import rollout, start_observation
-from forceinv.vehicle import dynamic, enhanced, planar
-from forceinv.vehicle.parameter_vector import ModelConfig
+from forceinv.vehicle import dynamic, sampling
 
 SEDAN = load_preset("thesis_sedan")
-
-
-CONFIGS = [ModelConfig(), ModelConfig(roll=False, tire="fiala"),
-           ModelConfig(tire="dugoff", lateral_load_transfer=False), ModelConfig(tire="linear", aero=False)]
-
-
-@pytest.mark.parametrize("config", CONFIGS, ids=["pacejka", "fiala", "dugoff", "linear"])
-def test_rollout_accelerations_are_the_planar_kernel(config):
-    """planar_accelerations (no Jacobian; Fiala evaluated from tan(alpha)) returns planar_forces'
-    accelerations, the low-speed branch and tires sliding beyond 90 degrees included."""
-    p = enhanced.pack(SEDAN.replace(rolling_resistance=0.01), config)
-    rng = np.random.default_rng(11)
-    for _ in range(500):
-        v_x, v_y, yaw_rate = rng.uniform(0.0, 25.0), rng.uniform(-2.0, 2.0), rng.uniform(-1.0, 1.0)
-        force, steer, transfer = rng.uniform(-6000, 6000), rng.uniform(-0.45, 0.45), rng.uniform(-4000, 4000)
-        reference = planar.planar_forces(v_x, v_y, yaw_rate, force, steer, transfer, p)
-        got = mppi.planar_accelerations(v_x, v_y, yaw_rate, force, steer, transfer, p)
-        expected = (reference[planar.R_DVX], reference[planar.R_DVY], reference[planar.R_DR],
-                    reference[planar.R_LATERAL_ACCEL])
-        assert np.allclose(got, expected, rtol=1e-9, atol=1e-9)
 
 
 def test_rollout_integrator_converges_to_the_model():
@@ -47,7 +29,7 @@ def test_rollout_integrator_converges_to_the_model():
     knots = np.array([[0.2, 0.05], [0.2, 0.05]])  # constant input over one 0.5 s interval
     kernel_state = np.zeros(9)
     kernel_state[:6] = state
-    out = mppi.simulate_knots(kernel_state, knots, p, mppi.KIND_PLANAR, 0.5, 2000, SEDAN.mass, 0.0)
+    out = sampling.simulate_knots(kernel_state, knots, p, sampling.KIND_PLANAR, 0.5, 2000, SEDAN.mass, 0.0)
     command, h, reference = np.array([0.2 * SEDAN.mass, 0.05]), 0.001, state.copy()
     for _ in range(500):  # classical RK4 on the model's own kernel
         k1 = dynamic.derivatives_packed(reference, command, p)
@@ -79,6 +61,17 @@ def test_registered_with_its_options_documented():
         make("mppi", temperature=0.0)
     with pytest.raises(ValueError, match="noise_correlation"):
         make("mppi", noise_correlation=1.0)
+
+
+def test_settings_objects_and_flat_options_are_the_same_controller():
+    flat = make("mppi", samples=200, horizon=15, r_steer=2.0)
+    explicit = mppi.MPPI(weights=mppi.Weights(steer=2.0), settings=mppi.MppiSettings(samples=200, horizon=15))
+    assert flat.weights == explicit.weights and flat.settings == explicit.settings
+    assert flat.samples == 200 and flat.horizon == 15
+    with pytest.raises(ValueError, match="samples"):
+        mppi.MppiSettings(samples=0)
+    with pytest.raises(ValueError, match="threads"):
+        make("mppi", threads=0.5)
 
 
 def _check_commands(trajectory, params, tolerance: float = 1e-9) -> None:

@@ -1,13 +1,22 @@
-"""Vehicle physics: tire laws and one module per model family.
+"""Vehicle physics: tire laws and one module per model family, once per backend.
 
 Each model module (``kinematic``, ``single_track``, ``dynamic``, ``enhanced``)
 exposes ``STATE`` and ``COMMAND`` name tuples, ``pack(params)`` and the
 compiled ``derivatives_packed(state, command, p)`` next to the convenient
-``derivatives(state, command, params)``.
+``derivatives(state, command, params)``.  The same equations also exist as
+
+* :mod:`forceinv.vehicle.sampling`: compiled batch rollouts without Jacobians
+  (sampling controllers such as MPPI);
+* :mod:`forceinv.vehicle.symbolic`: a CasADi twin for optimisation (the MPC).
+  It imports CasADi, so it is not imported here: ``import forceinv.vehicle.symbolic``.
+
+:func:`resistance_force` is the driving resistance (aero drag + rolling resistance)
+every model and plant uses.
 """
 
 from forceinv.vehicle import dynamic, enhanced, kinematic, single_track
 from forceinv.vehicle.parameter_vector import ModelConfig, pack
+from forceinv.vehicle.resistance import resistance_force
 
 MODELS = {"kinematic": kinematic, "single_track": single_track, "dynamic": dynamic,
           "enhanced": enhanced}
@@ -22,4 +31,4 @@ def get_model(name: str):
 
 
 __all__ = ["MODELS", "ModelConfig", "dynamic", "enhanced", "get_model", "kinematic", "pack",
-           "single_track"]
+           "resistance_force", "single_track"]

@@ -1,15 +1,19 @@
-"""The forceinv vehicle models written symbolically in CasADi, for the MPC.
+"""The forceinv vehicle models written symbolically in CasADi (the MPC's backend).
 
-One set of equations, two implementations: the compiled kernels in
-:mod:`forceinv.vehicle` (simulation, inversion, MPPI) and this CasADi
-transcription (the MPC's nonlinear program).  Every function here mirrors a
+One set of equations, one transcription per backend: the compiled kernels in
+:mod:`forceinv.vehicle` (simulation, inversion), the batch kernels of
+:mod:`forceinv.vehicle.sampling` (MPPI) and this CasADi transcription (the
+MPC's nonlinear program).  :func:`derivatives_function` is the public entry:
+``f(state, command) -> d(state)/dt`` as a ``casadi.Function``.  Every function here mirrors a
 kernel line by line and reads the same packed parameter vector
 (:mod:`forceinv.vehicle.parameter_vector`), so the layer switches of the
 enhanced model (tire law, load transfer, roll, aero drag, steering lag) are
 honoured at build time (Python ``if`` on the switches, not symbolic branches).
-``tests/control/test_mpc.py`` checks the transcription against
+``tests/vehicle/test_backends.py`` checks the transcription against
 ``enhanced.derivatives_packed``, ``dynamic.derivatives_packed`` and
 ``kinematic_body.derivatives_packed`` at random points.
+
+This module imports CasADi; :mod:`forceinv.vehicle` does not import it.
 
 Two variants (``smooth``):
 
@@ -36,7 +40,7 @@ Two variants (``smooth``):
 
   The smooth Fiala law is ``cubic(clamp(tan(alpha), -3 mu F_z / C, 3 mu F_z / C))``:
   the kernel's law (the cubic reaches the peak with zero slope at the
-  threshold), continuous with its first derivative.  |v_x| in the drag is v_x in the model's domain (v_x > 0).
+  threshold), continuous with its first derivative.
 
 The low-speed kinematic branch of the kernels (v_x < kinematic switch speed)
 is not transcribed: the MPC hands over to its Stanley fallback below its
@@ -50,11 +54,16 @@ import numpy as np
 
 from forceinv.vehicle import dynamic, enhanced, kinematic_body, planar
 from forceinv.vehicle import parameter_vector as pv
+from forceinv.vehicle.parameter_vector import ModelConfig
+from forceinv.vehicle.resistance import ROLLING_RESISTANCE_SPEED
 from forceinv.vehicle.tires import DUGOFF, FIALA, LINEAR, PACEJKA
 
 MODELS = {"enhanced": enhanced, "dynamic": dynamic, "kinematic": kinematic_body}
+NAMED_MODELS = ("dynamic", "enhanced", "kinematic", "kinematic_friction")
+"""Model names :func:`derivatives_function` accepts (the internal-model names)."""
 SMOOTH_WIDTH = 0.01
-"""Softplus width of the smooth friction-circle limit, as a share of the static tire peak force."""
+"""Softplus width of the smooth friction-circle limit, as a share of the static tire peak
+force."""
 
 
 def softplus(z, width: float):
@@ -80,7 +89,9 @@ def lateral_force(slip, load, stiffness, nominal_load, p, smooth: bool):
         load_safe = ca.fmax(load, 1e-9 * nominal_load)
     peak = mu * load_safe
     if model == PACEJKA:
-        shape, curvature, exponent = p[pv.P_PACEJKA_SHAPE], p[pv.P_PACEJKA_CURVATURE], p[pv.P_LOAD_EXPONENT]
+        shape = p[pv.P_PACEJKA_SHAPE]
+        curvature = p[pv.P_PACEJKA_CURVATURE]
+        exponent = p[pv.P_LOAD_EXPONENT]
         b_nom = stiffness / (shape * mu * nominal_load)
         b = b_nom * (nominal_load / load_safe) ** exponent
         x = b * slip
@@ -91,9 +102,10 @@ def lateral_force(slip, load, stiffness, nominal_load, p, smooth: bool):
         threshold = 3.0 * peak / c
         tan_slip = ca.tan(slip)
         tau = ca.fmin(ca.fmax(tan_slip, -threshold), threshold)
-        force = c * tau - c * c / (3.0 * peak) * ca.fabs(tau) * tau + c ** 3 / (27.0 * peak * peak) * tau ** 3
-        if not smooth:  # the kernel's slip branch: exactly mu F_z (the cubic reaches it up to rounding,
-            # which the friction-circle square root would magnify)
+        force = (c * tau - c * c / (3.0 * peak) * ca.fabs(tau) * tau
+                 + c ** 3 / (27.0 * peak * peak) * tau ** 3)
+        if not smooth:  # the kernel's slip branch: exactly mu F_z (the cubic reaches it up to
+            # rounding, which the friction-circle square root would magnify)
             force = ca.if_else(ca.fabs(tan_slip) >= threshold, peak * ca.sign(slip), force)
     elif model == DUGOFF:
         c = stiffness
@@ -149,7 +161,8 @@ def _axle(slip, axle_load, side_transfer, share, drive_force, stiffness, nominal
     tire_peak = p[pv.P_MU] * 0.5 * nominal_load
     for load in (half - transfer, half + transfer):
         f_y = lateral_force(slip, load, 0.5 * stiffness, 0.5 * nominal_load, p, smooth)
-        f_x = friction_limited_longitudinal(0.5 * share * drive_force, f_y, load, p, tire_peak, smooth)
+        f_x = friction_limited_longitudinal(0.5 * share * drive_force, f_y, load, p, tire_peak,
+                                            smooth)
         if not smooth:
             f_x = ca.if_else(load > 0.0, f_x, 0.0)
         fx += f_x
@@ -158,17 +171,18 @@ def _axle(slip, axle_load, side_transfer, share, drive_force, stiffness, nominal
 
 
 def resistance_force(v_x, p):
-    """planar.resistance_force: aero drag (when on) plus rolling resistance."""
+    """vehicle.resistance.resistance_force_packed: aero drag (when on) plus rolling resistance."""
     force = 0.0
     if p[pv.P_AERO] > 0.5:
         force += p[pv.P_DRAG_FACTOR] * v_x * ca.fabs(v_x)
     if p[pv.P_ROLLING_RESISTANCE] > 0.0:
         force += (p[pv.P_ROLLING_RESISTANCE] * p[pv.P_MASS] * p[pv.P_GRAVITY]
-                  * ca.tanh(v_x / planar.ROLLING_RESISTANCE_SPEED))
+                  * ca.tanh(v_x / ROLLING_RESISTANCE_SPEED))
     return force
 
 
-def planar_forces(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, p, smooth: bool = True) -> dict:
+def planar_forces(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, p,
+                  smooth: bool = True) -> dict:
     """planar.planar_forces (tire branch, v_x above the switch speed) as a dict of expressions.
 
     Keys: ``dv_x, dv_y, dyaw_rate, lateral_accel`` and the axle forces
@@ -187,8 +201,8 @@ def planar_forces(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, p, s
     split = p[pv.P_DRIVE_SPLIT]
     fxf, fyf = _axle(slip_front, load_front, lateral_transfer * b / wheelbase, split, drive_force,
                      p[pv.P_STIFFNESS_FRONT], p[pv.P_LOAD_FRONT], p, smooth)
-    fxr, fyr = _axle(slip_rear, load_rear, lateral_transfer * a / wheelbase, 1.0 - split, drive_force,
-                     p[pv.P_STIFFNESS_REAR], p[pv.P_LOAD_REAR], p, smooth)
+    fxr, fyr = _axle(slip_rear, load_rear, lateral_transfer * a / wheelbase, 1.0 - split,
+                     drive_force, p[pv.P_STIFFNESS_REAR], p[pv.P_LOAD_REAR], p, smooth)
     fx_body = fxf * cos_d - fyf * sin_d
     fy_body = fxf * sin_d + fyf * cos_d
     return {"dv_x": (fx_body + fxr - resist) / m + yaw_rate * v_y,
@@ -201,12 +215,14 @@ def planar_forces(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, p, s
 
 
 def _enhanced_lateral_transfer(state, p):
+    """enhanced.lateral_transfer: Delta F_z from the roll moment or eq. (49)."""
     if p[pv.P_LATERAL_TRANSFER] < 0.5:
         return 0.0
     if p[pv.P_ROLL] > 0.5:
         return (p[pv.P_ROLL_STIFFNESS] * state[enhanced.ROLL]
                 + p[pv.P_ROLL_DAMPING] * state[enhanced.ROLL_RATE]) / p[pv.P_TRACK_WIDTH]
-    return p[pv.P_MASS] * p[pv.P_CG_HEIGHT] * state[enhanced.V_X] * state[enhanced.YAW_RATE] / p[pv.P_TRACK_WIDTH]
+    return (p[pv.P_MASS] * p[pv.P_CG_HEIGHT] * state[enhanced.V_X] * state[enhanced.YAW_RATE]
+            / p[pv.P_TRACK_WIDTH])
 
 
 def _kinematic_derivatives(state, command, p, smooth):
@@ -228,7 +244,8 @@ def _kinematic_derivatives(state, command, p, smooth):
             force = ca.fmin(ca.fmax(force, -grip), grip)
     resist = resistance_force(v_x, p)
     yaw = state[2]
-    return ca.vertcat(v_x * ca.cos(yaw) - v_y * ca.sin(yaw), v_x * ca.sin(yaw) + v_y * ca.cos(yaw), yaw_rate,
+    return ca.vertcat(v_x * ca.cos(yaw) - v_y * ca.sin(yaw),
+                      v_x * ca.sin(yaw) + v_y * ca.cos(yaw), yaw_rate,
                       (force - resist) / m + yaw_rate * v_y, lateral - yaw_rate * v_x,
                       (v_x * tan_d / wheelbase - yaw_rate) / planar.LOW_SPEED_RELAXATION)
 
@@ -249,21 +266,24 @@ def derivatives(model, state, command, p, smooth: bool = True):
         transfer = _enhanced_lateral_transfer(state, p)
         steer = state[enhanced.STEER] if p[pv.P_LAG] > 0.5 else command[1]
     else:
-        raise ValueError(f"no CasADi transcription of model {kind!r}; choose one of {', '.join(MODELS)}")
+        raise ValueError(f"no CasADi transcription of model {kind!r}; "
+                         f"choose one of {', '.join(MODELS)}")
     forces = planar_forces(state[3], state[4], state[5], command[0], steer, transfer, p, smooth)
     yaw, v_x, v_y = state[2], state[3], state[4]
-    rows = [v_x * ca.cos(yaw) - v_y * ca.sin(yaw), v_x * ca.sin(yaw) + v_y * ca.cos(yaw), state[5],
-            forces["dv_x"], forces["dv_y"], forces["dyaw_rate"]]
+    rows = [v_x * ca.cos(yaw) - v_y * ca.sin(yaw), v_x * ca.sin(yaw) + v_y * ca.cos(yaw),
+            state[5], forces["dv_x"], forces["dv_y"], forces["dyaw_rate"]]
     if kind == "enhanced":
         if p[pv.P_ROLL] > 0.5:
             roll = state[enhanced.ROLL]
             m_h = p[pv.P_MASS] * p[pv.P_CG_HEIGHT]
             moment = (m_h * forces["lateral_accel"] + m_h * p[pv.P_GRAVITY] * ca.sin(roll)
-                      - p[pv.P_ROLL_STIFFNESS] * roll - p[pv.P_ROLL_DAMPING] * state[enhanced.ROLL_RATE])
+                      - p[pv.P_ROLL_STIFFNESS] * roll
+                      - p[pv.P_ROLL_DAMPING] * state[enhanced.ROLL_RATE])
             rows += [state[enhanced.ROLL_RATE], moment / p[pv.P_ROLL_INERTIA]]
         else:
             rows += [0.0, 0.0]
-        rows.append((command[1] - state[enhanced.STEER]) / p[pv.P_STEER_LAG] if p[pv.P_LAG] > 0.5 else 0.0)
+        lag_on = p[pv.P_LAG] > 0.5
+        rows.append((command[1] - state[enhanced.STEER]) / p[pv.P_STEER_LAG] if lag_on else 0.0)
     return ca.vertcat(*rows)
 
 
@@ -286,5 +306,49 @@ def dynamics_function(model, p, smooth: bool = True) -> ca.Function:
     module = MODELS[model] if isinstance(model, str) else model
     state = ca.SX.sym("state", len(module.STATE))
     command = ca.SX.sym("command", 2)
-    return ca.Function("vehicle_dynamics", [state, command], [derivatives(module, state, command, p, smooth)],
+    return ca.Function("vehicle_dynamics", [state, command],
+                       [derivatives(module, state, command, p, smooth)],
                        ["state", "command"], ["state_dot"])
+
+
+def derivatives_function(model: str, params, config: ModelConfig | None = None, *,
+                         smooth: bool = False) -> ca.Function:
+    """The state derivative of a named model as ``f(state, command) -> state_dot``.
+
+    The CasADi twin of ``derivatives_packed`` of the compiled model (above its
+    kinematic switch speed; see the module docstring for ``smooth``).
+
+    Parameters
+    ----------
+    model : str
+        ``"dynamic"``, ``"enhanced"``, ``"kinematic"`` or ``"kinematic_friction"``.
+    params : VehicleParams or numpy.ndarray
+        The car, or an already packed parameter vector (then ``config`` is ignored).
+    config : ModelConfig, optional
+        Layers of the enhanced model (default: all on, Pacejka); the other models
+        have a fixed configuration.
+    smooth : bool
+        The NLP's smoothed variant instead of the kernels' exact branches.
+
+    Returns
+    -------
+    casadi.Function
+        Inputs ``state`` (the model's ``STATE`` layout) and ``command``
+        (``[drive_force, steer]``), output ``state_dot``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown model name.
+    """
+    if model not in NAMED_MODELS:
+        raise ValueError(f"no CasADi transcription of model {model!r}; "
+                         f"choose one of {', '.join(NAMED_MODELS)}")
+    if model == "enhanced":
+        module, p = enhanced, enhanced.pack(params, config)
+    elif model == "dynamic":
+        module, p = dynamic, dynamic.pack(params)
+    else:
+        module = kinematic_body
+        p = kinematic_body.pack(params, friction_limited=model == "kinematic_friction")
+    return dynamics_function(module, p, smooth)
