@@ -30,8 +30,19 @@ FULL = ModelConfig()
 def test_registered_with_its_options_documented():
     assert "mpc" in names()
     doc = mpc.MPC.__doc__
-    for option in ("horizon", "dt_mpc", "solve_period", "internal_model", "solver", "max_iter",
-                   "friction_constraint", "q_cte", "r_steer_rate", "actuator_lag", "min_speed"):
+    for option in (
+        "horizon",
+        "dt_mpc",
+        "solve_period",
+        "internal_model",
+        "solver",
+        "max_iter",
+        "friction_constraint",
+        "q_cte",
+        "r_steer_rate",
+        "actuator_lag",
+        "min_speed",
+    ):
         assert option in doc, option
     with pytest.raises(ValueError, match="solver"):
         make("mpc", solver="snopt")
@@ -41,10 +52,23 @@ def test_registered_with_its_options_documented():
         make("mpc", horizon=0)
 
 
+def test_every_option_is_documented():
+    """Each flat option (a field of Weights or MpcSettings) is named in MPC's docstring."""
+    import dataclasses
+
+    from forceinv.control.mpc_settings import option_name
+
+    for cls in (mpc.Weights, mpc.MpcSettings):
+        for item in dataclasses.fields(cls):
+            assert f"``{option_name(item)}``" in mpc.MPC.__doc__, option_name(item)
+
+
 def test_settings_objects_and_flat_options_are_the_same_controller():
     """Settings are frozen dataclasses validated once; flat options convert into them."""
     flat = make("mpc", horizon=25, q_cte=5.0, solver="ipopt")
-    explicit = mpc.MPC(weights=mpc.Weights(cte=5.0), settings=mpc.MpcSettings(horizon=25, solver="ipopt"))
+    explicit = mpc.MPC(
+        weights=mpc.Weights(cte=5.0), settings=mpc.MpcSettings(horizon=25, solver="ipopt")
+    )
     assert flat.weights == explicit.weights and flat.settings == explicit.settings
     assert flat.horizon == 25 and flat.solver_name == "ipopt" and flat.weights.cte == 5.0
     on_top = mpc.MPC(settings=mpc.MpcSettings(horizon=25), max_iter=2)  # a flat option overrides
@@ -103,26 +127,42 @@ def test_mpc_respects_input_and_rate_bounds_when_they_bind():
     H = 10: outside, pointing 0.3 rad inwards) the plans saturate the drive force and the
     steer rate; every command in the trajectory stays inside the limits."""
     path = circle(15.0, speed=8.0)
-    cases = ((25, start_observation(path, speed=5.0, lateral_offset=1.5)),
-             (10, start_observation(path, speed=5.0, lateral_offset=-1.5, heading_offset=0.3)))
+    cases = (
+        (25, start_observation(path, speed=5.0, lateral_offset=1.5)),
+        (10, start_observation(path, speed=5.0, lateral_offset=-1.5, heading_offset=0.3)),
+    )
     max_rate = max_force = 0.0
     for horizon, initial in cases:
-        trajectory = rollout(ModelPlant(SEDAN), make("mpc", horizon=horizon), path, SEDAN, initial=initial,
-                             max_time=4.0)
+        trajectory = rollout(
+            ModelPlant(SEDAN),
+            make("mpc", horizon=horizon),
+            path,
+            SEDAN,
+            initial=initial,
+            max_time=4.0,
+        )
         assert not trajectory.diverged
         _check_commands(trajectory, SEDAN)
         rate = np.abs(np.diff(trajectory["steer_command"])) / np.diff(trajectory["time"])
         max_rate = max(max_rate, rate.max())
         max_force = max(max_force, trajectory["drive_force"].max())
         assert np.abs(trajectory["cte"][trajectory["time"] > 3.0]).max() < 0.05
-    assert max_force == pytest.approx(SEDAN.mass * SEDAN.accel_max, rel=1e-6)  # the force bound binds
+    assert max_force == pytest.approx(
+        SEDAN.mass * SEDAN.accel_max, rel=1e-6
+    )  # the force bound binds
     assert max_rate > 0.99 * SEDAN.steer_rate_max  # the rate bound binds
 
 
 def test_mpc_starts_from_standstill_through_its_fallback():
     path = circle(20.0, speed=5.0)
-    trajectory = rollout(ModelPlant(SEDAN), make("mpc"), path, SEDAN,
-                         initial=start_observation(path, speed=0.0), max_time=6.0)
+    trajectory = rollout(
+        ModelPlant(SEDAN),
+        make("mpc"),
+        path,
+        SEDAN,
+        initial=start_observation(path, speed=0.0),
+        max_time=6.0,
+    )
     reasons = [step["fallback_reason"] for step in trajectory.info]
     assert reasons[0] == "low_speed" and reasons[-1] == "none"
     _check_commands(trajectory, SEDAN)
@@ -132,8 +172,14 @@ def test_mpc_starts_from_standstill_through_its_fallback():
 def test_mpc_with_one_iteration_stays_finite_and_in_limits():
     path = circle(20.0, speed=6.0)
     controller = make("mpc", max_iter=1, horizon=3, friction_constraint=True)
-    trajectory = rollout(ModelPlant(SEDAN), controller, path, SEDAN,
-                         initial=start_observation(path, lateral_offset=0.5), max_time=3.0)
+    trajectory = rollout(
+        ModelPlant(SEDAN),
+        controller,
+        path,
+        SEDAN,
+        initial=start_observation(path, lateral_offset=0.5),
+        max_time=3.0,
+    )
     _check_commands(trajectory, SEDAN)
     assert not trajectory.diverged
     iterations = trajectory.info_series("iterations")
@@ -153,7 +199,9 @@ def test_mpc_solver_failure_falls_back_and_says_so(monkeypatch):
         if calls["n"] <= 3:
             return original(*args, **kwargs)
         result = original(*args, **kwargs)
-        return dict(result, w=np.full_like(result["w"], np.nan), success=False, status="forced_failure")
+        return dict(
+            result, w=np.full_like(result["w"], np.nan), success=False, status="forced_failure"
+        )
 
     monkeypatch.setattr(problem, "solve", failing)
     plant = ModelPlant(SEDAN)
@@ -171,7 +219,12 @@ def test_mpc_solver_failure_falls_back_and_says_so(monkeypatch):
 
 def test_mpc_horizon_25_and_the_other_solvers_run():
     path = circle(20.0, speed=6.0)
-    for options in ({"horizon": 25}, {"solver": "sqp_qrqp"}, {"solver": "fatrop"}, {"solver": "ipopt"}):
+    for options in (
+        {"horizon": 25},
+        {"solver": "sqp_qrqp"},
+        {"solver": "fatrop"},
+        {"solver": "ipopt"},
+    ):
         trajectory = rollout(ModelPlant(SEDAN), make("mpc", **options), path, SEDAN, max_time=1.5)
         assert not trajectory.diverged, options
         assert np.mean(trajectory.info_series("fallback")) < 0.05, options
@@ -179,7 +232,8 @@ def test_mpc_horizon_25_and_the_other_solvers_run():
 
 
 def test_friction_constraint_keeps_the_plan_inside_the_ellipse():
-    """At 0.8 mu the ellipse constraint binds on a circle driven near the limit; the plan obeys it."""
+    """At 0.8 mu the ellipse constraint binds on a circle driven near the limit; the plan
+    obeys it."""
     path = circle(20.0, speed=11.0)  # a_lat = 6 m/s^2, mu g = 8.8 m/s^2
     controller = make("mpc", friction_constraint=True, friction_margin=0.75)
     trajectory = rollout(ModelPlant(SEDAN), controller, path, SEDAN, max_time=2.0)
@@ -193,17 +247,26 @@ def test_friction_constraint_keeps_the_plan_inside_the_ellipse():
 
 
 @settings(max_examples=25, deadline=None)
-@given(offset=st.floats(-3.0, 3.0), heading=st.floats(-0.8, 0.8), speed=st.floats(0.0, 20.0),
-       v_y=st.floats(-1.5, 1.5), yaw_rate=st.floats(-1.0, 1.0), steer=st.floats(-0.4, 0.4))
-def test_mpc_commands_are_finite_and_in_limits_from_any_state(offset, heading, speed, v_y, yaw_rate, steer):
+@given(
+    offset=st.floats(-3.0, 3.0),
+    heading=st.floats(-0.8, 0.8),
+    speed=st.floats(0.0, 20.0),
+    v_y=st.floats(-1.5, 1.5),
+    yaw_rate=st.floats(-1.0, 1.0),
+    steer=st.floats(-0.4, 0.4),
+)
+def test_mpc_commands_are_finite_and_in_limits_from_any_state(
+    offset, heading, speed, v_y, yaw_rate, steer
+):
     path = circle(20.0, speed=8.0)
     controller = _PROPERTY_MPC
     controller.reset(path, SEDAN)
     start = start_observation(path, speed=speed, lateral_offset=offset, heading_offset=heading)
     previous = None
     for step in range(3):
-        command, info = controller.step(Observation(0.004 * step, start.x, start.y, start.yaw, speed, v_y, yaw_rate,
-                                                    steer))
+        command, info = controller.step(
+            Observation(0.004 * step, start.x, start.y, start.yaw, speed, v_y, yaw_rate, steer)
+        )
         assert math.isfinite(command.steer) and math.isfinite(command.drive_force)
         assert abs(command.steer) <= SEDAN.steer_max
         assert SEDAN.mass * SEDAN.accel_min <= command.drive_force <= SEDAN.mass * SEDAN.accel_max

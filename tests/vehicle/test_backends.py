@@ -49,7 +49,9 @@ def _random_state(rng, n_states: int, physical: bool) -> tuple[np.ndarray, np.nd
     state[:3] = rng.uniform(-50.0, 50.0, 3)
     if physical:
         v_x = rng.uniform(2.0, 20.0)
-        steer = rng.uniform(-0.1, 0.1) * min(1.0, 6.0 * SEDAN.wheelbase / v_x ** 2)  # slip well below the peak
+        steer = rng.uniform(-0.1, 0.1) * min(
+            1.0, 6.0 * SEDAN.wheelbase / v_x**2
+        )  # slip well below the peak
         yaw_rate = v_x * math.tan(steer) / SEDAN.wheelbase
         state[3:6] = v_x, rng.uniform(-0.02, 0.02) * v_x, yaw_rate
         command = np.array([rng.uniform(-1500.0, 1500.0), steer + rng.uniform(-0.01, 0.01)])
@@ -66,10 +68,18 @@ def _random_state(rng, n_states: int, physical: bool) -> tuple[np.ndarray, np.nd
 MODELS = [
     ("enhanced full", enhanced, enhanced.pack(SEDAN)),
     ("enhanced no roll", enhanced, enhanced.pack(SEDAN, ModelConfig(roll=False))),
-    ("enhanced no roll, no lag", enhanced, enhanced.pack(SEDAN, ModelConfig(roll=False, steering_lag=False))),
+    (
+        "enhanced no roll, no lag",
+        enhanced,
+        enhanced.pack(SEDAN, ModelConfig(roll=False, steering_lag=False)),
+    ),
     ("enhanced fiala", enhanced, enhanced.pack(SEDAN, ModelConfig(tire="fiala"))),
     ("enhanced dugoff", enhanced, enhanced.pack(SEDAN, ModelConfig(tire="dugoff", aero=False))),
-    ("enhanced linear", enhanced, enhanced.pack(SEDAN.replace(rolling_resistance=0.01), ModelConfig(tire="linear"))),
+    (
+        "enhanced linear",
+        enhanced,
+        enhanced.pack(SEDAN.replace(rolling_resistance=0.01), ModelConfig(tire="linear")),
+    ),
     ("dynamic", dynamic, dynamic.pack(SEDAN)),
     ("kinematic", kinematic_body, kinematic_body.pack(SEDAN)),
     ("kinematic friction", kinematic_body, kinematic_body.pack(SEDAN, friction_limited=True)),
@@ -113,22 +123,33 @@ def test_smooth_friction_limit_saturates_like_the_kernel():
     """Far outside the circle the smooth limit gives the kernel's sqrt((mu Fz)^2 - Fy^2)."""
     p = dynamic.pack(SEDAN)
     demand, lateral, load = ca.SX.sym("d"), ca.SX.sym("fy"), ca.SX.sym("fz")
-    limit = ca.Function("limit", [demand, lateral, load],
-                        [symbolic.friction_limited_longitudinal(demand, lateral, load, p, 3000.0, True)])
-    room = math.sqrt((0.9 * 3000.0) ** 2 - 1500.0 ** 2)
+    limit = ca.Function(
+        "limit",
+        [demand, lateral, load],
+        [symbolic.friction_limited_longitudinal(demand, lateral, load, p, 3000.0, True)],
+    )
+    room = math.sqrt((0.9 * 3000.0) ** 2 - 1500.0**2)
     assert float(limit(1.0e4, 1500.0, 3000.0)) == pytest.approx(room, rel=1e-3)
     assert float(limit(-1.0e4, 1500.0, 3000.0)) == pytest.approx(-room, rel=1e-3)
     assert float(limit(100.0, 1500.0, 3000.0)) == pytest.approx(100.0, rel=1e-9)
 
 
-NAMED = [("dynamic", None, dynamic, dynamic.pack(SEDAN)),
-         ("enhanced", None, enhanced, enhanced.pack(SEDAN)),
-         ("enhanced", ModelConfig(roll=False, tire="fiala"), enhanced,
-          enhanced.pack(SEDAN, ModelConfig(roll=False, tire="fiala"))),
-         ("kinematic_friction", None, kinematic_body, kinematic_body.pack(SEDAN, friction_limited=True))]
+NAMED = [
+    ("dynamic", None, dynamic, dynamic.pack(SEDAN)),
+    ("enhanced", None, enhanced, enhanced.pack(SEDAN)),
+    (
+        "enhanced",
+        ModelConfig(roll=False, tire="fiala"),
+        enhanced,
+        enhanced.pack(SEDAN, ModelConfig(roll=False, tire="fiala")),
+    ),
+    ("kinematic_friction", None, kinematic_body, kinematic_body.pack(SEDAN, friction_limited=True)),
+]
 
 
-@pytest.mark.parametrize("name, config, module, p", NAMED, ids=["dynamic", "enhanced", "enhanced fiala", "kinematic"])
+@pytest.mark.parametrize(
+    "name, config, module, p", NAMED, ids=["dynamic", "enhanced", "enhanced fiala", "kinematic"]
+)
 def test_derivatives_function_by_name_is_the_compiled_model(name, config, module, p):
     """The public ``derivatives_function(model, params, config)`` is the kernel's twin."""
     function = symbolic.derivatives_function(name, SEDAN, config)
@@ -143,8 +164,12 @@ def test_derivatives_function_by_name_is_the_compiled_model(name, config, module
 
 
 # ------------------------------------------------------------------ batch kernel
-CONFIGS = [ModelConfig(), ModelConfig(roll=False, tire="fiala"),
-           ModelConfig(tire="dugoff", lateral_load_transfer=False), ModelConfig(tire="linear", aero=False)]
+CONFIGS = [
+    ModelConfig(),
+    ModelConfig(roll=False, tire="fiala"),
+    ModelConfig(tire="dugoff", lateral_load_transfer=False),
+    ModelConfig(tire="linear", aero=False),
+]
 
 
 @pytest.mark.parametrize("config", CONFIGS, ids=["pacejka", "fiala", "dugoff", "linear"])
@@ -156,11 +181,19 @@ def test_rollout_accelerations_are_the_planar_kernel(config):
     rng = np.random.default_rng(11)
     for _ in range(500):
         v_x, v_y, yaw_rate = rng.uniform(0.0, 25.0), rng.uniform(-2.0, 2.0), rng.uniform(-1.0, 1.0)
-        force, steer, transfer = rng.uniform(-6000, 6000), rng.uniform(-0.45, 0.45), rng.uniform(-4000, 4000)
+        force, steer, transfer = (
+            rng.uniform(-6000, 6000),
+            rng.uniform(-0.45, 0.45),
+            rng.uniform(-4000, 4000),
+        )
         reference = planar.planar_forces(v_x, v_y, yaw_rate, force, steer, transfer, p)
         got = sampling.planar_accelerations(v_x, v_y, yaw_rate, force, steer, transfer, p)
-        expected = (reference[planar.R_DVX], reference[planar.R_DVY], reference[planar.R_DR],
-                    reference[planar.R_LATERAL_ACCEL])
+        expected = (
+            reference[planar.R_DVX],
+            reference[planar.R_DVY],
+            reference[planar.R_DR],
+            reference[planar.R_LATERAL_ACCEL],
+        )
         assert np.allclose(got, expected, rtol=1e-9, atol=1e-9)
 
 
@@ -184,12 +217,18 @@ def test_batch_step_rates_are_the_compiled_derivatives(label, module, p):
         batch_state[: state.size] = state
         start = batch_state.copy()
         accel = command[0] / SEDAN.mass
-        sampling.advance(batch_state, accel, command[1], accel, command[1], p, kind, h, 1, SEDAN.mass, lag)
+        sampling.advance(
+            batch_state, accel, command[1], accel, command[1], p, kind, h, 1, SEDAN.mass, lag
+        )
         reference = module.derivatives_packed(state, np.array([accel * SEDAN.mass, command[1]]), p)
         rates = (batch_state - start) / h
         for slot in slots:
             scale = 1.0 + abs(reference[slot]) + abs(start[slot]) / h * 1e-12
-            assert abs(rates[slot] - reference[slot]) / scale < 1e-9, (slot, rates[slot], reference[slot])
+            assert abs(rates[slot] - reference[slot]) / scale < 1e-9, (
+                slot,
+                rates[slot],
+                reference[slot],
+            )
 
 
 # ------------------------------------------------------------------ resistance
@@ -198,9 +237,13 @@ def test_one_resistance_law_for_every_backend():
     kernel and the CasADi twin give the same force, scalar or array."""
     params = SEDAN.replace(rolling_resistance=0.012)
     speeds = np.array([-3.0, 0.0, 0.05, 1.0, 12.0, 40.0])
-    assert params.drag_factor == 0.5 * params.air_density * params.drag_coefficient * params.frontal_area
-    expected = (params.drag_factor * speeds * np.abs(speeds)
-                + params.rolling_resistance_force * np.tanh(speeds / 0.2))
+    assert (
+        params.drag_factor
+        == 0.5 * params.air_density * params.drag_coefficient * params.frontal_area
+    )
+    expected = params.drag_factor * speeds * np.abs(
+        speeds
+    ) + params.rolling_resistance_force * np.tanh(speeds / 0.2)
     assert np.allclose(resistance_force(speeds, params), expected, rtol=1e-12, atol=1e-12)
     v = ca.SX.sym("v")
     for config in (ModelConfig(), ModelConfig(aero=False)):
@@ -210,9 +253,15 @@ def test_one_resistance_law_for_every_backend():
             kernel = resistance_force_packed(speed, p)
             assert resistance_force(float(speed), p) == pytest.approx(kernel, rel=1e-12, abs=1e-12)
             assert float(twin(speed)) == pytest.approx(kernel, rel=1e-12, abs=1e-12)
-        assert np.allclose(resistance_force(speeds, p), [resistance_force_packed(s, p) for s in speeds],
-                           rtol=1e-12, atol=1e-12)
-    assert resistance_force(12.0, params) == pytest.approx(resistance_force_packed(12.0, enhanced.pack(params)))
+        assert np.allclose(
+            resistance_force(speeds, p),
+            [resistance_force_packed(s, p) for s in speeds],
+            rtol=1e-12,
+            atol=1e-12,
+        )
+    assert resistance_force(12.0, params) == pytest.approx(
+        resistance_force_packed(12.0, enhanced.pack(params))
+    )
 
 
 def test_vehicle_import_does_not_load_casadi():
@@ -221,7 +270,11 @@ def test_vehicle_import_does_not_load_casadi():
     import subprocess
     import sys
 
-    code = ("import sys, forceinv.vehicle; from forceinv.control import make; make('stanley'); "
-            "print('casadi' in sys.modules)")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    code = (
+        "import sys, forceinv.vehicle; from forceinv.control import make; make('stanley'); "
+        "print('casadi' in sys.modules)"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
     assert result.stdout.strip() == "False"

@@ -47,7 +47,7 @@ class ModelConfig:
                              f"choose one of {', '.join(TIRE_MODELS)}")
 
     @classmethod
-    def all_off(cls, tire: str = "fiala") -> "ModelConfig":
+    def all_off(cls, tire: str = "fiala") -> ModelConfig:
         return cls(tire=tire, longitudinal_load_transfer=False, lateral_load_transfer=False,
                    roll=False, aero=False, steering_lag=False)
 

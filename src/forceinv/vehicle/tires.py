@@ -43,11 +43,14 @@ def fiala_lateral(slip, load, stiffness, mu):
         sign = 1.0 if slip > 0.0 else -1.0
         return peak * sign, 0.0, mu * sign
     c = stiffness
-    force = c * tau - c * c / (3.0 * peak) * abs(tau) * tau + c ** 3 / (27.0 * peak * peak) * tau ** 3
-    dforce_dtau = c - 2.0 * c * c / (3.0 * peak) * abs(tau) + c ** 3 / (9.0 * peak * peak) * tau * tau
+    force = (c * tau - c * c / (3.0 * peak) * abs(tau) * tau
+             + c ** 3 / (27.0 * peak * peak) * tau ** 3)
+    dforce_dtau = (c - 2.0 * c * c / (3.0 * peak) * abs(tau)
+                   + c ** 3 / (9.0 * peak * peak) * tau * tau)
     dforce_dslip = dforce_dtau * (1.0 + tau * tau)
     # d/dF_z through peak = mu F_z
-    dforce_dpeak = c * c / (3.0 * peak * peak) * abs(tau) * tau - 2.0 * c ** 3 / (27.0 * peak ** 3) * tau ** 3
+    dforce_dpeak = (c * c / (3.0 * peak * peak) * abs(tau) * tau
+                    - 2.0 * c ** 3 / (27.0 * peak ** 3) * tau ** 3)
     return force, dforce_dslip, dforce_dpeak * mu
 
 
