@@ -74,7 +74,13 @@ def validate(settings) -> None:
 
 @dataclass(frozen=True)
 class Weights:
-    """Cost weights of eq. (72)/(74); the terms are listed in :mod:`forceinv.control.mpc`."""
+    """Cost weights of eq. (72)/(74); the terms are listed in :mod:`forceinv.control.mpc`.
+
+    Raises
+    ------
+    ValueError
+        On construction, naming the option, when a field breaks its rule.
+    """
 
     cte: float = field(default=20.0, metadata=_number(option="q_cte"))
     """Cross-track error e_k [1/m^2] (option ``q_cte``)."""
@@ -103,7 +109,13 @@ class Weights:
 
 @dataclass(frozen=True)
 class RecedingHorizonSettings:
-    """Options MPC and MPPI share (plan timing, input reference, rate limits, fallback)."""
+    """Options MPC and MPPI share (plan timing, input reference, rate limits, fallback).
+
+    Raises
+    ------
+    ValueError
+        On construction, naming the option, when a field breaks its rule.
+    """
 
     solve_period: float | None = field(default=None, metadata=_number(optional=True))
     """Seconds between re-plans; None: one knot interval. The plan is interpolated between."""
@@ -126,7 +138,13 @@ class RecedingHorizonSettings:
 
 @dataclass(frozen=True)
 class MpcSettings(RecedingHorizonSettings):
-    """Options of :class:`forceinv.control.mpc.MPC` (thesis sec. 4.7, eq. 72-73)."""
+    """Options of :class:`forceinv.control.mpc.MPC` (thesis sec. 4.7, eq. 72-73).
+
+    Raises
+    ------
+    ValueError
+        On construction, naming the option, when a field breaks its rule.
+    """
 
     horizon: int = field(default=10, metadata=_number(minimum=1, integer=True))
     """Knots H of the plan."""
@@ -148,7 +166,13 @@ class MpcSettings(RecedingHorizonSettings):
 
 @dataclass(frozen=True)
 class MppiSettings(RecedingHorizonSettings):
-    """Options of :class:`forceinv.control.mppi.MPPI` (thesis sec. 4.8, eq. 74-76)."""
+    """Options of :class:`forceinv.control.mppi.MPPI` (thesis sec. 4.8, eq. 74-76).
+
+    Raises
+    ------
+    ValueError
+        On construction, naming the option, when a field breaks its rule.
+    """
 
     samples: int = field(default=500, metadata=_number(minimum=1, integer=True))
     """Sampled input sequences K per update."""

@@ -33,7 +33,7 @@ from numba import njit
 
 from forceinv.vehicle import parameter_vector as pv
 from forceinv.vehicle.resistance import ROLLING_RESISTANCE_SPEED  # noqa: F401 (re-exported)
-from forceinv.vehicle.resistance import resistance_force_packed as resistance_force
+from forceinv.vehicle.resistance import resistance_force_packed as resistance_force  # one law
 from forceinv.vehicle.tires import friction_limited_longitudinal, lateral_force
 
 LOW_SPEED_RELAXATION = 0.1
