@@ -23,7 +23,6 @@ from numba import njit
 
 from forceinv.vehicle import parameter_vector as pv
 from forceinv.vehicle import planar
-from forceinv.vehicle.resistance import resistance_force_packed
 
 STATE = ("x", "y", "yaw", "v_x", "v_y", "yaw_rate")
 COMMAND = ("drive_force", "steer")
@@ -57,7 +56,7 @@ def _forces(v_x, v_y, yaw_rate, drive_force, steer, p):
         if abs(force) > grip:
             force = grip if force > 0 else -grip
             dforce = 0.0
-    resist = resistance_force_packed(v_x, p)
+    resist = planar.resistance_force(v_x, p)
     split = p[pv.P_DRIVE_SPLIT]
     a = p[pv.P_CG_TO_FRONT]
     b = p[pv.P_CG_TO_REAR]

@@ -29,7 +29,6 @@ from numba import njit
 
 from forceinv.vehicle import kinematic_body, planar
 from forceinv.vehicle import parameter_vector as pv
-from forceinv.vehicle.resistance import resistance_force_packed
 from forceinv.vehicle.tires import FIALA, friction_limited_longitudinal, lateral_force
 
 KIND_PLANAR, KIND_KINEMATIC = 0, 1
@@ -115,7 +114,7 @@ def planar_accelerations(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfe
     a = p[pv.P_CG_TO_FRONT]
     b = p[pv.P_CG_TO_REAR]
     wheelbase = p[pv.P_WHEELBASE]
-    resist = resistance_force_packed(v_x, p)
+    resist = planar.resistance_force(v_x, p)
     dload = 0.0
     if p[pv.P_LONGITUDINAL_TRANSFER] > 0.5:
         dload = p[pv.P_CG_HEIGHT] / wheelbase
