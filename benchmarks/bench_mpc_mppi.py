@@ -1,4 +1,6 @@
-"""Compute time and tracking of the MPC and MPPI controllers on the model plant (never asserted in tests).
+"""Compute time and tracking of the MPC and MPPI controllers on the model plant.
+
+Never asserted in tests.
 
 Usage::
 
@@ -63,33 +65,53 @@ def run(name: str, options: dict, path, params, max_time: float | None = None) -
     settled = trajectory["time"] > 2.0
     cte = trajectory["cte"][settled]
     speed_error = (trajectory["v_x"] - trajectory["speed_ref"])[settled]
-    key, cpu_key = ("solve_time_us", "solve_cpu_us") if name == "mpc" else ("plan_time_us", "plan_cpu_us")
+    key, cpu_key = (
+        ("solve_time_us", "solve_cpu_us") if name == "mpc" else ("plan_time_us", "plan_cpu_us")
+    )
     plan_median, plan_p95 = _stats(trajectory.info_series(key))
     cpu_median, _ = _stats(trajectory.info_series(cpu_key))
     step_median, step_p95 = _stats(trajectory.info_series("step_time_us"))
-    iterations = trajectory.info_series("iterations") if name == "mpc" else trajectory.info_series("ess")
-    return {"path": f"{path.name}", "speed": float(path.v_ref[0]), "length": path.length,
-            "completed": trajectory.completed, "diverged": trajectory.diverged,
-            "rms_cte": float(np.sqrt(np.mean(cte ** 2))) if cte.size else float("nan"),
-            "rms_dv": float(np.sqrt(np.mean(speed_error ** 2))) if speed_error.size else float("nan"),
-            "plan_median": plan_median, "plan_p95": plan_p95, "cpu_median": cpu_median,
-            "step_median": step_median, "step_p95": step_p95,
-            "plans": int(np.isfinite(trajectory.info_series(key)).sum()),
-            "fallback": float(np.mean(trajectory.info_series("fallback"))),
-            "extra": float(np.nanmedian(iterations)) if np.any(np.isfinite(iterations)) else float("nan"),
-            "wall": wall}
+    iterations = (
+        trajectory.info_series("iterations") if name == "mpc" else trajectory.info_series("ess")
+    )
+    return {
+        "path": f"{path.name}",
+        "speed": float(path.v_ref[0]),
+        "length": path.length,
+        "completed": trajectory.completed,
+        "diverged": trajectory.diverged,
+        "rms_cte": float(np.sqrt(np.mean(cte**2))) if cte.size else float("nan"),
+        "rms_dv": float(np.sqrt(np.mean(speed_error**2))) if speed_error.size else float("nan"),
+        "plan_median": plan_median,
+        "plan_p95": plan_p95,
+        "cpu_median": cpu_median,
+        "step_median": step_median,
+        "step_p95": step_p95,
+        "plans": int(np.isfinite(trajectory.info_series(key)).sum()),
+        "fallback": float(np.mean(trajectory.info_series("fallback"))),
+        "extra": float(np.nanmedian(iterations))
+        if np.any(np.isfinite(iterations))
+        else float("nan"),
+        "wall": wall,
+    }
 
 
-HEADER = (f"{'controller':26s} {'path':8s} {'v':>5s} {'done':>5s} {'div':>5s} {'rmsCTE':>8s} {'rmsDv':>7s} "
-          f"{'plan med':>9s} {'p95':>7s} {'cpu med':>8s} {'step med':>9s} {'p95':>7s} {'plans':>6s} "
-          f"{'fb':>5s} {'it/ESS':>7s}")
+HEADER = (
+    f"{'controller':26s} {'path':8s} {'v':>5s} {'done':>5s} {'div':>5s} {'rmsCTE':>8s} "
+    f"{'rmsDv':>7s} {'plan med':>9s} {'p95':>7s} {'cpu med':>8s} {'step med':>9s} {'p95':>7s} "
+    f"{'plans':>6s} {'fb':>5s} {'it/ESS':>7s}"
+)
 
 
 def print_row(label: str, row: dict) -> None:
-    print(f"{label:26s} {row['path']:8s} {row['speed']:5.1f} {str(row['completed']):>5s} "
-          f"{str(row['diverged']):>5s} {row['rms_cte']:8.4f} {row['rms_dv']:7.4f} {row['plan_median']:8.0f}u "
-          f"{row['plan_p95']:6.0f}u {row['cpu_median']:7.0f}u {row['step_median']:8.0f}u {row['step_p95']:6.0f}u "
-          f"{row['plans']:6d} {row['fallback']:5.3f} {row['extra']:7.1f}", flush=True)
+    print(
+        f"{label:26s} {row['path']:8s} {row['speed']:5.1f} {str(row['completed']):>5s} "
+        f"{str(row['diverged']):>5s} {row['rms_cte']:8.4f} {row['rms_dv']:7.4f} "
+        f"{row['plan_median']:8.0f}u {row['plan_p95']:6.0f}u {row['cpu_median']:7.0f}u "
+        f"{row['step_median']:8.0f}u {row['step_p95']:6.0f}u "
+        f"{row['plans']:6d} {row['fallback']:5.3f} {row['extra']:7.1f}",
+        flush=True,
+    )
 
 
 def main() -> None:
@@ -97,7 +119,9 @@ def main() -> None:
     parser.add_argument("--speeds", default="4,7,10")
     parser.add_argument("--a-lat", type=float, default=3.0)
     parser.add_argument("--preset", default="thesis_sedan")
-    parser.add_argument("--max-time", type=float, default=None, help="cap each run [s] (default: one lap)")
+    parser.add_argument(
+        "--max-time", type=float, default=None, help="cap each run [s] (default: one lap)"
+    )
     parser.add_argument("--quick", action="store_true", help="one speed (7 m/s), 10 s runs")
     parser.add_argument("--solvers", action="store_true", help="also compare the MPC's NLP solvers")
     parser.add_argument("--models", action="store_true", help="also compare internal models")
@@ -105,8 +129,11 @@ def main() -> None:
     params = load_preset(args.preset)
     speeds = [7.0] if args.quick else [float(v) for v in args.speeds.split(",")]
     max_time = 10.0 if args.quick and args.max_time is None else args.max_time
-    controllers = [("mpc H=10", "mpc", {"horizon": 10}), ("mpc H=25", "mpc", {"horizon": 25}),
-                   ("mppi K=500 H=25", "mppi", {"samples": 500, "horizon": 25})]
+    controllers = [
+        ("mpc H=10", "mpc", {"horizon": 10}),
+        ("mpc H=25", "mpc", {"horizon": 25}),
+        ("mppi K=500 H=25", "mppi", {"samples": 500, "horizon": 25}),
+    ]
     print(f"load average before: {os.getloadavg()}, cpus: {os.cpu_count()}")
     # Warm-up: numba compilation / cache load and the NLP builds are not part of the timings.
     warm = circle(20.0, speed=6.0)
@@ -129,8 +156,10 @@ def main() -> None:
         for path in references(7.0, args.a_lat):
             for model in ("dynamic", "enhanced"):
                 for label, name, options in controllers:
-                    print_row(f"{label} {model}", run(name, dict(options, internal_model=model), path, params,
-                                                      max_time=10.0))
+                    print_row(
+                        f"{label} {model}",
+                        run(name, dict(options, internal_model=model), path, params, max_time=10.0),
+                    )
     print(f"load average after: {os.getloadavg()}")
 
 

@@ -8,8 +8,15 @@ from scipy.optimize import fsolve
 
 from forceinv import params
 from forceinv.params import GRAVITY
-from forceinv.vehicle import (ModelConfig, dynamic, enhanced, integrators, kinematic, planar,
-                              single_track)
+from forceinv.vehicle import (
+    ModelConfig,
+    dynamic,
+    enhanced,
+    integrators,
+    kinematic,
+    planar,
+    single_track,
+)
 
 SEDAN = params.load_preset("thesis_sedan")
 
@@ -41,11 +48,17 @@ def test_sign_smoke_test_planar_models(preset, tire):
     config = ModelConfig(tire=tire, steering_lag=False)
     for model, cfg in ((dynamic, None), (enhanced, config)):
         state = _initial(model, 5.0)
-        rates = model.derivatives(state, [0.0, 0.05], p) if cfg is None else \
-            model.derivatives(state, [0.0, 0.05], p, cfg)
+        rates = (
+            model.derivatives(state, [0.0, 0.05], p)
+            if cfg is None
+            else model.derivatives(state, [0.0, 0.05], p, cfg)
+        )
         assert rates[4] > 0.0 and rates[5] > 0.0, model.__name__
-        mirrored = model.derivatives(state, [0.0, -0.05], p) if cfg is None else \
-            model.derivatives(state, [0.0, -0.05], p, cfg)
+        mirrored = (
+            model.derivatives(state, [0.0, -0.05], p)
+            if cfg is None
+            else model.derivatives(state, [0.0, -0.05], p, cfg)
+        )
         assert mirrored[4] == pytest.approx(-rates[4]) and mirrored[5] == pytest.approx(-rates[5])
 
 
@@ -59,60 +72,97 @@ def test_sign_smoke_test_kinematic_and_single_track():
 
 def _steady_state(model, p, speed, steer, config=None):
     """(v_y, r, F_in) with dv_x = dv_y = dr = 0 at fixed v_x."""
+
     def residual(z):
         state = _initial(model, speed)
         state[4], state[5] = z[0], z[1]
         args = (state, [z[2], steer], p) + ((config,) if config else ())
         rates = model.derivatives(*args)
         return [rates[3], rates[4], rates[5]]
+
     return fsolve(residual, [0.0, speed * steer / p.wheelbase, 0.0], xtol=1e-13)
 
 
 @pytest.mark.parametrize("speed", [5.0, 15.0, 25.0])
 def test_linear_tire_steady_state_cornering_matches_closed_form(speed):
-    config = ModelConfig(tire="linear", longitudinal_load_transfer=False, lateral_load_transfer=False,
-                         roll=False, aero=False, steering_lag=False)
+    config = ModelConfig(
+        tire="linear",
+        longitudinal_load_transfer=False,
+        lateral_load_transfer=False,
+        roll=False,
+        aero=False,
+        steering_lag=False,
+    )
     steer = 0.002
     _, yaw_rate, _ = _steady_state(enhanced, SEDAN, speed, steer, config)
     gradient = SEDAN.understeer_gradient
-    expected = speed * steer / (SEDAN.wheelbase + gradient * speed ** 2)
+    expected = speed * steer / (SEDAN.wheelbase + gradient * speed**2)
     assert yaw_rate == pytest.approx(expected, rel=2e-4)
     # understeer gradient: delta - L r / v = K a_y
     lateral = speed * yaw_rate
-    assert (steer - SEDAN.wheelbase * yaw_rate / speed) / lateral == pytest.approx(gradient, rel=2e-3)
+    assert (steer - SEDAN.wheelbase * yaw_rate / speed) / lateral == pytest.approx(
+        gradient, rel=2e-3
+    )
 
 
 def test_enhanced_with_layers_off_equals_dynamic():
-    """The enhanced bicycle with only eq. (16) load transfer and Fiala tires is the dynamic model."""
-    config = ModelConfig(tire="fiala", longitudinal_load_transfer=True, lateral_load_transfer=False,
-                         roll=False, aero=False, steering_lag=False)
+    """The enhanced bicycle with only eq. (16) load transfer and Fiala tires is the dynamic
+    model."""
+    config = ModelConfig(
+        tire="fiala",
+        longitudinal_load_transfer=True,
+        lateral_load_transfer=False,
+        roll=False,
+        aero=False,
+        steering_lag=False,
+    )
     rng = np.random.default_rng(1)
     for _ in range(200):
-        base = np.array([*rng.uniform(-10, 10, 2), rng.uniform(-3, 3), rng.uniform(0.6, 40),
-                         rng.uniform(-2, 2), rng.uniform(-1, 1)])
+        base = np.array(
+            [
+                *rng.uniform(-10, 10, 2),
+                rng.uniform(-3, 3),
+                rng.uniform(0.6, 40),
+                rng.uniform(-2, 2),
+                rng.uniform(-1, 1),
+            ]
+        )
         command = np.array([rng.uniform(-2e4, 2e4), rng.uniform(-0.4, 0.4)])
         full = np.concatenate([base, [0.0, 0.0, 0.0]])
-        np.testing.assert_allclose(enhanced.derivatives(full, command, SEDAN, config)[:6],
-                                   dynamic.derivatives(base, command, SEDAN), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            enhanced.derivatives(full, command, SEDAN, config)[:6],
+            dynamic.derivatives(base, command, SEDAN),
+            rtol=1e-12,
+            atol=1e-12,
+        )
 
 
 def test_each_layer_changes_the_response():
     state = np.array([0, 0, 0, 20.0, 0.3, 0.4, 0.05, 0.0, 0.02])
     command = np.array([3000.0, 0.08])
     on = enhanced.derivatives(state, command, SEDAN)
-    for layer in ("longitudinal_load_transfer", "lateral_load_transfer", "roll", "aero", "steering_lag"):
-        off = enhanced.derivatives(state, command, SEDAN,
-                                   ModelConfig(**{**ModelConfig().__dict__, layer: False}))
+    for layer in (
+        "longitudinal_load_transfer",
+        "lateral_load_transfer",
+        "roll",
+        "aero",
+        "steering_lag",
+    ):
+        off = enhanced.derivatives(
+            state, command, SEDAN, ModelConfig(**{**ModelConfig().__dict__, layer: False})
+        )
         assert not np.allclose(on, off), layer
 
 
 def test_longitudinal_and_lateral_load_transfer_conserve_total_load():
-    response = enhanced.response_packed(np.array([0, 0, 0, 15.0, 0, 0.5, 0.05, 0.1, 0]), 4000.0, 0.05,
-                                        enhanced.pack(SEDAN))
+    response = enhanced.response_packed(
+        np.array([0, 0, 0, 15.0, 0, 0.5, 0.05, 0.1, 0]), 4000.0, 0.05, enhanced.pack(SEDAN)
+    )
     assert response[planar.R_FZ_FRONT] + response[planar.R_FZ_REAR] == pytest.approx(SEDAN.weight)
     # braking loads the front axle, eq. (16)
-    braking = enhanced.response_packed(np.array([0, 0, 0, 15.0, 0, 0, 0, 0, 0]), -4000.0, 0.0,
-                                       enhanced.pack(SEDAN))
+    braking = enhanced.response_packed(
+        np.array([0, 0, 0, 15.0, 0, 0, 0, 0, 0]), -4000.0, 0.0, enhanced.pack(SEDAN)
+    )
     assert braking[planar.R_FZ_FRONT] == pytest.approx(SEDAN.static_load_front + 4000.0 * 0.5 / 2.5)
 
 
@@ -125,33 +175,67 @@ def test_side_loads_conserve_the_axle_load(axle_load, transfer):
 
 def test_lateral_transfer_lowers_cornering_force_with_load_sensitive_tires():
     state = np.array([0, 0, 0, 15.0, 0.0, 0.5, 0.0, 0.0, 0.0])
-    with_transfer = ModelConfig(tire="pacejka", roll=False, steering_lag=False, aero=False,
-                                longitudinal_load_transfer=False)
-    without = ModelConfig(tire="pacejka", roll=False, steering_lag=False, aero=False,
-                          longitudinal_load_transfer=False, lateral_load_transfer=False)
+    with_transfer = ModelConfig(
+        tire="pacejka", roll=False, steering_lag=False, aero=False, longitudinal_load_transfer=False
+    )
+    without = ModelConfig(
+        tire="pacejka",
+        roll=False,
+        steering_lag=False,
+        aero=False,
+        longitudinal_load_transfer=False,
+        lateral_load_transfer=False,
+    )
     a = enhanced.response_packed(state, 0.0, 0.05, enhanced.pack(SEDAN, with_transfer))
     b = enhanced.response_packed(state, 0.0, 0.05, enhanced.pack(SEDAN, without))
     assert abs(a[planar.R_FY_FRONT]) < abs(b[planar.R_FY_FRONT])
     linear = ModelConfig(tire="linear", roll=False, steering_lag=False, aero=False)
     c = enhanced.response_packed(state, 0.0, 0.05, enhanced.pack(SEDAN, linear))
-    d = enhanced.response_packed(state, 0.0, 0.05, enhanced.pack(
-        SEDAN, ModelConfig(tire="linear", roll=False, steering_lag=False, aero=False,
-                           lateral_load_transfer=False)))
+    d = enhanced.response_packed(
+        state,
+        0.0,
+        0.05,
+        enhanced.pack(
+            SEDAN,
+            ModelConfig(
+                tire="linear",
+                roll=False,
+                steering_lag=False,
+                aero=False,
+                lateral_load_transfer=False,
+            ),
+        ),
+    )
     assert c[planar.R_FY_FRONT] == pytest.approx(d[planar.R_FY_FRONT])  # linear tires: no effect
 
 
 def test_coasting_with_aero_drag():
-    config = ModelConfig(tire="pacejka", longitudinal_load_transfer=False,
-                         lateral_load_transfer=False, roll=False, aero=True, steering_lag=False)
+    config = ModelConfig(
+        tire="pacejka",
+        longitudinal_load_transfer=False,
+        lateral_load_transfer=False,
+        roll=False,
+        aero=True,
+        steering_lag=False,
+    )
     for speed in (10.0, 30.0):
         rates = enhanced.derivatives([0, 0, 0, speed, 0, 0, 0, 0, 0], [0.0, 0.0], SEDAN, config)
-        expected = -0.5 * SEDAN.drag_coefficient * SEDAN.frontal_area * SEDAN.air_density * speed ** 2 / SEDAN.mass
+        expected = (
+            -0.5
+            * SEDAN.drag_coefficient
+            * SEDAN.frontal_area
+            * SEDAN.air_density
+            * speed**2
+            / SEDAN.mass
+        )
         assert rates[3] == pytest.approx(expected, rel=1e-12)
 
 
 def test_roll_settles_at_the_quasi_static_angle():
     p = SEDAN
-    config = ModelConfig(tire="linear", longitudinal_load_transfer=False, aero=False, steering_lag=False)
+    config = ModelConfig(
+        tire="linear", longitudinal_load_transfer=False, aero=False, steering_lag=False
+    )
     pk = enhanced.pack(p, config)
     state = np.array([0, 0, 0, 15.0, 0, 0, 0, 0, 0.0])
     command = np.array([0.0, 0.03])
@@ -178,8 +262,9 @@ def test_rk4_is_fourth_order():
     horizon = 1.0
 
     def run(dt):
-        return integrators.simulate(enhanced.derivatives_packed, x0,
-                                    np.tile(command, (round(horizon / dt), 1)), pk, dt)[-1]
+        return integrators.simulate(
+            enhanced.derivatives_packed, x0, np.tile(command, (round(horizon / dt), 1)), pk, dt
+        )[-1]
 
     reference = run(horizon / 1024)
     errors = [np.linalg.norm(run(horizon / n) - reference) for n in (16, 32, 64)]
@@ -191,13 +276,16 @@ def test_semi_implicit_euler_is_first_order_and_consistent():
     pk = dynamic.pack(SEDAN)
     x0 = np.array([0, 0, 0, 15.0, 0, 0.0])
     command = np.array([500.0, 0.04])
-    reference = integrators.simulate(dynamic.derivatives_packed, x0, np.tile(command, (4000, 1)), pk,
-                                     1.0 / 4000)[-1]
+    reference = integrators.simulate(
+        dynamic.derivatives_packed, x0, np.tile(command, (4000, 1)), pk, 1.0 / 4000
+    )[-1]
     errors = []
     for n in (100, 200):
         x = x0.copy()
         for _ in range(n):
-            x = integrators.semi_implicit_euler_step(dynamic.derivatives_packed, x, command, pk, 1.0 / n, 3)
+            x = integrators.semi_implicit_euler_step(
+                dynamic.derivatives_packed, x, command, pk, 1.0 / n, 3
+            )
         errors.append(np.linalg.norm(x - reference))
     assert 1.6 < errors[0] / errors[1] < 2.5
 
@@ -222,8 +310,9 @@ def test_single_track_low_speed_switch():
     state = np.array([0, 0, 0.1, 0.0, 0, 0, 0.0])
     rates = single_track.derivatives(state, [0.2, 1.0], p)
     assert np.all(np.isfinite(rates))
-    assert rates[single_track.YAW_RATE] == pytest.approx(1.0 * math.cos(math.atan(0.5 * math.tan(0.1)))
-                                                         * math.tan(0.1) / p.wheelbase)
+    assert rates[single_track.YAW_RATE] == pytest.approx(
+        1.0 * math.cos(math.atan(0.5 * math.tan(0.1))) * math.tan(0.1) / p.wheelbase
+    )
     # above it: eq. (7) with neutral commands at zero steer keeps straight running
     rates = single_track.derivatives([0, 0, 0, 10.0, 0, 0, 0], [0.0, 0.0], p)
     assert rates[single_track.YAW_RATE] == 0.0 and rates[single_track.SLIP] == 0.0
@@ -238,7 +327,16 @@ def test_single_track_matches_commonroad_linear_gains():
     delta = 0.01
     rates = single_track.derivatives([0, 0, delta, 15.0, 0, 0, 0], [0.0, 0.0], p)
     c_sf = 21.92 / 1.0489
-    expected = p.mu * p.mass / (p.yaw_inertia * p.wheelbase) * p.cg_to_front * c_sf * GRAVITY * p.cg_to_rear * delta
+    expected = (
+        p.mu
+        * p.mass
+        / (p.yaw_inertia * p.wheelbase)
+        * p.cg_to_front
+        * c_sf
+        * GRAVITY
+        * p.cg_to_rear
+        * delta
+    )
     assert rates[single_track.YAW_RATE] == pytest.approx(expected, rel=1e-9)
 
 
@@ -246,24 +344,41 @@ def test_low_speed_branch_of_planar_models_is_finite_and_kinematic():
     for speed in (0.0, 0.2, 0.49):
         rates = enhanced.derivatives([0, 0, 0, speed, 0.0, 0.0, 0, 0, 0.2], [100.0, 0.2], SEDAN)
         assert np.all(np.isfinite(rates))
-        assert rates[5] == pytest.approx(speed * math.tan(0.2) / SEDAN.wheelbase / planar.LOW_SPEED_RELAXATION)
+        assert rates[5] == pytest.approx(
+            speed * math.tan(0.2) / SEDAN.wheelbase / planar.LOW_SPEED_RELAXATION
+        )
 
 
 finite = st.floats(-50.0, 50.0, allow_nan=False)
 
 
-@given(st.floats(0.0, 60.0), finite, st.floats(-5.0, 5.0), st.floats(-0.5, 0.5), st.floats(-2.0, 2.0),
-       st.floats(-0.5, 0.5), st.floats(-5e4, 5e4), st.floats(-1.0, 1.0),
-       st.sampled_from(["linear", "fiala", "pacejka", "dugoff"]))
-def test_no_model_returns_nan_for_finite_inputs(v_x, v_y, yaw_rate, roll, roll_rate, steer, force,
-                                                steer_cmd, tire):
+@given(
+    st.floats(0.0, 60.0),
+    finite,
+    st.floats(-5.0, 5.0),
+    st.floats(-0.5, 0.5),
+    st.floats(-2.0, 2.0),
+    st.floats(-0.5, 0.5),
+    st.floats(-5e4, 5e4),
+    st.floats(-1.0, 1.0),
+    st.sampled_from(["linear", "fiala", "pacejka", "dugoff"]),
+)
+def test_no_model_returns_nan_for_finite_inputs(
+    v_x, v_y, yaw_rate, roll, roll_rate, steer, force, steer_cmd, tire
+):
     config = ModelConfig(tire=tire)
     outs = [
-        enhanced.derivatives([1.0, 2.0, 0.3, v_x, v_y, yaw_rate, roll, roll_rate, steer],
-                             [force, steer_cmd], SEDAN, config),
+        enhanced.derivatives(
+            [1.0, 2.0, 0.3, v_x, v_y, yaw_rate, roll, roll_rate, steer],
+            [force, steer_cmd],
+            SEDAN,
+            config,
+        ),
         dynamic.derivatives([1.0, 2.0, 0.3, v_x, v_y, yaw_rate], [force, steer_cmd], SEDAN),
         kinematic.derivatives([1.0, 2.0, 0.3, v_x], [force / 1e4, steer], SEDAN),
-        single_track.derivatives([1.0, 2.0, steer, v_x, 0.3, yaw_rate, v_y / 100], [steer_cmd, force / 1e4], SEDAN),
+        single_track.derivatives(
+            [1.0, 2.0, steer, v_x, 0.3, yaw_rate, v_y / 100], [steer_cmd, force / 1e4], SEDAN
+        ),
     ]
     for out in outs:
         assert np.all(np.isfinite(out))
@@ -271,16 +386,21 @@ def test_no_model_returns_nan_for_finite_inputs(v_x, v_y, yaw_rate, roll, roll_r
 
 def test_batch_api_equals_single_calls():
     rng = np.random.default_rng(0)
-    states = np.column_stack([np.zeros((64, 3)), rng.uniform(1, 30, 64), rng.uniform(-1, 1, (64, 2)),
-                              np.zeros((64, 3))])
+    states = np.column_stack(
+        [np.zeros((64, 3)), rng.uniform(1, 30, 64), rng.uniform(-1, 1, (64, 2)), np.zeros((64, 3))]
+    )
     commands = np.column_stack([rng.uniform(-5e3, 5e3, 64), rng.uniform(-0.3, 0.3, 64)])
     pk = enhanced.pack(SEDAN)
     batch = integrators.batch_derivatives(enhanced.derivatives_packed, states, commands, pk)
     for i in range(64):
-        np.testing.assert_array_equal(batch[i], enhanced.derivatives_packed(states[i], commands[i], pk))
+        np.testing.assert_array_equal(
+            batch[i], enhanced.derivatives_packed(states[i], commands[i], pk)
+        )
     stepped = integrators.batch_rk4(enhanced.derivatives_packed, states, commands, pk, 0.004)
-    np.testing.assert_array_equal(stepped[5], integrators.rk4_step(enhanced.derivatives_packed, states[5],
-                                                                   commands[5], pk, 0.004))
+    np.testing.assert_array_equal(
+        stepped[5],
+        integrators.rk4_step(enhanced.derivatives_packed, states[5], commands[5], pk, 0.004),
+    )
 
 
 @pytest.mark.parametrize("tire", ["linear", "fiala", "pacejka", "dugoff"])
@@ -291,10 +411,14 @@ def test_response_jacobian_matches_finite_differences(tire):
     for force, steer in ((1500.0, 0.03), (-2500.0, -0.05), (800.0, 0.12)):
         base = enhanced.response_packed(state, force, steer, pk)
         h_f, h_s = 1e-2, 1e-7
-        d_f = (enhanced.response_packed(state, force + h_f, steer, pk)[:3]
-               - enhanced.response_packed(state, force - h_f, steer, pk)[:3]) / (2 * h_f)
-        d_s = (enhanced.response_packed(state, force, steer + h_s, pk)[:3]
-               - enhanced.response_packed(state, force, steer - h_s, pk)[:3]) / (2 * h_s)
+        d_f = (
+            enhanced.response_packed(state, force + h_f, steer, pk)[:3]
+            - enhanced.response_packed(state, force - h_f, steer, pk)[:3]
+        ) / (2 * h_f)
+        d_s = (
+            enhanced.response_packed(state, force, steer + h_s, pk)[:3]
+            - enhanced.response_packed(state, force, steer - h_s, pk)[:3]
+        ) / (2 * h_s)
         exact_f = base[[planar.R_DVX_DF, planar.R_DVY_DF, planar.R_DR_DF]]
         exact_s = base[[planar.R_DVX_DSTEER, planar.R_DVY_DSTEER, planar.R_DR_DSTEER]]
         np.testing.assert_allclose(exact_f, d_f, rtol=1e-5, atol=1e-9)

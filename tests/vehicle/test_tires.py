@@ -39,7 +39,9 @@ def test_force_has_the_sign_of_the_slip(slip, load):
     threshold = math.atan(3.0 * MU * load / STIFFNESS)
     for name, (force, _, _) in _all_laws(slip, load):
         if name == "pacejka" and abs(slip) > threshold * 3:
-            continue  # Magic Formula with C > 1 falls off past its peak but keeps its sign for moderate slips
+            # Magic Formula with C > 1 falls off past its peak but keeps its sign for
+            # moderate slips
+            continue
         assert force * slip >= 0.0, name
 
 
@@ -52,7 +54,7 @@ def test_linear_range_slopes_equal_cornering_stiffness():
 def test_pacejka_stiffness_depends_on_load_with_exponent_p():
     # B C D = C_alpha (F_z / F_z,nom)^(1 - p), eq. (34)
     slope = tires.pacejka_lateral(1e-7, 2 * LOAD, STIFFNESS, MU, LOAD, 1.9, 0.97, 0.3)[1]
-    assert slope == pytest.approx(STIFFNESS * 2 ** 0.7, rel=1e-6)
+    assert slope == pytest.approx(STIFFNESS * 2**0.7, rel=1e-6)
 
 
 def test_dugoff_is_continuous_at_lambda_one():
@@ -70,8 +72,10 @@ def test_partials_match_central_differences(slip, load):
     for name, (force, dslip, dload) in _all_laws(slip, load):
         plus = dict(_all_laws(slip + h_slip, load))[name][0]
         minus = dict(_all_laws(slip - h_slip, load))[name][0]
-        if abs(abs(math.tan(slip)) - 3 * MU * load / STIFFNESS) < 1e-4 or \
-           abs(2 * STIFFNESS * abs(math.tan(slip)) - MU * load) < 10:
+        if (
+            abs(abs(math.tan(slip)) - 3 * MU * load / STIFFNESS) < 1e-4
+            or abs(2 * STIFFNESS * abs(math.tan(slip)) - MU * load) < 10
+        ):
             continue  # at a branch point the one-sided slopes differ
         assert dslip == pytest.approx((plus - minus) / (2 * h_slip), rel=1e-4, abs=1e-2), name
         plus = dict(_all_laws(slip, load + h_load))[name][0]
@@ -96,4 +100,4 @@ def test_combined_force_stays_in_the_friction_circle(demand, slip, load):
 def test_friction_circle_passes_small_demands_through():
     assert tires.friction_limited_longitudinal(100.0, 1000.0, LOAD, MU)[:2] == (100.0, 1.0)
     limited = tires.friction_limited_longitudinal(1e5, 3000.0, LOAD, MU)[0]
-    assert limited == pytest.approx(np.sqrt((MU * LOAD) ** 2 - 3000.0 ** 2))
+    assert limited == pytest.approx(np.sqrt((MU * LOAD) ** 2 - 3000.0**2))
