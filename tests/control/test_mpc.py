@@ -1,4 +1,6 @@
-"""MPC (thesis sec. 4.7, eq. 72-73): the CasADi model, tracking, bounds, budgets and failures.
+"""MPC (thesis sec. 4.7, eq. 72-73): tracking, bounds, budgets, failures and settings.
+
+The CasADi model is checked against the compiled kernels in tests/vehicle/test_backends.py.
 
 Closed-loop runs use the thesis sedan on the ModelPlant (enhanced model,
 4 ms).  "Perfect model" means the MPC's internal model is the plant's own
@@ -9,109 +11,38 @@ from __future__ import annotations
 
 import math
 
-import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from forceinv.control import Observation, make, names
-from forceinv.control import mpc, mpc_model
+from forceinv.control import Observation, make, mpc, names
 from forceinv.params import load_preset
 from forceinv.paths import circle, ellipse
 from forceinv.plants import ModelPlant
 from forceinv.sim.rollout import rollout, start_observation
-from forceinv.vehicle import dynamic, enhanced, kinematic_body
 from forceinv.vehicle.parameter_vector import ModelConfig
 
 SEDAN = load_preset("thesis_sedan")
 FULL = ModelConfig()
 
 
-def _random_state(rng, n_states: int, physical: bool) -> tuple[np.ndarray, np.ndarray]:
-    """A state/command pair above the kinematic switch speed.
-
-    ``physical`` keeps the point inside the normal operating range (moderate
-    slip, |v_x r| below the friction limit, drive force inside the friction
-    circle), where the smooth NLP model must agree with the kernels too.
-    """
-    state = np.zeros(n_states)
-    state[:3] = rng.uniform(-50.0, 50.0, 3)
-    if physical:
-        v_x = rng.uniform(2.0, 20.0)
-        steer = rng.uniform(-0.1, 0.1) * min(1.0, 6.0 * SEDAN.wheelbase / v_x ** 2)  # slip well below the peak
-        yaw_rate = v_x * math.tan(steer) / SEDAN.wheelbase
-        state[3:6] = v_x, rng.uniform(-0.02, 0.02) * v_x, yaw_rate
-        command = np.array([rng.uniform(-1500.0, 1500.0), steer + rng.uniform(-0.01, 0.01)])
-    else:
-        state[3:6] = rng.uniform(0.6, 30.0), rng.uniform(-3.0, 3.0), rng.uniform(-1.5, 1.5)
-        command = np.array([rng.uniform(-6000.0, 6000.0), rng.uniform(-0.45, 0.45)])
-    if n_states == 9:
-        state[6:] = rng.uniform(-0.05, 0.05), rng.uniform(-0.3, 0.3), rng.uniform(-0.4, 0.4)
-        if physical:
-            state[8] = command[1]
-    return state, command
-
-
-MODELS = [
-    ("enhanced full", enhanced, enhanced.pack(SEDAN)),
-    ("enhanced no roll", enhanced, enhanced.pack(SEDAN, ModelConfig(roll=False))),
-    ("enhanced no roll, no lag", enhanced, enhanced.pack(SEDAN, ModelConfig(roll=False, steering_lag=False))),
-    ("enhanced fiala", enhanced, enhanced.pack(SEDAN, ModelConfig(tire="fiala"))),
-    ("enhanced dugoff", enhanced, enhanced.pack(SEDAN, ModelConfig(tire="dugoff", aero=False))),
-    ("enhanced linear", enhanced, enhanced.pack(SEDAN.replace(rolling_resistance=0.01), ModelConfig(tire="linear"))),
-    ("dynamic", dynamic, dynamic.pack(SEDAN)),
-    ("kinematic", kinematic_body, kinematic_body.pack(SEDAN)),
-    ("kinematic friction", kinematic_body, kinematic_body.pack(SEDAN, friction_limited=True)),
-]
-
-
-@pytest.mark.parametrize("label, module, p", MODELS, ids=[m[0] for m in MODELS])
-def test_casadi_model_matches_the_compiled_kernels(label, module, p):
-    """The exact transcription agrees with derivatives_packed to ~1e-9 everywhere above the
-    switch speed (saturated tires, lifted wheels, friction-limited drive force included)."""
-    exact = mpc_model.dynamics_function(module, p, smooth=False)
-    rng = np.random.default_rng(7)
-    worst = 0.0
-    for _ in range(400):
-        state, command = _random_state(rng, len(module.STATE), physical=False)
-        reference = module.derivatives_packed(state, command, p)
-        got = np.asarray(exact(state, command)).ravel()
-        worst = max(worst, float(np.max(np.abs(got - reference) / (1.0 + np.abs(reference)))))
-    assert worst < 1e-9, worst
-
-
-@pytest.mark.parametrize("label, module, p", MODELS[:7], ids=[m[0] for m in MODELS[:7]])
-def test_smooth_nlp_model_agrees_inside_the_friction_circle(label, module, p):
-    """The NLP's smooth variant differs from the kernels only near the friction circle."""
-    smooth = mpc_model.dynamics_function(module, p, smooth=True)
-    rng = np.random.default_rng(3)
-    worst = 0.0
-    for _ in range(300):
-        state, command = _random_state(rng, len(module.STATE), physical=True)
-        reference = module.derivatives_packed(state, command, p)
-        got = np.asarray(smooth(state, command)).ravel()
-        worst = max(worst, float(np.max(np.abs(got - reference) / (1.0 + np.abs(reference)))))
-    assert worst < 1e-4, worst
-
-
-def test_smooth_friction_limit_saturates_like_the_kernel():
-    """Far outside the circle the smooth limit gives the kernel's sqrt((mu Fz)^2 - Fy^2)."""
-    p = dynamic.pack(SEDAN)
-    demand, lateral, load = ca.SX.sym("d"), ca.SX.sym("fy"), ca.SX.sym("fz")
-    limit = ca.Function("limit", [demand, lateral, load],
-                        [mpc_model.friction_limited_longitudinal(demand, lateral, load, p, 3000.0, True)])
-    room = math.sqrt((0.9 * 3000.0) ** 2 - 1500.0 ** 2)
-    assert float(limit(1.0e4, 1500.0, 3000.0)) == pytest.approx(room, rel=1e-3)
-    assert float(limit(-1.0e4, 1500.0, 3000.0)) == pytest.approx(-room, rel=1e-3)
-    assert float(limit(100.0, 1500.0, 3000.0)) == pytest.approx(100.0, rel=1e-9)
-
-
 def test_registered_with_its_options_documented():
     assert "mpc" in names()
     doc = mpc.MPC.__doc__
-    for option in ("horizon", "dt_mpc", "solve_period", "internal_model", "solver", "max_iter",
-                   "friction_constraint", "q_cte", "r_steer_rate", "actuator_lag", "min_speed"):
+    for option in (
+        "horizon",
+        "dt_mpc",
+        "solve_period",
+        "internal_model",
+        "solver",
+        "max_iter",
+        "friction_constraint",
+        "q_cte",
+        "r_steer_rate",
+        "actuator_lag",
+        "min_speed",
+    ):
         assert option in doc, option
     with pytest.raises(ValueError, match="solver"):
         make("mpc", solver="snopt")
@@ -119,6 +50,41 @@ def test_registered_with_its_options_documented():
         make("mpc", internal_model="bicycle")
     with pytest.raises(ValueError, match="horizon"):
         make("mpc", horizon=0)
+
+
+def test_every_option_is_documented():
+    """Each flat option (a field of Weights or MpcSettings) is named in MPC's docstring."""
+    import dataclasses
+
+    from forceinv.control.mpc_settings import option_name
+
+    for cls in (mpc.Weights, mpc.MpcSettings):
+        for item in dataclasses.fields(cls):
+            assert f"``{option_name(item)}``" in mpc.MPC.__doc__, option_name(item)
+
+
+def test_settings_objects_and_flat_options_are_the_same_controller():
+    """Settings are frozen dataclasses validated once; flat options convert into them."""
+    flat = make("mpc", horizon=25, q_cte=5.0, solver="ipopt")
+    explicit = mpc.MPC(
+        weights=mpc.Weights(cte=5.0), settings=mpc.MpcSettings(horizon=25, solver="ipopt")
+    )
+    assert flat.weights == explicit.weights and flat.settings == explicit.settings
+    assert flat.horizon == 25 and flat.solver_name == "ipopt" and flat.weights.cte == 5.0
+    on_top = mpc.MPC(settings=mpc.MpcSettings(horizon=25), max_iter=2)  # a flat option overrides
+    assert on_top.settings == mpc.MpcSettings(horizon=25, max_iter=2)
+    with pytest.raises(ValueError, match="q_cte"):
+        mpc.Weights(cte=-1.0)
+    with pytest.raises(ValueError, match="friction_margin"):
+        mpc.MpcSettings(friction_margin=0.0)
+    with pytest.raises(ValueError, match="input_reference"):
+        make("mpc", input_reference="previous")
+    with pytest.raises(ValueError, match="bad option.*horizn"):
+        make("mpc", horizn=5)
+    with pytest.raises(TypeError, match="MpcSettings"):
+        mpc.MPC(settings=mpc.Weights())
+    with pytest.raises(AttributeError):
+        explicit.settings.horizon = 3  # frozen
 
 
 def _check_commands(trajectory, params, tolerance: float = 1e-9) -> None:
@@ -161,26 +127,42 @@ def test_mpc_respects_input_and_rate_bounds_when_they_bind():
     H = 10: outside, pointing 0.3 rad inwards) the plans saturate the drive force and the
     steer rate; every command in the trajectory stays inside the limits."""
     path = circle(15.0, speed=8.0)
-    cases = ((25, start_observation(path, speed=5.0, lateral_offset=1.5)),
-             (10, start_observation(path, speed=5.0, lateral_offset=-1.5, heading_offset=0.3)))
+    cases = (
+        (25, start_observation(path, speed=5.0, lateral_offset=1.5)),
+        (10, start_observation(path, speed=5.0, lateral_offset=-1.5, heading_offset=0.3)),
+    )
     max_rate = max_force = 0.0
     for horizon, initial in cases:
-        trajectory = rollout(ModelPlant(SEDAN), make("mpc", horizon=horizon), path, SEDAN, initial=initial,
-                             max_time=4.0)
+        trajectory = rollout(
+            ModelPlant(SEDAN),
+            make("mpc", horizon=horizon),
+            path,
+            SEDAN,
+            initial=initial,
+            max_time=4.0,
+        )
         assert not trajectory.diverged
         _check_commands(trajectory, SEDAN)
         rate = np.abs(np.diff(trajectory["steer_command"])) / np.diff(trajectory["time"])
         max_rate = max(max_rate, rate.max())
         max_force = max(max_force, trajectory["drive_force"].max())
         assert np.abs(trajectory["cte"][trajectory["time"] > 3.0]).max() < 0.05
-    assert max_force == pytest.approx(SEDAN.mass * SEDAN.accel_max, rel=1e-6)  # the force bound binds
+    assert max_force == pytest.approx(
+        SEDAN.mass * SEDAN.accel_max, rel=1e-6
+    )  # the force bound binds
     assert max_rate > 0.99 * SEDAN.steer_rate_max  # the rate bound binds
 
 
 def test_mpc_starts_from_standstill_through_its_fallback():
     path = circle(20.0, speed=5.0)
-    trajectory = rollout(ModelPlant(SEDAN), make("mpc"), path, SEDAN,
-                         initial=start_observation(path, speed=0.0), max_time=6.0)
+    trajectory = rollout(
+        ModelPlant(SEDAN),
+        make("mpc"),
+        path,
+        SEDAN,
+        initial=start_observation(path, speed=0.0),
+        max_time=6.0,
+    )
     reasons = [step["fallback_reason"] for step in trajectory.info]
     assert reasons[0] == "low_speed" and reasons[-1] == "none"
     _check_commands(trajectory, SEDAN)
@@ -190,8 +172,14 @@ def test_mpc_starts_from_standstill_through_its_fallback():
 def test_mpc_with_one_iteration_stays_finite_and_in_limits():
     path = circle(20.0, speed=6.0)
     controller = make("mpc", max_iter=1, horizon=3, friction_constraint=True)
-    trajectory = rollout(ModelPlant(SEDAN), controller, path, SEDAN,
-                         initial=start_observation(path, lateral_offset=0.5), max_time=3.0)
+    trajectory = rollout(
+        ModelPlant(SEDAN),
+        controller,
+        path,
+        SEDAN,
+        initial=start_observation(path, lateral_offset=0.5),
+        max_time=3.0,
+    )
     _check_commands(trajectory, SEDAN)
     assert not trajectory.diverged
     iterations = trajectory.info_series("iterations")
@@ -211,7 +199,9 @@ def test_mpc_solver_failure_falls_back_and_says_so(monkeypatch):
         if calls["n"] <= 3:
             return original(*args, **kwargs)
         result = original(*args, **kwargs)
-        return dict(result, w=np.full_like(result["w"], np.nan), success=False, status="forced_failure")
+        return dict(
+            result, w=np.full_like(result["w"], np.nan), success=False, status="forced_failure"
+        )
 
     monkeypatch.setattr(problem, "solve", failing)
     plant = ModelPlant(SEDAN)
@@ -229,7 +219,12 @@ def test_mpc_solver_failure_falls_back_and_says_so(monkeypatch):
 
 def test_mpc_horizon_25_and_the_other_solvers_run():
     path = circle(20.0, speed=6.0)
-    for options in ({"horizon": 25}, {"solver": "sqp_qrqp"}, {"solver": "fatrop"}, {"solver": "ipopt"}):
+    for options in (
+        {"horizon": 25},
+        {"solver": "sqp_qrqp"},
+        {"solver": "fatrop"},
+        {"solver": "ipopt"},
+    ):
         trajectory = rollout(ModelPlant(SEDAN), make("mpc", **options), path, SEDAN, max_time=1.5)
         assert not trajectory.diverged, options
         assert np.mean(trajectory.info_series("fallback")) < 0.05, options
@@ -237,7 +232,8 @@ def test_mpc_horizon_25_and_the_other_solvers_run():
 
 
 def test_friction_constraint_keeps_the_plan_inside_the_ellipse():
-    """At 0.8 mu the ellipse constraint binds on a circle driven near the limit; the plan obeys it."""
+    """At 0.8 mu the ellipse constraint binds on a circle driven near the limit; the plan
+    obeys it."""
     path = circle(20.0, speed=11.0)  # a_lat = 6 m/s^2, mu g = 8.8 m/s^2
     controller = make("mpc", friction_constraint=True, friction_margin=0.75)
     trajectory = rollout(ModelPlant(SEDAN), controller, path, SEDAN, max_time=2.0)
@@ -251,17 +247,26 @@ def test_friction_constraint_keeps_the_plan_inside_the_ellipse():
 
 
 @settings(max_examples=25, deadline=None)
-@given(offset=st.floats(-3.0, 3.0), heading=st.floats(-0.8, 0.8), speed=st.floats(0.0, 20.0),
-       v_y=st.floats(-1.5, 1.5), yaw_rate=st.floats(-1.0, 1.0), steer=st.floats(-0.4, 0.4))
-def test_mpc_commands_are_finite_and_in_limits_from_any_state(offset, heading, speed, v_y, yaw_rate, steer):
+@given(
+    offset=st.floats(-3.0, 3.0),
+    heading=st.floats(-0.8, 0.8),
+    speed=st.floats(0.0, 20.0),
+    v_y=st.floats(-1.5, 1.5),
+    yaw_rate=st.floats(-1.0, 1.0),
+    steer=st.floats(-0.4, 0.4),
+)
+def test_mpc_commands_are_finite_and_in_limits_from_any_state(
+    offset, heading, speed, v_y, yaw_rate, steer
+):
     path = circle(20.0, speed=8.0)
     controller = _PROPERTY_MPC
     controller.reset(path, SEDAN)
     start = start_observation(path, speed=speed, lateral_offset=offset, heading_offset=heading)
     previous = None
     for step in range(3):
-        command, info = controller.step(Observation(0.004 * step, start.x, start.y, start.yaw, speed, v_y, yaw_rate,
-                                                    steer))
+        command, info = controller.step(
+            Observation(0.004 * step, start.x, start.y, start.yaw, speed, v_y, yaw_rate, steer)
+        )
         assert math.isfinite(command.steer) and math.isfinite(command.drive_force)
         assert abs(command.steer) <= SEDAN.steer_max
         assert SEDAN.mass * SEDAN.accel_min <= command.drive_force <= SEDAN.mass * SEDAN.accel_max

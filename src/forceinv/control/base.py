@@ -220,6 +220,9 @@ def accepted_options(cls: type) -> tuple[list[str], bool]:
     for key, default in (getattr(cls, "settings_groups", None) or {}).items():
         accepted.add(key)
         accepted.update(default.option_names())
+    flat_option_names = getattr(cls, "flat_option_names", None)
+    if flat_option_names is not None:
+        accepted.update(flat_option_names())
     for klass in cls.__mro__:
         if "__init__" not in vars(klass):
             continue

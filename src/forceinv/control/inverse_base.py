@@ -40,14 +40,7 @@ from forceinv.control.tracking import PathTracker
 from forceinv.internal_model import (
     CONTROLLER_OPTIONS,
     InternalModelChoice,
-    internal_model_names,
-    resolve_internal_model,
 )
-from forceinv.params import VehicleParams
-
-INTERNAL_MODELS = internal_model_names()
-"""Deprecated: the internal-model names (kept for :mod:`forceinv.control.mpc` until it
-resolves through :func:`forceinv.internal_model.resolve_internal_model`)."""
 
 SPEED_INTEGRAL_LIMIT = 0.5
 """The speed integrator of the inverse controllers asks for at most 0.5 m/s^2: enough to
@@ -61,16 +54,6 @@ INTEGRAL_BAND = 0.5
 """... nor while the car is more than this [m/s] below the reference (integral separation):
 on a reference over the friction budget (faithful mode) integrating that shortfall would
 insist on a speed the tires cannot carry.  Being too fast is always integrated."""
-
-
-def internal_model(name: str, params: VehicleParams):
-    """Deprecated: (model module, packed parameters) for an internal-model name.
-
-    Kept for :mod:`forceinv.control.mpc`; use
-    ``resolve_internal_model(name, params)`` and its ``module`` and ``packed``.
-    """
-    resolved = resolve_internal_model(name, params)
-    return resolved.module, resolved.packed
 
 
 class InverseController(Controller):

@@ -47,7 +47,7 @@ class ModelConfig:
                              f"choose one of {', '.join(TIRE_MODELS)}")
 
     @classmethod
-    def all_off(cls, tire: str = "fiala") -> "ModelConfig":
+    def all_off(cls, tire: str = "fiala") -> ModelConfig:
         return cls(tire=tire, longitudinal_load_transfer=False, lateral_load_transfer=False,
                    roll=False, aero=False, steering_lag=False)
 
@@ -78,7 +78,7 @@ def pack(params: VehicleParams, config: ModelConfig | None = None,
     p[P_LOAD_EXPONENT] = params.tire.load_exponent
     p[P_ROLL_STIFFNESS] = params.roll_stiffness
     p[P_ROLL_DAMPING] = params.roll_damping
-    p[P_DRAG_FACTOR] = 0.5 * params.air_density * params.drag_coefficient * params.frontal_area
+    p[P_DRAG_FACTOR] = params.drag_factor
     p[P_ROLLING_RESISTANCE] = params.rolling_resistance
     p[P_STEER_LAG] = params.steer_lag
     p[P_DRIVE_SPLIT] = params.drive_split
