@@ -79,7 +79,7 @@ def test_settings_objects_and_flat_options_are_the_same_controller():
         mpc.MpcSettings(friction_margin=0.0)
     with pytest.raises(ValueError, match="input_reference"):
         make("mpc", input_reference="previous")
-    with pytest.raises(ValueError, match="bad option.*horizn"):
+    with pytest.raises(ValueError, match="unknown option.*horizn"):
         make("mpc", horizn=5)
     with pytest.raises(TypeError, match="MpcSettings"):
         mpc.MPC(settings=mpc.Weights())

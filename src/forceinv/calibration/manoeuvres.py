@@ -159,8 +159,7 @@ class SpeedHold:
         self.integral += error * self.dt
         bound = max(abs(p.accel_min), p.accel_max) / SPEED_KI
         self.integral = min(max(self.integral, -bound), bound)
-        resistance = (0.5 * p.air_density * p.drag_coefficient * p.frontal_area * v_x * abs(v_x)
-                      + p.rolling_resistance * p.mass * GRAVITY)
+        resistance = p.drag_factor * v_x * abs(v_x) + p.rolling_resistance_force
         accel = SPEED_KP * error + SPEED_KI * self.integral
         return resistance + p.mass * accel
 

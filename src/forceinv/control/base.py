@@ -121,7 +121,7 @@ class SpeedPI:
 
 def aero_drag(params: VehicleParams, v_x: float) -> float:
     """Aero drag [N] a controller expects at v_x (feedforward for speed loops)."""
-    return 0.5 * params.air_density * params.drag_coefficient * params.frontal_area * v_x * abs(v_x)
+    return params.drag_factor * v_x * abs(v_x)
 
 
 CONTROLLER_MODULES: dict[str, str] = {

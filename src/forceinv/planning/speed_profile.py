@@ -202,7 +202,7 @@ def achievable_speed_profile(
         cap = np.minimum(cap, _transition_cap(path, transition_length, grip))
     drive_max = min(params.accel_max, grip)
     brake_max = min(-params.accel_min, grip)
-    resist_quad = 0.5 * params.air_density * params.drag_coefficient * params.frontal_area / params.mass
+    resist_quad = params.drag_factor / params.mass
     resist_const = params.rolling_resistance * GRAVITY
     if start_speed is not None and not (math.isfinite(start_speed) and start_speed >= 0.0):
         raise ValueError(f"start_speed must be a finite speed >= 0, got {start_speed!r}")

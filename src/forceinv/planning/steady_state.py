@@ -115,7 +115,7 @@ def linear_guess(params: VehicleParams, speed: float, steer: float) -> np.ndarra
         params.mass * params.cg_to_front / L * lateral / params.tire.cornering_stiffness_rear
     )
     lateral_velocity = params.cg_to_rear * yaw_rate - speed * math.tan(rear_slip)
-    drag = 0.5 * params.air_density * params.drag_coefficient * params.frontal_area * speed * speed
+    drag = params.drag_factor * speed * speed
     tire_drag = params.mass * params.cg_to_rear / L * lateral * math.sin(steer)
     roll_stiffness = params.roll_stiffness - params.mass * GRAVITY * params.cg_height
     roll = params.mass * params.cg_height * lateral / roll_stiffness if roll_stiffness > 0 else 0.0
