@@ -54,13 +54,9 @@ def test_registered_with_its_options_documented():
 
 def test_every_option_is_documented():
     """Each flat option (a field of Weights or MpcSettings) is named in MPC's docstring."""
-    import dataclasses
-
-    from forceinv.control.mpc_settings import option_name
-
     for cls in (mpc.Weights, mpc.MpcSettings):
-        for item in dataclasses.fields(cls):
-            assert f"``{option_name(item)}``" in mpc.MPC.__doc__, option_name(item)
+        for option in cls.option_names():
+            assert f"``{option}``" in mpc.MPC.__doc__, option
 
 
 def test_settings_objects_and_flat_options_are_the_same_controller():

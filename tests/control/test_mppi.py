@@ -79,15 +79,12 @@ def test_registered_with_its_options_documented():
 def test_every_option_is_documented():
     """Each flat option (a field of Weights or MppiSettings) is named in MPPI's docstring or,
     for the weights, in MPC's (which MPPI's refers to)."""
-    import dataclasses
-
     from forceinv.control.mpc import MPC
-    from forceinv.control.mpc_settings import option_name
 
-    for item in dataclasses.fields(mppi.MppiSettings):
-        assert f"``{option_name(item)}``" in mppi.MPPI.__doc__, option_name(item)
-    for item in dataclasses.fields(mppi.Weights):
-        assert f"``{option_name(item)}``" in MPC.__doc__, option_name(item)
+    for option in mppi.MppiSettings.option_names():
+        assert f"``{option}``" in mppi.MPPI.__doc__, option
+    for option in mppi.Weights.option_names():
+        assert f"``{option}``" in MPC.__doc__, option
 
 
 def test_settings_objects_and_flat_options_are_the_same_controller():

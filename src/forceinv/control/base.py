@@ -213,16 +213,14 @@ def accepted_options(cls: type) -> tuple[list[str], bool]:
     Returns the sorted names and whether any keyword is accepted (a chain of
     ``**kw`` that reaches no explicit signature).  A class's ``settings_groups``
     (constructor keyword -> default settings object) adds those keywords and
-    every field of their settings classes.
+    the flat option of every field of their settings classes
+    (:meth:`forceinv.control.settings.Settings.option_names`).
     """
     accepted: set[str] = set()
-    # Controllers with settings objects take each settings field as a flat option too.
+    # Controllers with settings objects take each settings field's flat option too.
     for key, default in (getattr(cls, "settings_groups", None) or {}).items():
         accepted.add(key)
         accepted.update(default.option_names())
-    flat_option_names = getattr(cls, "flat_option_names", None)
-    if flat_option_names is not None:
-        accepted.update(flat_option_names())
     for klass in cls.__mro__:
         if "__init__" not in vars(klass):
             continue

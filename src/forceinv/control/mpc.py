@@ -103,24 +103,20 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from forceinv.control.base import Observation, register
 from forceinv.control.mpc_problem import MpcProblem
-from forceinv.control.mpc_settings import (
-    INPUT_REFERENCES,
-    SOLVERS,
-    MpcSettings,
-    Weights,
-    flat_option_names,
-)
-from forceinv.control.mpc_settings import from_options as settings_from_options
+from forceinv.control.mpc_settings import INPUT_REFERENCES, SOLVERS, MpcSettings, Weights
 from forceinv.control.receding_horizon import (
     DEFAULT_CONFIG,
     RecedingHorizonController,
     unwrap_to,
 )
+from forceinv.control.settings import Settings, settings_from_options
+from forceinv.internal_model import CONTROLLER_OPTIONS
 from forceinv.params import VehicleParams
 from forceinv.vehicle.parameter_vector import ModelConfig
 
@@ -182,21 +178,23 @@ class MPC(RecedingHorizonController):
 
     Raises
     ------
-    ValueError
-        For an option out of its range or an unknown internal model.
-    TypeError
-        For an unknown option.
+    OptionError
+        For an unknown option, an option out of its range or an unknown internal model;
+        a ``weights`` or ``settings`` object of another type is a
+        :class:`~forceinv.control.settings.SettingsTypeError` (also a ``TypeError``).
     """
 
-    @classmethod
-    def flat_option_names(cls) -> tuple[str, ...]:
-        """The flat keyword options (fields of ``Weights`` and ``MpcSettings``)."""
-        return flat_option_names(MpcSettings)
+    settings_groups: ClassVar[dict[str, Settings]] = {"weights": Weights(),
+                                                      "settings": MpcSettings()}
+    """Constructor keyword -> default settings object (their flat options are accepted too)."""
 
     def __init__(self, weights: Weights | None = None, settings: MpcSettings | None = None,
                  internal_model: str = "dynamic", internal_params: VehicleParams | None = None,
                  internal_config: ModelConfig | None = DEFAULT_CONFIG, **options):
-        weights, settings = settings_from_options(options, MpcSettings, weights, settings)
+        chosen = settings_from_options(self.settings_groups,
+                                       {"weights": weights, "settings": settings, **options},
+                                       self.name, CONTROLLER_OPTIONS)
+        weights, settings = chosen["weights"], chosen["settings"]
         self._setup_common(internal_model, internal_params, internal_config, weights, settings,
                            settings.dt_mpc)
         self.horizon = settings.horizon

@@ -58,15 +58,17 @@ from __future__ import annotations
 
 import math
 import time
+from typing import ClassVar
 
 import numba
 import numpy as np
 from numba import njit, prange
 
 from forceinv.control.base import Observation, register
-from forceinv.control.mpc_settings import MppiSettings, Weights, flat_option_names
-from forceinv.control.mpc_settings import from_options as settings_from_options
+from forceinv.control.mpc_settings import MppiSettings, Weights
 from forceinv.control.receding_horizon import DEFAULT_CONFIG, RATE_MARGIN, RecedingHorizonController
+from forceinv.control.settings import Settings, settings_from_options
+from forceinv.internal_model import CONTROLLER_OPTIONS
 from forceinv.params import VehicleParams
 from forceinv.vehicle import kinematic_body
 from forceinv.vehicle.parameter_vector import ModelConfig
@@ -216,21 +218,23 @@ class MPPI(RecedingHorizonController):
 
     Raises
     ------
-    ValueError
-        For an option out of its range or an unknown internal model.
-    TypeError
-        For an unknown option.
+    OptionError
+        For an unknown option, an option out of its range or an unknown internal model;
+        a ``weights`` or ``settings`` object of another type is a
+        :class:`~forceinv.control.settings.SettingsTypeError` (also a ``TypeError``).
     """
 
-    @classmethod
-    def flat_option_names(cls) -> tuple[str, ...]:
-        """The flat keyword options (fields of ``Weights`` and ``MppiSettings``)."""
-        return flat_option_names(MppiSettings)
+    settings_groups: ClassVar[dict[str, Settings]] = {"weights": Weights(),
+                                                      "settings": MppiSettings()}
+    """Constructor keyword -> default settings object (their flat options are accepted too)."""
 
     def __init__(self, weights: Weights | None = None, settings: MppiSettings | None = None,
                  internal_model: str = "dynamic", internal_params: VehicleParams | None = None,
                  internal_config: ModelConfig | None = DEFAULT_CONFIG, **options):
-        weights, settings = settings_from_options(options, MppiSettings, weights, settings)
+        chosen = settings_from_options(self.settings_groups,
+                                       {"weights": weights, "settings": settings, **options},
+                                       self.name, CONTROLLER_OPTIONS)
+        weights, settings = chosen["weights"], chosen["settings"]
         self._setup_common(internal_model, internal_params, internal_config, weights, settings,
                            settings.dt_mppi)
         self.samples = settings.samples

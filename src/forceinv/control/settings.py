@@ -12,7 +12,9 @@ Constructors take the settings objects.  Flat keyword options (the CLI, a
 sweep's ``options``, ``control.make(name, kp_heading=0.9)``) are converted in
 one place, :func:`settings_from_options`: each flat option names a field of
 exactly one of the controller's settings groups, and an option that names none
-is an :class:`~forceinv.errors.OptionError` naming it.
+is an :class:`~forceinv.errors.OptionError` naming it.  A field's flat option is
+its name unless the field declares another (``option="q_cte"`` for
+``Weights.cte``); messages and :meth:`Settings.option_names` use the flat name.
 """
 
 from __future__ import annotations
@@ -27,23 +29,36 @@ import numpy as np
 from forceinv.control.base import check_number
 from forceinv.errors import OptionError
 
-__all__ = ["Settings", "choice", "flag", "number", "settings_from_options"]
+__all__ = ["Settings", "SettingsTypeError", "choice", "flag", "number", "option_name",
+           "settings_from_options"]
+
+
+class SettingsTypeError(OptionError, TypeError):
+    """A settings keyword given an object of another type (an OptionError and a TypeError)."""
 
 
 def number(default, *, minimum: float = 0.0, strict: bool = False, integer: bool = False,
-           optional: bool = False):
+           optional: bool = False, below: float | None = None, option: str | None = None):
     """A numeric settings field: finite and >= (> with ``strict``) ``minimum``
-    (``minimum=-math.inf``: any finite number); ``None`` allowed with ``optional``."""
+    (``minimum=-math.inf``: any finite number) and, with ``below``, < ``below``;
+    ``None`` allowed with ``optional``.  ``option`` is the flat option name when it
+    is not the field's name (messages name the flat option)."""
 
     def check(name, value):
         if value is None and optional:
             return None
         try:
-            return check_number(name, value, minimum, strict=strict, integer=integer)
+            number_value = check_number(name, value, minimum, strict=strict, integer=integer)
         except ValueError as exc:
             raise OptionError(str(exc)) from None
+        if below is not None and not number_value < below:
+            raise OptionError(f"invalid {name}={value!r}: must lie in [{minimum}, {below})")
+        return number_value
 
-    return field(default=default, metadata={"check": check})
+    metadata = {"check": check}
+    if option is not None:
+        metadata["option"] = option
+    return field(default=default, metadata=metadata)
 
 
 def choice(default: str, choices: tuple[str, ...]):
@@ -68,6 +83,11 @@ def flag(default: bool):
     return field(default=default, metadata={"check": check})
 
 
+def option_name(item: dataclasses.Field) -> str:
+    """The flat keyword option of a settings field (``q_cte`` for ``Weights.cte``)."""
+    return item.metadata.get("option") or item.name
+
+
 @dataclass(frozen=True)
 class Settings:
     """Base of the controller settings: validates every field on construction.
@@ -80,20 +100,31 @@ class Settings:
         for item in dataclasses.fields(self):
             check = item.metadata.get("check")
             if check is not None:
-                object.__setattr__(self, item.name, check(item.name, getattr(self, item.name)))
+                value = check(option_name(item), getattr(self, item.name))
+                object.__setattr__(self, item.name, value)
         self.check()
 
     def check(self) -> None:
         """Rules between fields (hook); raise :class:`OptionError` naming the field."""
 
     def replace(self, **changes) -> Settings:
-        """A validated copy with some fields changed."""
+        """A validated copy with some fields (by field name) changed."""
         return dataclasses.replace(self, **changes)
+
+    def with_options(self, **options) -> Settings:
+        """A validated copy with some fields, named by their flat options, changed."""
+        fields = self.option_fields()
+        return dataclasses.replace(self, **{fields[name]: value for name, value in options.items()})
 
     @classmethod
     def option_names(cls) -> tuple[str, ...]:
-        """The field names, i.e. the flat options this group takes."""
-        return tuple(item.name for item in dataclasses.fields(cls))
+        """The flat options this group takes (a field's name unless it declares another)."""
+        return tuple(option_name(item) for item in dataclasses.fields(cls))
+
+    @classmethod
+    def option_fields(cls) -> dict[str, str]:
+        """Flat option -> field name, for every field."""
+        return {option_name(item): item.name for item in dataclasses.fields(cls)}
 
 
 def settings_from_options(defaults: Mapping[str, Settings], options: Mapping, owner: str,
@@ -106,9 +137,9 @@ def settings_from_options(defaults: Mapping[str, Settings], options: Mapping, ow
         The controller's settings groups: constructor keyword -> default object.
     options : mapping
         Constructor keywords: a group's keyword with a settings object of its
-        type (or ``None``: the default), and flat options, each the name of a
-        field of one group.  A flat option overrides that field of its group's
-        object.
+        type (or ``None``: the default), and flat options, each the flat option
+        of a field of one group (:meth:`Settings.option_names`).  A flat option
+        overrides that field of its group's object.
     owner : str
         The controller's name, for messages.
     other_options : tuple of str
@@ -121,9 +152,10 @@ def settings_from_options(defaults: Mapping[str, Settings], options: Mapping, ow
 
     Raises
     ------
+    SettingsTypeError
+        A group keyword with an object of another type (an OptionError and a TypeError).
     OptionError
-        A group keyword with an object of another type, an option no group
-        has, or an invalid value (from the settings' validator).
+        An option no group has, or an invalid value (from the settings' validator).
     """
     remaining = dict(options)
     chosen: dict[str, Settings] = {}
@@ -132,7 +164,8 @@ def settings_from_options(defaults: Mapping[str, Settings], options: Mapping, ow
         if value is None:
             value = default
         elif not isinstance(value, type(default)):
-            raise OptionError(f"invalid {key}={value!r}: must be a {type(default).__name__}")
+            raise SettingsTypeError(f"invalid {key}={value!r}: must be a "
+                                    f"{type(default).__name__}")
         chosen[key] = value
     owners = {name: key for key, default in defaults.items() for name in default.option_names()}
     unknown = [name for name in remaining if name not in owners]
@@ -143,7 +176,7 @@ def settings_from_options(defaults: Mapping[str, Settings], options: Mapping, ow
     changes: dict[str, dict] = {}
     for name, value in remaining.items():
         changes.setdefault(owners[name], {})[name] = value
-    return {key: chosen[key].replace(**changes[key]) if key in changes else chosen[key]
+    return {key: chosen[key].with_options(**changes[key]) if key in changes else chosen[key]
             for key in defaults}
 
 
