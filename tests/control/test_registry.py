@@ -49,6 +49,18 @@ def test_lazy_mpc_attribute_imports_only_on_access():
     assert output == "False True"
 
 
+def test_every_public_name_resolves_and_none_but_mpc_may_bring_casadi():
+    output = run_python(
+        "import sys, forceinv.control as c; "
+        "light = [n for n in c.__all__ if n != 'MPC' and getattr(c, n) is not None]; "
+        "print(len(light) == len(c.__all__) - 1, 'casadi' in sys.modules, "
+        "c.MPC is c.controller_class('mpc'))")
+    assert output == "True False True"
+    weights_only = run_python("import sys; from forceinv.control import Weights, MpcSettings; "
+                              "print('casadi' in sys.modules)")
+    assert weights_only == "False"
+
+
 def test_register_refuses_a_name_missing_from_the_table():
     with pytest.raises(RuntimeError, match="CONTROLLER_MODULES"):
         base.register("warp_drive")
