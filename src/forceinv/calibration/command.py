@@ -50,10 +50,7 @@ def _check_out(out: Path) -> Path:
 
 def run(args) -> int:
     out = _check_out(Path(args.out))
-    try:
-        pipeline.check_settings(args.plant, args.tire, args.plant_mu)
-    except ValueError as error:  # check_settings only validates: a ValueError is the user's input
-        raise OptionError(str(error)) from None
+    pipeline.check_settings(args.plant, args.tire, args.plant_mu)
     preset = parameters.resolve(args.preset)  # ParameterError for an unknown preset or bad file
     preset_name = args.preset if args.preset in parameters.preset_names() else preset.name
 

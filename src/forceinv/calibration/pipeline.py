@@ -17,12 +17,12 @@ import math
 import re
 
 from forceinv import params as parameters
-from forceinv.params import VehicleParams
-from forceinv.vehicle import enhanced
-
 from forceinv.calibration.fit import DEFAULT_FITTED, CalibrationResult
 from forceinv.calibration.fit import fit as fit_model
 from forceinv.calibration.manoeuvres import default_manoeuvres, run_all
+from forceinv.errors import OptionError
+from forceinv.params import VehicleParams
+from forceinv.vehicle import enhanced
 
 PLANTS = ("mujoco", "model")
 TIRES = ("contact", "calibrated")
@@ -37,26 +37,26 @@ _FINGERPRINT = re.compile(r"fingerprint ([0-9a-f]{16})")
 def check_settings(plant: str, tire: str | None, plant_mu: float | None, dt: float = DEFAULT_DT):
     """Validated (plant, tire, plant_mu, dt); a clear ValueError for bad input."""
     if plant not in PLANTS:
-        raise ValueError(f"unknown plant {plant!r}; choose one of {', '.join(PLANTS)}")
+        raise OptionError(f"unknown plant {plant!r}; choose one of {', '.join(PLANTS)}")
     if plant == "model":
         if tire is not None:
-            raise ValueError(f"tire={tire!r} applies only to the mujoco plant (the model plant "
+            raise OptionError(f"tire={tire!r} applies only to the mujoco plant (the model plant "
                              "is the enhanced model itself)")
         if plant_mu is not None:
-            raise ValueError("plant_mu applies only to the mujoco plant (the model plant uses the "
+            raise OptionError("plant_mu applies only to the mujoco plant (the model plant uses the "
                              "preset's mu)")
         tire, plant_mu = None, None
     else:
         tire = "contact" if tire is None else tire
         if tire not in TIRES:
-            raise ValueError(f"unknown tire mode {tire!r}; choose one of {', '.join(TIRES)}")
+            raise OptionError(f"unknown tire mode {tire!r}; choose one of {', '.join(TIRES)}")
         plant_mu = DEFAULT_PLANT_MU if plant_mu is None else plant_mu
         if isinstance(plant_mu, bool) or not isinstance(plant_mu, (int, float)) \
                 or not (math.isfinite(plant_mu) and 0 < plant_mu <= 3):
-            raise ValueError(f"invalid plant_mu={plant_mu!r}: must be a number in (0, 3]")
+            raise OptionError(f"invalid plant_mu={plant_mu!r}: must be a number in (0, 3]")
         plant_mu = float(plant_mu)
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-        raise ValueError(f"invalid dt={dt!r}: must be > 0 s")
+        raise OptionError(f"invalid dt={dt!r}: must be > 0 s")
     return plant, tire, plant_mu, float(dt)
 
 

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from forceinv.errors import OptionError
 from forceinv.params import GRAVITY, VehicleParams
 from forceinv.paths import Path
 
@@ -39,13 +40,14 @@ DEFAULT_MARGIN = 0.9
 
 
 def check_margin(margin: float, name: str = "margin") -> float:
-    """Return ``margin`` as a float in (0, 1], or raise ValueError naming it."""
+    """Return ``margin`` as a float in (0, 1], or raise OptionError naming it."""
     try:
         value = float(margin)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in (0, 1], got {margin!r}") from None
+        raise OptionError(f"{name} must be a number in (0, 1], got {margin!r}") from None
     if not (math.isfinite(value) and 0.0 < value <= 1.0):
-        raise ValueError(f"{name} must lie in (0, 1] (share of the friction budget mu*g), got {margin!r}")
+        raise OptionError(f"{name} must lie in (0, 1] (share of the friction budget mu*g), "
+                          f"got {margin!r}")
     return value
 
 

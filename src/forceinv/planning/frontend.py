@@ -152,14 +152,6 @@ class PreparedReference:
         return "\n".join(lines)
 
 
-def _checked_margin(value, name: str) -> float:
-    """:func:`~forceinv.planning.budget.check_margin` reporting a bad value as an OptionError."""
-    try:
-        return check_margin(value, name)
-    except ValueError as error:  # check_margin only validates: a ValueError is the caller's value
-        raise OptionError(str(error)) from None
-
-
 class FrontEnd:
     """Feasibility front end (screen, reshape, speed profile) for one vehicle.
 
@@ -213,11 +205,11 @@ class FrontEnd:
             raise OptionError(f"invalid transition_time={transition_time!r}: must be >= 0 s")
         self.transition_time = float(transition_time)
         self.cornering = bool(cornering)
-        self.steer_share = _checked_margin(steer_share, "steer_share")
-        self.cornering_margin = _checked_margin(cornering_margin, "cornering_margin")
+        self.steer_share = check_margin(steer_share, "steer_share")
+        self.cornering_margin = check_margin(cornering_margin, "cornering_margin")
         self.params = params
-        self.margin = _checked_margin(margin, "margin")
-        self.curvature_margin = _checked_margin(curvature_margin, "curvature_margin")
+        self.margin = check_margin(margin, "margin")
+        self.curvature_margin = check_margin(curvature_margin, "curvature_margin")
         self.enabled = bool(enabled)
 
     def reshape_margins(self) -> list[float]:

@@ -80,6 +80,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from forceinv.errors import OptionError
 from forceinv.params import GRAVITY, VehicleParams
 
 CORNERS = ("fl", "fr", "rl", "rr")
@@ -130,15 +131,15 @@ class FrictionPatch:
 
     def __post_init__(self) -> None:
         if not self.name or not all(c.isalnum() or c in "_-" for c in self.name):
-            raise ValueError(f"invalid patch name {self.name!r}: use letters, digits, '_' or '-'")
+            raise OptionError(f"invalid patch name {self.name!r}: use letters, digits, '_' or '-'")
         for field in ("x", "y", "size_x", "size_y", "mu"):
             value = getattr(self, field)
             if not math.isfinite(value):
-                raise ValueError(f"invalid patch {self.name!r}: {field}={value!r} must be finite")
+                raise OptionError(f"invalid patch {self.name!r}: {field}={value!r} must be finite")
         if self.size_x <= 0 or self.size_y <= 0:
-            raise ValueError(f"invalid patch {self.name!r}: sizes must be > 0 m")
+            raise OptionError(f"invalid patch {self.name!r}: sizes must be > 0 m")
         if not 0.0 < self.mu <= 3.0:
-            raise ValueError(f"invalid patch {self.name!r}: mu={self.mu!r} must lie in (0, 3]")
+            raise OptionError(f"invalid patch {self.name!r}: mu={self.mu!r} must lie in (0, 3]")
 
     def contains(self, x: float, y: float) -> bool:
         return abs(x - self.x) <= 0.5 * self.size_x and abs(y - self.y) <= 0.5 * self.size_y
@@ -152,14 +153,14 @@ def as_patches(patches) -> tuple[FrictionPatch, ...]:
             try:
                 name, x, y, size_x, size_y, mu = patch
             except (TypeError, ValueError):
-                raise ValueError(f"invalid patch {patch!r}: expected (name, x, y, size_x, size_y, mu)"
+                raise OptionError(f"invalid patch {patch!r}: expected (name, x, y, size_x, size_y, mu)"
                                  ) from None
             patch = FrictionPatch(str(name), float(x), float(y), float(size_x), float(size_y),
                                   float(mu))
         result.append(patch)
     names = [p.name for p in result]
     if len(set(names)) != len(names):
-        raise ValueError(f"patch names must be unique, got {names}")
+        raise OptionError(f"patch names must be unique, got {names}")
     return tuple(result)
 
 
@@ -211,15 +212,15 @@ def car_geometry(params: VehicleParams, *, wheel_radius: float | None = None,
     radius = 0.6 * params.cg_height if wheel_radius is None else wheel_radius
     width = 0.7 * radius if wheel_width is None else wheel_width
     if not (radius > 0 and width > 0):
-        raise ValueError(f"invalid wheel size radius={radius!r}, width={width!r}: must be > 0 m")
+        raise OptionError(f"invalid wheel size radius={radius!r}, width={width!r}: must be > 0 m")
     if not 0.0 < wheel_mass_fraction < 0.2:
-        raise ValueError(f"invalid wheel_mass_fraction={wheel_mass_fraction!r}: must lie in (0, 0.2)")
+        raise OptionError(f"invalid wheel_mass_fraction={wheel_mass_fraction!r}: must lie in (0, 0.2)")
     if not 0.0 < contact_impedance < 1.0:
-        raise ValueError(f"invalid contact_impedance={contact_impedance!r}: must lie in (0, 1)")
+        raise OptionError(f"invalid contact_impedance={contact_impedance!r}: must lie in (0, 1)")
     track = params.track_width
     stiffness = params.roll_stiffness / track ** 2
     if stiffness <= 0:
-        raise ValueError("the MuJoCo car needs roll_stiffness > 0 to carry the chassis on its springs")
+        raise OptionError("the MuJoCo car needs roll_stiffness > 0 to carry the chassis on its springs")
     return CarGeometry(
         wheel_radius=radius, wheel_width=width, wheel_mass=wheel_mass_fraction * params.mass,
         pitch_inertia=params.yaw_inertia if pitch_inertia is None else pitch_inertia,
@@ -248,7 +249,7 @@ def chassis_inertial(params: VehicleParams, geometry: CarGeometry):
     wheel_mass = geometry.wheel_mass
     chassis_mass = params.mass - 4 * wheel_mass
     if chassis_mass <= 0:
-        raise ValueError("wheels are heavier than the car; lower wheel_mass_fraction")
+        raise OptionError("wheels are heavier than the car; lower wheel_mass_fraction")
     positions = corner_positions(params, geometry)
     com = -wheel_mass * sum(positions.values()) / chassis_mass
     total = np.diag([params.roll_inertia, geometry.pitch_inertia, params.yaw_inertia])
@@ -261,7 +262,7 @@ def chassis_inertial(params: VehicleParams, geometry: CarGeometry):
     principal = np.linalg.eigvalsh(inertia)
     ordered = np.sort(principal)
     if ordered[0] <= 0 or ordered[0] + ordered[1] < ordered[2] * (1 - 1e-9):
-        raise ValueError(
+        raise OptionError(
             f"preset inertias (roll {params.roll_inertia}, pitch {geometry.pitch_inertia}, yaw "
             f"{params.yaw_inertia} kg m^2) leave no physical chassis inertia once the wheels "
             f"are taken out (principal moments {principal}); lower wheel_mass_fraction or "
@@ -308,9 +309,9 @@ def build_mjcf(params: VehicleParams, *, mu: float = 1.0, patches=None,
     run-time parts (tire law, patch friction, drive, Ackermann targets).
     """
     if not (0.0 < mu <= 3.0 and math.isfinite(mu)):
-        raise ValueError(f"invalid mu={mu!r}: must lie in (0, 3]")
+        raise OptionError(f"invalid mu={mu!r}: must lie in (0, 3]")
     if not (timestep > 0 and math.isfinite(timestep)):
-        raise ValueError(f"invalid timestep={timestep!r}: must be > 0 s")
+        raise OptionError(f"invalid timestep={timestep!r}: must be > 0 s")
     g = geometry or car_geometry(params)
     patches = as_patches(patches)
     chassis_mass, chassis_com, chassis_inertia = chassis_inertial(params, g)
@@ -421,7 +422,7 @@ def composite_inertia(model, data, root: str = "chassis"):
 
     root_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, root)
     if root_id < 0:
-        raise ValueError(f"no body named {root!r}")
+        raise OptionError(f"no body named {root!r}")
     bodies = [i for i in range(model.nbody) if _descends(model, i, root_id)]
     masses = np.array([model.body_mass[i] for i in bodies])
     coms = np.array([data.xipos[i] for i in bodies])

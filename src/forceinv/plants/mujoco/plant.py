@@ -58,7 +58,7 @@ circle reproduces the preset's axle stiffnesses within 1 %.  Below
 row (small spin inertia, stiff damper) is explicit in the damping and goes
 unstable above h A c R / (A + R) ~ 1, so c is capped at half that
 (``floor_speed`` ~3 m/s for the thesis sedan, ~1.4 m/s for the F1TENTH car
-at 4 ms; ``substeps=2`` halves it).  It costs ~20-40 % more wall time.
+at 4 ms; ``substeps=2`` halves it).
 
 Sensors (framepos/framequat/velocimeter/gyro on the "cg" site, steer joint
 angles) are read by name after ``mj_step1``, so every observation is of the
@@ -74,6 +74,7 @@ import math
 import mujoco
 import numpy as np
 
+from forceinv.errors import CommandError, ContractError, ObservationError, OptionError
 from forceinv.interfaces import Command, Observation
 from forceinv.params import GRAVITY, VehicleParams
 from forceinv.plants.mujoco import mjcf
@@ -164,11 +165,11 @@ class MujocoPlant:
             When ``dt``, ``substeps``, ``tire``, ``mu`` or a patch is invalid.
         """
         if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"invalid dt={dt!r}: must be a positive number of seconds")
+            raise OptionError(f"invalid dt={dt!r}: must be a positive number of seconds")
         if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"invalid substeps={substeps!r}: must be an integer >= 1")
+            raise OptionError(f"invalid substeps={substeps!r}: must be an integer >= 1")
         if tire not in TIRE_MODELS:
-            raise ValueError(f"unknown tire={tire!r}; choose one of {', '.join(TIRE_MODELS)}")
+            raise OptionError(f"unknown tire={tire!r}; choose one of {', '.join(TIRE_MODELS)}")
         self.params = params
         self.dt = dt
         self.substeps = int(substeps)
@@ -292,7 +293,7 @@ class MujocoPlant:
         steer = min(max(command.steer, -p.steer_max), p.steer_max)
         force = min(max(command.drive_force, p.mass * p.accel_min), p.mass * p.accel_max)
         if not (math.isfinite(steer) and math.isfinite(force)):
-            raise ValueError(f"non-finite command {command}")
+            raise CommandError(f"non-finite command {command}")
         return steer, force
 
     def reset(self, initial: Observation) -> Observation:
@@ -320,7 +321,7 @@ class MujocoPlant:
             When ``initial`` has a non-finite field.
         """
         if not initial.is_finite():
-            raise ValueError(f"initial observation has non-finite values: {initial}")
+            raise ObservationError(f"initial observation has non-finite values: {initial}")
         m, d, p = self.model, self.data, self.params
         mujoco.mj_resetData(m, d)
         steer = min(max(initial.steer, -p.steer_max), p.steer_max)
@@ -388,11 +389,11 @@ class MujocoPlant:
             When ``dt`` is not a multiple of the timestep or ``command`` is non-finite.
         """
         if not self._ready:
-            raise RuntimeError("call reset(initial_observation) before step()")
+            raise ContractError("call reset(initial_observation) before step()")
         dt = self.dt if dt is None else dt
         n = int(round(dt / self.timestep))
         if n < 1 or abs(n * self.timestep - dt) > 1e-9 * max(dt, 1.0):
-            raise ValueError(f"dt={dt!r} must be a multiple of the MuJoCo timestep "
+            raise OptionError(f"dt={dt!r} must be a multiple of the MuJoCo timestep "
                              f"{self.timestep!r} s")
         steer_cmd, force = self.saturate(command)
         m, d, p = self.model, self.data, self.params
