@@ -12,10 +12,19 @@ def test_thesis_sedan_is_table_1():
         2.5, 1.25, 1.25, 1.4, 0.5)
     assert p.tire.cornering_stiffness_front == 80000.0
     assert p.tire.cornering_stiffness_rear == 90000.0
-    assert (p.tire.pacejka_shape, p.tire.pacejka_curvature, p.tire.load_exponent) == (1.9, 0.97, 0.3)
+    assert (p.tire.pacejka_shape, p.tire.pacejka_curvature, p.tire.load_exponent) == (
+        1.9,
+        0.97,
+        0.3,
+    )
     assert p.mu == 0.9
     assert (p.roll_stiffness, p.roll_damping) == (25000.0, 2000.0)
-    assert (p.drag_coefficient, p.frontal_area, p.air_density, p.steer_lag) == (0.35, 2.2, 1.225, 0.05)
+    assert (p.drag_coefficient, p.frontal_area, p.air_density, p.steer_lag) == (
+        0.35,
+        2.2,
+        1.225,
+        0.05,
+    )
     assert math.degrees(p.steer_max) == pytest.approx(24.0, abs=1e-12)
     assert (p.accel_min, p.accel_max) == (-3.0, 2.5)
     # The 5.6 m kinematic minimum radius the closed-loop issue relies on.
@@ -25,19 +34,32 @@ def test_thesis_sedan_is_table_1():
 def test_f1tenth_matches_the_gym():
     p = params.load_preset("f1tenth")
     assert (p.mass, p.cg_to_front, p.cg_to_rear, p.yaw_inertia, p.cg_height) == (
-        3.74, 0.15875, 0.17145, 0.04712, 0.074)
+        3.74,
+        0.15875,
+        0.17145,
+        0.04712,
+        0.074,
+    )
     assert p.mu == 1.0489 and p.steer_max == 0.4189
     # C_alpha = mu C_S F_z0 with the gym's C_Sf = 4.718, C_Sr = 5.4562
-    assert p.tire.cornering_stiffness_front / (p.mu * p.static_load_front) == pytest.approx(4.718, rel=1e-3)
-    assert p.tire.cornering_stiffness_rear / (p.mu * p.static_load_rear) == pytest.approx(5.4562, rel=1e-3)
+    assert p.tire.cornering_stiffness_front / (p.mu * p.static_load_front) == pytest.approx(
+        4.718, rel=1e-3
+    )
+    assert p.tire.cornering_stiffness_rear / (p.mu * p.static_load_rear) == pytest.approx(
+        5.4562, rel=1e-3
+    )
 
 
 @pytest.mark.parametrize("name", ["cr_ford_escort", "cr_bmw_320i", "cr_vw_vanagon"])
 def test_commonroad_presets_recover_cornering_coefficients(name):
     p = params.load_preset(name)
     c_s = 21.92 / 1.0489
-    assert p.tire.cornering_stiffness_front / (p.mu * p.static_load_front) == pytest.approx(c_s, rel=1e-9)
-    assert p.tire.cornering_stiffness_rear / (p.mu * p.static_load_rear) == pytest.approx(c_s, rel=1e-9)
+    assert p.tire.cornering_stiffness_front / (p.mu * p.static_load_front) == pytest.approx(
+        c_s, rel=1e-9
+    )
+    assert p.tire.cornering_stiffness_rear / (p.mu * p.static_load_rear) == pytest.approx(
+        c_s, rel=1e-9
+    )
 
 
 def test_bmw_320i_values():
@@ -50,21 +72,26 @@ def test_bmw_320i_values():
 
 def test_every_preset_loads_and_is_listed():
     names = params.preset_names()
-    assert {"thesis_sedan", "f1tenth", "cr_ford_escort", "cr_bmw_320i", "cr_vw_vanagon"} <= set(names)
+    assert {"thesis_sedan", "f1tenth", "cr_ford_escort", "cr_bmw_320i", "cr_vw_vanagon"} <= set(
+        names
+    )
     for name in names:
         assert params.load_preset(name).name == name
         assert params.preset_description(name)
 
 
-@pytest.mark.parametrize("field,value,needle", [
-    ("mass", -1.0, "mass=-1.0"),
-    ("yaw_inertia", 0.0, "yaw_inertia=0.0"),
-    ("mu", 0.0, "mu=0.0"),
-    ("wheelbase", 3.0, "wheelbase=3.0"),
-    ("accel_min", 1.0, "accel_min=1.0"),
-    ("drive_split", 1.5, "drive_split=1.5"),
-    ("mass", float("nan"), "mass=nan"),
-])
+@pytest.mark.parametrize(
+    "field,value,needle",
+    [
+        ("mass", -1.0, "mass=-1.0"),
+        ("yaw_inertia", 0.0, "yaw_inertia=0.0"),
+        ("mu", 0.0, "mu=0.0"),
+        ("wheelbase", 3.0, "wheelbase=3.0"),
+        ("accel_min", 1.0, "accel_min=1.0"),
+        ("drive_split", 1.5, "drive_split=1.5"),
+        ("mass", float("nan"), "mass=nan"),
+    ],
+)
 def test_invalid_values_name_the_field(field, value, needle):
     p = params.load_preset("thesis_sedan")
     with pytest.raises(ValueError, match=needle.replace("(", r"\(")):
@@ -96,8 +123,10 @@ def test_bad_files(tmp_path):
     bad.write_text('[vehicle]\nmass = "heavy"\n')
     with pytest.raises(ValueError, match="mass='heavy' must be a number"):
         params.load(bad)
-    bad.write_text("[vehicle]\nmass = 1.0\n[tire]\ncornering_stiffness_front = 1.0\n"
-                   "cornering_stiffness_rear = 1.0\n")
+    bad.write_text(
+        "[vehicle]\nmass = 1.0\n[tire]\ncornering_stiffness_front = 1.0\n"
+        "cornering_stiffness_rear = 1.0\n"
+    )
     with pytest.raises(ValueError, match="missing required"):
         params.load(bad)
     bad.write_text("[vehicle]\nmasss = 1.0\n")

@@ -166,7 +166,7 @@ class VehicleParams:
         """Kinematic minimum turning radius L / tan(delta_max) [m]."""
         return self.wheelbase / math.tan(self.steer_max)
 
-    def replace(self, **changes) -> "VehicleParams":
+    def replace(self, **changes) -> VehicleParams:
         """A copy with some fields changed; ``tire_<field>`` keys change tire fields."""
         tire_changes = {k[5:]: changes.pop(k) for k in list(changes) if k.startswith("tire_")}
         tire = dataclasses.replace(self.tire, **tire_changes) if tire_changes else self.tire
@@ -228,8 +228,12 @@ def save(params: VehicleParams, path: str | Path, description: str = "") -> Path
     path = Path(path)
     data = params.to_dict()
     if description:
-        data = {"name": data["name"], "description": description,
-                "vehicle": data["vehicle"], "tire": data["tire"]}
+        data = {
+            "name": data["name"],
+            "description": description,
+            "vehicle": data["vehicle"],
+            "tire": data["tire"],
+        }
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(tomli_w.dumps(data).encode())
     return path
@@ -260,7 +264,7 @@ def load_preset(name: str) -> VehicleParams:
     return from_dict(data, source=f"preset {name}")
 
 
-def resolve(spec: "str | Path | VehicleParams") -> VehicleParams:
+def resolve(spec: str | Path | VehicleParams) -> VehicleParams:
     """A preset name, a TOML path, or parameters -> parameters."""
     if isinstance(spec, VehicleParams):
         return spec
@@ -269,9 +273,20 @@ def resolve(spec: "str | Path | VehicleParams") -> VehicleParams:
         return load_preset(text)
     if text.endswith(".toml") or Path(text).is_file():
         return load(text)
-    raise ParameterError(f"{text!r} is neither a preset ({', '.join(preset_names())}) "
-                         "nor a parameter file")
+    raise ParameterError(
+        f"{text!r} is neither a preset ({', '.join(preset_names())}) nor a parameter file"
+    )
 
 
-__all__ = ["GRAVITY", "TireParams", "VehicleParams", "from_dict", "load", "save",
-           "load_preset", "preset_names", "preset_description", "resolve"]
+__all__ = [
+    "GRAVITY",
+    "TireParams",
+    "VehicleParams",
+    "from_dict",
+    "load",
+    "save",
+    "load_preset",
+    "preset_names",
+    "preset_description",
+    "resolve",
+]

@@ -57,13 +57,28 @@ def test_resume_skips_finished_runs_and_matches_an_uninterrupted_sweep(tmp_path,
     assert deterministic(interrupted) == deterministic(full)
 
 
-@pytest.mark.parametrize("argv,needle", [
-    (["bench", "single", "--controllers", "warp_drive", "--out", "{tmp}"], "unknown controller"),
-    (["bench", "fidelity", "--speeds", "-4", "--out", "{tmp}"], "must be positive"),
-    (["bench", "fidelity", "--preset", "nope", "--quick", "--out", "{tmp}"], "neither a preset"),
-    (["run", "--controller", "map", "--path", "ellipse", "--speed", "-3", "--out", "{tmp}"], "invalid speed"),
-    (["run", "--controller", "map", "--path", "moon", "--speed", "3", "--out", "{tmp}"], "unknown path"),
-])
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (
+            ["bench", "single", "--controllers", "warp_drive", "--out", "{tmp}"],
+            "unknown controller",
+        ),
+        (["bench", "fidelity", "--speeds", "-4", "--out", "{tmp}"], "must be positive"),
+        (
+            ["bench", "fidelity", "--preset", "nope", "--quick", "--out", "{tmp}"],
+            "neither a preset",
+        ),
+        (
+            ["run", "--controller", "map", "--path", "ellipse", "--speed", "-3", "--out", "{tmp}"],
+            "invalid speed",
+        ),
+        (
+            ["run", "--controller", "map", "--path", "moon", "--speed", "3", "--out", "{tmp}"],
+            "unknown path",
+        ),
+    ],
+)
 def test_bad_configuration_exits_with_a_clear_message(argv, needle, tmp_path, capsys):
     argv = [a.replace("{tmp}", str(tmp_path / "out")) for a in argv]
     assert cli.main(argv) == 2
@@ -72,8 +87,22 @@ def test_bad_configuration_exits_with_a_clear_message(argv, needle, tmp_path, ca
 
 
 def test_run_command_writes_trajectory_metrics_and_plot(tmp_path, capsys):
-    assert cli.main(["run", "--controller", "map", "--path", "circle", "--speed", "5",
-                     "--out", str(tmp_path)]) == 0
+    assert (
+        cli.main(
+            [
+                "run",
+                "--controller",
+                "map",
+                "--path",
+                "circle",
+                "--speed",
+                "5",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     for name in ("trajectory.csv", "metrics.json", "xy_cte.png"):
         assert (tmp_path / name).stat().st_size > 0
     assert "rms_cte" in capsys.readouterr().out

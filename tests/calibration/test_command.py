@@ -17,11 +17,15 @@ def _main(argv):
 
 def test_a_model_plant_calibration_writes_a_loadable_parameter_file(tmp_path, capsys):
     out = tmp_path / "sub" / "f1tenth_model.toml"
-    assert _main(["--plant", "model", "--preset", "f1tenth", "--reduced", "--quiet", "--out", out]) == 0
+    assert (
+        _main(["--plant", "model", "--preset", "f1tenth", "--reduced", "--quiet", "--out", out])
+        == 0
+    )
     written = params.load(out)
     preset = params.load_preset("f1tenth")
-    assert written.tire.cornering_stiffness_front == pytest.approx(preset.tire.cornering_stiffness_front,
-                                                                   rel=1e-3)
+    assert written.tire.cornering_stiffness_front == pytest.approx(
+        preset.tire.cornering_stiffness_front, rel=1e-3
+    )
     assert written.steer_lag == pytest.approx(preset.steer_lag, rel=1e-3)
     assert written.name == "f1tenth_model_calibrated"
     description = tomllib.loads(out.read_text())["description"]
@@ -33,14 +37,20 @@ def test_a_model_plant_calibration_writes_a_loadable_parameter_file(tmp_path, ca
     assert f"wrote {out}" in stdout
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--preset", "no_such_car", "--out", "x.toml"], "neither a preset"),
-    (["--out", "params.json"], "must end in .toml"),
-    (["--plant", "model", "--tire", "calibrated", "--out", "x.toml"], "only to the mujoco plant"),
-    (["--plant", "model", "--plant-mu", "0.8", "--out", "x.toml"], "only to the mujoco plant"),
-    (["--plant-mu", "-1", "--out", "x.toml"], "invalid plant_mu"),
-    (["--plant-mu", "nan", "--out", "x.toml"], "invalid plant_mu"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--preset", "no_such_car", "--out", "x.toml"], "neither a preset"),
+        (["--out", "params.json"], "must end in .toml"),
+        (
+            ["--plant", "model", "--tire", "calibrated", "--out", "x.toml"],
+            "only to the mujoco plant",
+        ),
+        (["--plant", "model", "--plant-mu", "0.8", "--out", "x.toml"], "only to the mujoco plant"),
+        (["--plant-mu", "-1", "--out", "x.toml"], "invalid plant_mu"),
+        (["--plant-mu", "nan", "--out", "x.toml"], "invalid plant_mu"),
+    ],
+)
 def test_bad_input_exits_2_with_one_clear_message(argv, message, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert _main(argv) == 2
@@ -74,7 +84,19 @@ def test_add_arguments_and_run_are_the_cli_contract(tmp_path):
 
 
 def test_the_module_runs_as_a_script(tmp_path):
-    done = subprocess.run([sys.executable, "-m", "forceinv.calibration.command", "--preset", "nope",
-                           "--out", str(tmp_path / "x.toml")], capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "forceinv.calibration.command",
+            "--preset",
+            "nope",
+            "--out",
+            str(tmp_path / "x.toml"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 2
     assert "forceinv calibrate: error:" in done.stderr and "nope" in done.stderr

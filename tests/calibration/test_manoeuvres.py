@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 
 from forceinv import params
-from forceinv.calibration.manoeuvres import (LEAD_TIME, STATE_FIELDS, ManoeuvreSpec, characteristic_speed,
-                                             default_manoeuvres, roll_axis_height, run_manoeuvre)
+from forceinv.calibration.manoeuvres import (
+    LEAD_TIME,
+    STATE_FIELDS,
+    ManoeuvreSpec,
+    characteristic_speed,
+    default_manoeuvres,
+    roll_axis_height,
+    run_manoeuvre,
+)
 from forceinv.plants import ModelPlant
 from forceinv.plants.mujoco import MujocoPlant
 
@@ -92,7 +99,9 @@ def test_mujoco_observes_the_ground_level_lateral_velocity():
     c, s_ = math.cos(observation.yaw), math.sin(observation.yaw)
     v_y_cg = -s_ * v_world[0] + c * v_world[1]
     pitch = -math.asin(max(-1.0, min(1.0, rot[2][0])))
-    rate = w_body[0] + (w_body[1] * math.sin(observation.roll) + w_body[2] * math.cos(observation.roll)) * math.tan(pitch)
+    rate = w_body[0] + (
+        w_body[1] * math.sin(observation.roll) + w_body[2] * math.cos(observation.roll)
+    ) * math.tan(pitch)
     assert observation.v_y == pytest.approx(v_y_cg + SEDAN.cg_height * rate, abs=1e-9)
 
 
@@ -104,7 +113,9 @@ def test_default_sets_scale_with_the_car_and_hold_out_other_conditions(preset):
     assert kinds == {"circle", "steer_step", "coast_down", "sine_steer", "ramp_steer"}
     assert not set(train) & set(heldout)
     # every kind is held out at speeds it is not trained at
-    assert not {(s.kind, round(s.speed, 6)) for s in heldout} & {(s.kind, round(s.speed, 6)) for s in train}
+    assert not {(s.kind, round(s.speed, 6)) for s in heldout} & {
+        (s.kind, round(s.speed, 6)) for s in train
+    }
     v_c = characteristic_speed(preset)
     for spec in train + heldout:
         assert 1.5 * v_c <= spec.speed <= 5.0 * v_c

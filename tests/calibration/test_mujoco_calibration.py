@@ -14,8 +14,14 @@ from forceinv import params
 from forceinv.bench.calibration_store import shipped_path
 from forceinv.calibration import fit as fitting
 from forceinv.calibration import pipeline
-from forceinv.calibration.manoeuvres import (ManoeuvreSpec, characteristic_speed, default_manoeuvres,
-                                             kinematic_steer, run_all, run_manoeuvre)
+from forceinv.calibration.manoeuvres import (
+    ManoeuvreSpec,
+    characteristic_speed,
+    default_manoeuvres,
+    kinematic_steer,
+    run_all,
+    run_manoeuvre,
+)
 from forceinv.params import GRAVITY
 from forceinv.plants import ModelPlant
 from forceinv.plants.mujoco import MujocoPlant
@@ -38,13 +44,26 @@ def test_the_shipped_calibration_is_current_and_physical(name):
     expected = pipeline.fingerprint(preset, "mujoco", "contact", PLANT_MU)
     assert pipeline.stored_fingerprint(description) == expected, (
         f"{name}_mujoco.toml is stale (preset, MuJoCo model or recipe changed): regenerate it with "
-        f"forceinv calibrate --plant mujoco --preset {name} --out src/forceinv/presets/calibrated/{name}_mujoco.toml")
+        f"forceinv calibrate --plant mujoco --preset {name} --out src/forceinv/presets/calibrated/{name}_mujoco.toml"
+    )
     assert "held-out" in description and "forceinv calibrate" in description
     # only the fitted fields differ from the preset
-    changed = {k for k, v in calibrated.to_dict()["vehicle"].items() if preset.to_dict()["vehicle"][k] != v}
-    changed |= {f"tire_{k}" for k, v in calibrated.to_dict()["tire"].items() if preset.to_dict()["tire"][k] != v}
-    assert changed <= {"mu", "steer_lag", "drag_coefficient", "rolling_resistance",
-                       "tire_cornering_stiffness_front", "tire_cornering_stiffness_rear"}
+    changed = {
+        k for k, v in calibrated.to_dict()["vehicle"].items() if preset.to_dict()["vehicle"][k] != v
+    }
+    changed |= {
+        f"tire_{k}"
+        for k, v in calibrated.to_dict()["tire"].items()
+        if preset.to_dict()["tire"][k] != v
+    }
+    assert changed <= {
+        "mu",
+        "steer_lag",
+        "drag_coefficient",
+        "rolling_resistance",
+        "tire_cornering_stiffness_front",
+        "tire_cornering_stiffness_rear",
+    }
     # MuJoCo's contact tires are ~10x stiffer than the preset (plant docstring)
     assert calibrated.tire.cornering_stiffness_front > 5 * preset.tire.cornering_stiffness_front
     assert calibrated.tire.cornering_stiffness_rear > 5 * preset.tire.cornering_stiffness_rear
@@ -59,8 +78,11 @@ def test_the_shipped_calibration_is_current_and_physical(name):
 def heldout_runs(request):
     name = request.param
     preset = params.load_preset(name)
-    logs = run_all(MujocoPlant(preset, mu=PLANT_MU), preset,
-                   default_manoeuvres(preset, "heldout", reduced=True))
+    logs = run_all(
+        MujocoPlant(preset, mu=PLANT_MU),
+        preset,
+        default_manoeuvres(preset, "heldout", reduced=True),
+    )
     return name, preset, logs
 
 
@@ -101,7 +123,9 @@ def test_a_mujoco_steady_circle_matches_the_calibrated_model(name, tolerance):
     preset = params.load_preset(name)
     calibrated, _ = _shipped(name)
     speed = 2.8 * characteristic_speed(preset)
-    spec = ManoeuvreSpec("circle", speed, kinematic_steer(preset, speed, 0.45 * preset.mu * GRAVITY), 4.0)
+    spec = ManoeuvreSpec(
+        "circle", speed, kinematic_steer(preset, speed, 0.45 * preset.mu * GRAVITY), 4.0
+    )
     plant = run_manoeuvre(MujocoPlant(preset, mu=PLANT_MU), preset, spec).summary
     model = run_manoeuvre(ModelPlant(calibrated), preset, spec).summary
     raw = run_manoeuvre(ModelPlant(preset), preset, spec).summary
@@ -115,4 +139,7 @@ def test_a_mujoco_steady_circle_matches_the_calibrated_model(name, tolerance):
 def test_a_reduced_mujoco_calibration_beats_the_preset_on_held_out_runs():
     result = pipeline.calibrate("f1tenth", "mujoco", reduced=True)
     assert result.heldout_after.normalized < 0.5 * result.heldout_before.normalized
-    assert result.params.tire.cornering_stiffness_front > 5 * result.preset.tire.cornering_stiffness_front
+    assert (
+        result.params.tire.cornering_stiffness_front
+        > 5 * result.preset.tire.cornering_stiffness_front
+    )

@@ -96,12 +96,15 @@ def test_the_fingerprint_follows_the_preset_and_the_plant():
     assert pipeline.stored_fingerprint("no fingerprint here") is None
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(preset="thesis_sedan", plant="gazebo"), "unknown plant"),
-    (dict(preset="no_such_car", plant="mujoco"), "neither a preset"),
-    (dict(preset="thesis_sedan", plant="mujoco", tire="slick"), "unknown tire mode"),
-    (dict(preset="thesis_sedan", plant="mujoco", plant_mu=-1.0), "plant_mu"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(preset="thesis_sedan", plant="gazebo"), "unknown plant"),
+        (dict(preset="no_such_car", plant="mujoco"), "neither a preset"),
+        (dict(preset="thesis_sedan", plant="mujoco", tire="slick"), "unknown tire mode"),
+        (dict(preset="thesis_sedan", plant="mujoco", plant_mu=-1.0), "plant_mu"),
+    ],
+)
 def test_bad_store_requests_are_clear_errors(kwargs, message):
     with pytest.raises(ValueError, match=message):
         store.calibrated_params(**kwargs)

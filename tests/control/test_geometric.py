@@ -61,13 +61,19 @@ def test_registry_lists_and_builds_every_geometric_controller():
         assert controller.name == name
 
 
-@pytest.mark.parametrize("name, options", [("stanley", {"k": -1.0}), ("stanley", {"k_soft": math.nan}),
-                                           ("stanley_pi", {"k_i": -0.1}),
-                                           ("blended_stanley", {"w_min": 0.9, "w_max": 0.3}),
-                                           ("hybrid_ff_stanley", {"understeer_gradient": math.inf}),
-                                           ("pure_pursuit", {"lookahead_min": 0.0}),
-                                           ("kinematic_inverse", {"preview_time": "fast"}),
-                                           ("stanley", {"no_such_option": 1})])
+@pytest.mark.parametrize(
+    "name, options",
+    [
+        ("stanley", {"k": -1.0}),
+        ("stanley", {"k_soft": math.nan}),
+        ("stanley_pi", {"k_i": -0.1}),
+        ("blended_stanley", {"w_min": 0.9, "w_max": 0.3}),
+        ("hybrid_ff_stanley", {"understeer_gradient": math.inf}),
+        ("pure_pursuit", {"lookahead_min": 0.0}),
+        ("kinematic_inverse", {"preview_time": "fast"}),
+        ("stanley", {"no_such_option": 1}),
+    ],
+)
 def test_bad_options_give_a_clear_value_error(name, options):
     with pytest.raises(ValueError, match=next(iter(options))):
         make(name, **options)
@@ -88,8 +94,14 @@ def test_car_left_of_a_straight_path_steers_right_and_vice_versa(name):
         controller = make(name)
         controller.reset(path, SEDAN)
         command, info = controller.step(Observation(0.0, 20.0, lateral, 0.0, v_x=5.0))
-        assert math.copysign(1.0, command.steer) == expected_sign and command.steer != 0.0, (lateral, info)
-    for yaw, expected_sign in ((0.2, -1.0), (-0.2, 1.0)):  # on the path, pointing left / right of it
+        assert math.copysign(1.0, command.steer) == expected_sign and command.steer != 0.0, (
+            lateral,
+            info,
+        )
+    for yaw, expected_sign in (
+        (0.2, -1.0),
+        (-0.2, 1.0),
+    ):  # on the path, pointing left / right of it
         controller = make(name)
         controller.reset(path, SEDAN)
         command, _ = controller.step(Observation(0.0, 20.0, 0.0, yaw, v_x=5.0))
@@ -103,7 +115,9 @@ def test_on_a_left_curve_inside_steers_less_and_outside_steers_more(name):
     for lateral in (-0.5, 0.0, 0.5):  # start at (R, 0) heading +y: left (inside) is -x
         controller = make(name)
         controller.reset(path, SEDAN)
-        command, _ = controller.step(Observation(0.0, RADIUS - lateral, 0.0, math.pi / 2, v_x=SPEED))
+        command, _ = controller.step(
+            Observation(0.0, RADIUS - lateral, 0.0, math.pi / 2, v_x=SPEED)
+        )
         steers[lateral] = command.steer
     assert steers[0.5] < steers[0.0] < steers[-0.5]
     assert steers[0.0] > 0.0  # a left curve needs left steer
@@ -141,12 +155,16 @@ def test_pure_pursuit_and_arc_use_eq_67_and_eq_68_geometry():
     pure.reset(straight(), SEDAN)
     _, info = pure.step(observation)
     assert info["lookahead_distance"] == pytest.approx(lookahead)
-    assert math.hypot(info["lookahead_x"], info["lookahead_y"]) == pytest.approx(lookahead, abs=1e-3)
+    assert math.hypot(info["lookahead_x"], info["lookahead_y"]) == pytest.approx(
+        lookahead, abs=1e-3
+    )
     assert info["kappa_arc"] == pytest.approx(-2.0 * offset / lookahead**2, rel=1e-3)
     arc = make("arc_replanning")
     arc.reset(straight(), SEDAN)
     _, info = arc.step(observation)
-    assert (info["lookahead_x"], info["lookahead_y"]) == pytest.approx((lookahead, -offset), abs=1e-6)
+    assert (info["lookahead_x"], info["lookahead_y"]) == pytest.approx(
+        (lookahead, -offset), abs=1e-6
+    )
     assert info["kappa_arc"] == pytest.approx(-2.0 * offset / (lookahead**2 + offset**2), rel=1e-6)
 
 
@@ -182,7 +200,9 @@ def test_stanley_pi_integral_is_clamped_and_frozen_when_it_should_be():
     assert info["integral_frozen"] == "far_from_path" and controller.cte_integral == held
     controller = make("stanley_pi", k_i=0.5, integral_limit=1.0)
     controller.reset(straight(1000.0), SEDAN)
-    for i in range(50):  # pointing far right: the command saturates left, the integral must not push it
+    for i in range(
+        50
+    ):  # pointing far right: the command saturates left, the integral must not push it
         _, info = controller.step(Observation(0.1 * i, 20.0 + 0.5 * i, -0.5, -0.6, v_x=5.0))
     assert info["steer_saturated"] and info["integral_frozen"] == "saturated"
 
@@ -196,12 +216,16 @@ def test_open_path_end_and_figure8_crossing_are_handled():
         for i in range(20):  # drive 10 m past the last point
             x = float(tail.x) + 0.5 * i * math.cos(tail.heading)
             y = float(tail.y) + 0.5 * i * math.sin(tail.heading)
-            command, info = controller.step(Observation(0.05 * i, x, y, float(tail.heading), v_x=10.0))
+            command, info = controller.step(
+                Observation(0.05 * i, x, y, float(tail.heading), v_x=10.0)
+            )
             assert math.isfinite(command.steer) and abs(command.steer) < 0.05, (name, info)
         controller = make(name)
         controller.reset(figure8(speed=5.0), SEDAN)
         for i in range(40):  # through the crossing at the origin, heading +y
-            command, _ = controller.step(Observation(0.02 * i, 0.0, -2.0 + 0.1 * i, math.pi / 2, v_x=5.0))
+            command, _ = controller.step(
+                Observation(0.02 * i, 0.0, -2.0 + 0.1 * i, math.pi / 2, v_x=5.0)
+            )
             assert math.isfinite(command.steer) and math.isfinite(command.drive_force)
 
 
@@ -213,14 +237,22 @@ def test_open_path_end_and_figure8_crossing_are_handled():
 #   hybrid_ff_stanley 0.100 / front 0.045   pure_pursuit      0.065 / rear 0.024
 #   arc_replanning    0.065 / rear 0.024    (faithful kinematic inverse, no feedback: 1.06)
 REAR_ON_PATH_CG = RADIUS - math.hypot(RADIUS, SEDAN.cg_to_rear)  # -0.052 m
-FRONT_ON_PATH_CG = RADIUS - math.sqrt(RADIUS**2 - SEDAN.wheelbase**2 + SEDAN.cg_to_rear**2)  # +0.157 m
+FRONT_ON_PATH_CG = RADIUS - math.sqrt(
+    RADIUS**2 - SEDAN.wheelbase**2 + SEDAN.cg_to_rear**2
+)  # +0.157 m
 BOUNDS = {
     "kinematic_inverse": (0.08, 0.03),
     "stanley": (0.15, 0.06),
-    "stanley_pi": (0.03, None),  # the integral acts on the CG CTE: the front axle is left where it has to be
+    "stanley_pi": (
+        0.03,
+        None,
+    ),  # the integral acts on the CG CTE: the front axle is left where it has to be
     "blended_stanley": (0.13, 0.08),
     "hybrid_ff_stanley": (0.13, 0.08),
-    "pure_pursuit": (abs(REAR_ON_PATH_CG) + 0.05, 0.05),  # rear axle on the path puts the CG outside
+    "pure_pursuit": (
+        abs(REAR_ON_PATH_CG) + 0.05,
+        0.05,
+    ),  # rear axle on the path puts the CG outside
     "arc_replanning": (abs(REAR_ON_PATH_CG) + 0.05, 0.05),
 }
 
@@ -228,8 +260,14 @@ BOUNDS = {
 def _circle_run(name, params=SEDAN, radius=RADIUS, speed=SPEED, offset=OFFSET, **options):
     path = circle(radius, speed=speed)
     controller = make(name, **options)
-    trajectory = rollout(ModelPlant(params), controller, path, params,
-                         initial=start_observation(path, lateral_offset=offset), keep_info=False)
+    trajectory = rollout(
+        ModelPlant(params),
+        controller,
+        path,
+        params,
+        initial=start_observation(path, lateral_offset=offset),
+        keep_info=False,
+    )
     half = slice(len(trajectory) // 2, None)
     x, y, yaw = trajectory["x"][half], trajectory["y"][half], trajectory["yaw"][half]
     shift = point_offset(controller, params)
@@ -243,8 +281,11 @@ def _circle_run(name, params=SEDAN, radius=RADIUS, speed=SPEED, offset=OFFSET, *
 def test_converges_onto_the_circle_from_a_one_metre_offset(name):
     trajectory, cg_rms, point_rms, cg_mean = _circle_run(name)
     assert trajectory.completed and not trajectory.diverged, trajectory.stop_reason
-    assert np.allclose(trajectory["cte"][len(trajectory) // 2:],
-                       circle_cte(trajectory["x"], trajectory["y"], RADIUS)[len(trajectory) // 2:], atol=0.01)
+    assert np.allclose(
+        trajectory["cte"][len(trajectory) // 2 :],
+        circle_cte(trajectory["x"], trajectory["y"], RADIUS)[len(trajectory) // 2 :],
+        atol=0.01,
+    )
     cg_bound, point_bound = BOUNDS[name]
     assert cg_rms < cg_bound, (name, cg_rms)
     assert cg_rms < 0.15
@@ -271,19 +312,25 @@ def test_converges_on_the_f1tenth_car(name):
 
 
 # ---------------------------------------------------------------- never NaN, never out of limits
-REFERENCES = {"ellipse": ellipse(speed=6.0), "circle": circle(speed=6.0), "figure8": figure8(speed=6.0),
-              "slalom": slalom(speed=6.0)}
+REFERENCES = {
+    "ellipse": ellipse(speed=6.0),
+    "circle": circle(speed=6.0),
+    "figure8": figure8(speed=6.0),
+    "slalom": slalom(speed=6.0),
+}
 
-observations = st.fixed_dictionaries({
-    "fraction": st.floats(0.0, 1.2),  # > 1: past the end of the open slalom
-    "lateral": st.floats(-8.0, 8.0),
-    "yaw": st.floats(-math.pi, math.pi),
-    "v_x": st.floats(0.0, 40.0),
-    "v_y": st.floats(-5.0, 5.0),
-    "yaw_rate": st.floats(-3.0, 3.0),
-    "steer": st.floats(-0.5, 0.5),
-    "dt": st.floats(0.0, 0.5),
-})
+observations = st.fixed_dictionaries(
+    {
+        "fraction": st.floats(0.0, 1.2),  # > 1: past the end of the open slalom
+        "lateral": st.floats(-8.0, 8.0),
+        "yaw": st.floats(-math.pi, math.pi),
+        "v_x": st.floats(0.0, 40.0),
+        "v_y": st.floats(-5.0, 5.0),
+        "yaw_rate": st.floats(-3.0, 3.0),
+        "steer": st.floats(-0.5, 0.5),
+        "dt": st.floats(0.0, 0.5),
+    }
+)
 
 
 @pytest.mark.parametrize("reference", list(REFERENCES))
@@ -300,15 +347,21 @@ def test_commands_are_finite_and_within_limits(name, reference, steps):
         s = draw["fraction"] * path.length
         point = path.at(s)  # wraps on closed paths, clamps to the end of the slalom ...
         heading = float(point.heading)
-        beyond = s - float(point.s) if not path.closed else 0.0  # ... from where we go on along the tangent
+        beyond = (
+            s - float(point.s) if not path.closed else 0.0
+        )  # ... from where we go on along the tangent
         x = float(point.x) + beyond * math.cos(heading) - draw["lateral"] * math.sin(heading)
         y = float(point.y) + beyond * math.sin(heading) + draw["lateral"] * math.cos(heading)
         time += draw["dt"]
-        observation = Observation(time, x, y, draw["yaw"], draw["v_x"], draw["v_y"], draw["yaw_rate"], draw["steer"])
+        observation = Observation(
+            time, x, y, draw["yaw"], draw["v_x"], draw["v_y"], draw["yaw_rate"], draw["steer"]
+        )
         command, info = controller.step(observation)
         assert math.isfinite(command.steer) and math.isfinite(command.drive_force)
         assert abs(command.steer) <= params.steer_max
-        assert params.mass * params.accel_min <= command.drive_force <= params.mass * params.accel_max
+        assert (
+            params.mass * params.accel_min <= command.drive_force <= params.mass * params.accel_max
+        )
         assert not info.get("nonfinite_replaced", False), info
         assert all(math.isfinite(v) for v in info.values() if isinstance(v, float)), info
 

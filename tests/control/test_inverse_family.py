@@ -34,28 +34,38 @@ def test_feedback_inverses_converge_onto_a_circle_from_an_offset(name):
 
 def test_curvature_feedback_tracks_every_reference_tightly_with_a_matched_model():
     for path in (figure8(speed=5.5), slalom(speed=7.0)):
-        trajectory = rollout(ModelPlant(SEDAN), control.make("curvature_feedback_inverse"), path, SEDAN,
-                             initial=start_observation(path, speed=0.0))
+        trajectory = rollout(
+            ModelPlant(SEDAN),
+            control.make("curvature_feedback_inverse"),
+            path,
+            SEDAN,
+            initial=start_observation(path, speed=0.0),
+        )
         assert trajectory.completed and not trajectory.diverged, path.name
         cte = trajectory["cte"][trajectory["time"] > 0.5]
-        assert np.sqrt(np.mean(cte ** 2)) < 0.05, path.name
+        assert np.sqrt(np.mean(cte**2)) < 0.05, path.name
 
 
 def test_stiffness_mismatch_feedback_holds_feedforward_drifts():
     """Thesis sec. 5.2: a 20 % cornering-stiffness error makes the pure inverse drift;
     the curvature-feedback inverse with the same wrong model keeps tracking."""
-    believed = SEDAN.replace(tire_cornering_stiffness_front=0.8 * SEDAN.tire.cornering_stiffness_front,
-                             tire_cornering_stiffness_rear=0.8 * SEDAN.tire.cornering_stiffness_rear)
+    believed = SEDAN.replace(
+        tire_cornering_stiffness_front=0.8 * SEDAN.tire.cornering_stiffness_front,
+        tire_cornering_stiffness_rear=0.8 * SEDAN.tire.cornering_stiffness_rear,
+    )
     path = ellipse(speed=4.0)
     results = {}
     for name in ("body_accel_inverse", "curvature_feedback_inverse"):
         controller = control.make(name, internal_params=believed)
-        results[name] = rollout(ModelPlant(SEDAN), controller, path, SEDAN,
-                                initial=start_observation(path, speed=0.0))
+        results[name] = rollout(
+            ModelPlant(SEDAN), controller, path, SEDAN, initial=start_observation(path, speed=0.0)
+        )
     feedback, feedforward = results["curvature_feedback_inverse"], results["body_accel_inverse"]
     assert feedback.completed and not feedback.diverged
     assert np.max(np.abs(feedback["cte"][feedback["time"] > 0.5])) < 0.5
-    assert np.max(np.abs(feedforward["cte"])) > 4 * np.max(np.abs(feedback["cte"][feedback["time"] > 0.5]))
+    assert np.max(np.abs(feedforward["cte"])) > 4 * np.max(
+        np.abs(feedback["cte"][feedback["time"] > 0.5])
+    )
 
 
 def test_low_speed_falls_back_to_stanley():
@@ -74,8 +84,9 @@ def test_low_speed_falls_back_to_stanley():
 def test_every_internal_model_runs(model):
     controller = control.make("curvature_feedback_inverse", internal_model=model)
     path = circle(15.0, speed=4.0)
-    trajectory = rollout(ModelPlant(SEDAN), controller, path, SEDAN,
-                         initial=start_observation(path), max_time=3.0)
+    trajectory = rollout(
+        ModelPlant(SEDAN), controller, path, SEDAN, initial=start_observation(path), max_time=3.0
+    )
     assert np.all(np.isfinite(trajectory["steer_command"]))
     assert np.max(np.abs(trajectory["cte"])) < 1.0
 
@@ -89,18 +100,31 @@ PATHS = [circle(15.0, speed=6.0), ellipse(speed=6.0), figure8(speed=6.0), slalom
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.sampled_from(FAMILY), st.integers(0, 3), st.floats(0.0, 1.0), st.floats(-3.0, 3.0),
-       st.floats(-math.pi, math.pi), st.floats(0.0, 40.0), st.floats(-3.0, 3.0), st.floats(-2.0, 2.0),
-       st.floats(-0.4, 0.4))
-def test_no_nan_or_out_of_limit_commands(name, path_index, fraction, offset, yaw, v_x, v_y, yaw_rate, steer):
+@given(
+    st.sampled_from(FAMILY),
+    st.integers(0, 3),
+    st.floats(0.0, 1.0),
+    st.floats(-3.0, 3.0),
+    st.floats(-math.pi, math.pi),
+    st.floats(0.0, 40.0),
+    st.floats(-3.0, 3.0),
+    st.floats(-2.0, 2.0),
+    st.floats(-0.4, 0.4),
+)
+def test_no_nan_or_out_of_limit_commands(
+    name, path_index, fraction, offset, yaw, v_x, v_y, yaw_rate, steer
+):
     path = PATHS[path_index]
     controller = control.make(name)
     controller.reset(path, SEDAN)
     point = path.at(fraction * path.length)
-    observation = Observation(0.0, float(point.x) + offset, float(point.y) - offset, yaw, v_x, v_y,
-                              yaw_rate, steer)
+    observation = Observation(
+        0.0, float(point.x) + offset, float(point.y) - offset, yaw, v_x, v_y, yaw_rate, steer
+    )
     for k in range(2):
-        command, info = controller.step(Observation(0.004 * k, *list(observation.__dict__.values())[1:]))
+        command, info = controller.step(
+            Observation(0.004 * k, *list(observation.__dict__.values())[1:])
+        )
         assert math.isfinite(command.steer) and math.isfinite(command.drive_force)
         assert abs(command.steer) <= SEDAN.steer_max
         assert SEDAN.mass * SEDAN.accel_min <= command.drive_force <= SEDAN.mass * SEDAN.accel_max
@@ -110,20 +134,22 @@ def test_path_demand_rotates_tangential_and_normal_into_the_body_frame():
     controller = control.make("curvature_feedback_inverse")
     path = circle(15.0, speed=6.0)
     controller.reset(path, SEDAN)
-    observation = Observation(time=0.0, x=15.0, y=0.0, yaw=math.pi / 2, v_x=6.0, v_y=0.5, yaw_rate=0.4)
+    observation = Observation(
+        time=0.0, x=15.0, y=0.0, yaw=math.pi / 2, v_x=6.0, v_y=0.5, yaw_rate=0.4
+    )
     controller.cg.update(observation)
     curvature, v_ref = 1.0 / 15.0, 6.2
     a_x, a_y = controller.path_demand(observation, curvature, v_ref)
     beta = math.atan2(0.5, 6.0)
-    tangential = a_x * math.cos(beta) + a_y * math.sin(beta)   # along the velocity
-    normal = -a_x * math.sin(beta) + a_y * math.cos(beta)      # across it
-    assert normal == pytest.approx(observation.speed ** 2 * curvature)
+    tangential = a_x * math.cos(beta) + a_y * math.sin(beta)  # along the velocity
+    normal = -a_x * math.sin(beta) + a_y * math.cos(beta)  # across it
+    assert normal == pytest.approx(observation.speed**2 * curvature)
     assert tangential == pytest.approx(controller.longitudinal_demand(observation, v_ref))
     assert a_x < tangential  # part of the centripetal demand points backwards along the body
     thesis = control.make("curvature_feedback_inverse", slip_compensation=False)
     thesis.reset(path, SEDAN)
     thesis.cg.update(observation)
-    assert thesis.path_demand(observation, curvature, v_ref)[1] == pytest.approx(6.0 ** 2 * curvature)
+    assert thesis.path_demand(observation, curvature, v_ref)[1] == pytest.approx(6.0**2 * curvature)
 
 
 def test_yaw_damping_weight_is_off_at_benchmark_speeds_and_ramps_above():
@@ -132,7 +158,10 @@ def test_yaw_damping_weight_is_off_at_benchmark_speeds_and_ramps_above():
     assert controller.yaw_weight_at(15.0) == pytest.approx(0.5)
     assert controller.yaw_weight_at(40.0) == pytest.approx(1.0)
     assert control.make("curvature_feedback_inverse", yaw_damping=0.0).yaw_weight_at(40.0) == 0.0
-    assert control.make("curvature_feedback_inverse", schedule_speed=math.inf).yaw_weight_at(90.0) == 0.0
+    assert (
+        control.make("curvature_feedback_inverse", schedule_speed=math.inf).yaw_weight_at(90.0)
+        == 0.0
+    )
     with pytest.raises(ValueError):
         control.make("curvature_feedback_inverse", yaw_time=0.0)
 
@@ -144,9 +173,13 @@ def test_yaw_damping_steadies_the_inverse_at_high_speed():
     path = slalom(amplitude=10.0, pitch=300.0, speed=35.0)
     runs = {}
     for damping in (0.0, 1.0):
-        runs[damping] = rollout(ModelPlant(SEDAN), control.make("curvature_feedback_inverse",
-                                                                yaw_damping=damping),
-                                path, SEDAN, initial=start_observation(path, speed=35.0))
+        runs[damping] = rollout(
+            ModelPlant(SEDAN),
+            control.make("curvature_feedback_inverse", yaw_damping=damping),
+            path,
+            SEDAN,
+            initial=start_observation(path, speed=35.0),
+        )
     damped, free = runs[1.0], runs[0.0]
     assert damped.completed and not damped.diverged
     damped_rms = float(np.sqrt(np.mean(damped["cte"][damped["time"] > 0.5] ** 2)))
@@ -160,8 +193,13 @@ def test_curvature_feedback_laps_monza_at_the_friction_limited_speed(tracks_dir)
 
     monza = load_tumftm(tracks_dir / "Monza.csv").with_speed(100.0)
     prepared = FrontEnd(SEDAN).prepare(monza, start_speed=0.0)
-    trajectory = rollout(ModelPlant(SEDAN), control.make("curvature_feedback_inverse"), prepared.tracked,
-                         SEDAN, initial=start_observation(prepared.tracked, speed=0.0))
+    trajectory = rollout(
+        ModelPlant(SEDAN),
+        control.make("curvature_feedback_inverse"),
+        prepared.tracked,
+        SEDAN,
+        initial=start_observation(prepared.tracked, speed=0.0),
+    )
     assert trajectory.completed and not trajectory.diverged
     assert np.max(np.abs(trajectory["cte"][trajectory["time"] > 0.5])) < 0.3
 
@@ -173,14 +211,23 @@ def test_speed_integral_removes_the_steady_speed_error_of_a_longitudinal_mismatc
     path = circle(40.0, speed=5.0)  # one lap: 50 s
     errors = {}
     for ki in (0.0, 0.2):
-        controller = control.make("curvature_feedback_inverse", speed_integral_gain=ki,
-                                  internal_params=SEDAN.replace(rolling_resistance=0.0))
-        trajectory = rollout(ModelPlant(plant_params), controller, path, SEDAN,
-                             initial=start_observation(path, speed=5.0), max_time=40.0)
+        controller = control.make(
+            "curvature_feedback_inverse",
+            speed_integral_gain=ki,
+            internal_params=SEDAN.replace(rolling_resistance=0.0),
+        )
+        trajectory = rollout(
+            ModelPlant(plant_params),
+            controller,
+            path,
+            SEDAN,
+            initial=start_observation(path, speed=5.0),
+            max_time=40.0,
+        )
         late = trajectory["time"] > 30.0
         speed = np.hypot(trajectory["v_x"][late], trajectory["v_y"][late])
         errors[ki] = float(np.mean(5.0 - speed))
-    assert errors[0.0] > 0.1          # P only: a steady shortfall of (resistance / m) / k_p
+    assert errors[0.0] > 0.1  # P only: a steady shortfall of (resistance / m) / k_p
     assert abs(errors[0.2]) < 0.02
 
 
@@ -220,9 +267,17 @@ def test_a_warm_start_stuck_past_the_tire_peak_falls_back_to_the_tire_law_guess(
     warm_start = np.array([0.0, -SEDAN.steer_max])
     controller = control.make("curvature_feedback_inverse")
     controller.reset(circle(15.0, speed=6.0), SEDAN)
-    stuck = inverse.solve(enhanced, controller.model_params, controller.model_state(observation),
-                          [0.0, -5.4, 0.0], u0=warm_start, max_iter=controller.inverse.max_iter,
-                          tol=controller.inverse.tol, weights=controller.weights, accel_limits=True)
+    stuck = inverse.solve(
+        enhanced,
+        controller.model_params,
+        controller.model_state(observation),
+        [0.0, -5.4, 0.0],
+        u0=warm_start,
+        max_iter=controller.inverse.max_iter,
+        tol=controller.inverse.tol,
+        weights=controller.weights,
+        accel_limits=True,
+    )
     assert not stuck.converged and stuck.steer == pytest.approx(-SEDAN.steer_max)
     controller._u_previous = warm_start
     result = controller.solve(observation, 0.0, -5.4)

@@ -11,9 +11,9 @@ from forceinv.control import Observation, make, names
 from forceinv.control.kapania_gerdes import fiala_slip_for_force
 from forceinv.internal_model import INTERNAL_MODELS
 from forceinv.internal_model import resolve_internal_model as internal_model
-from forceinv.planning.steady_state import lateral_accel_table, steady_state
 from forceinv.params import GRAVITY, load_preset
 from forceinv.paths import Path, circle, ellipse
+from forceinv.planning.steady_state import lateral_accel_table, steady_state
 from forceinv.plants import ModelPlant
 from forceinv.sim.rollout import rollout, start_observation
 from forceinv.vehicle.parameter_vector import ModelConfig
@@ -27,28 +27,39 @@ CONTROLLERS = ("map", "kapania_gerdes")
 
 def straight(speed=5.0, length=200.0):
     s = np.linspace(0.0, length, 401)
-    return Path.from_samples(s, s, np.zeros_like(s), np.zeros_like(s), np.zeros_like(s), closed=False,
-                             v_ref=speed, name="straight")
+    return Path.from_samples(
+        s,
+        s,
+        np.zeros_like(s),
+        np.zeros_like(s),
+        np.zeros_like(s),
+        closed=False,
+        v_ref=speed,
+        name="straight",
+    )
 
 
 def final_half_rms(trajectory):
     cte = trajectory["cte"]
-    return float(np.sqrt(np.mean(cte[len(cte) // 2:] ** 2)))
+    return float(np.sqrt(np.mean(cte[len(cte) // 2 :] ** 2)))
 
 
 # --- steady-state cornering ------------------------------------------------------------------
 @pytest.mark.parametrize("speed", [5.0, 15.0, 25.0])
-@pytest.mark.parametrize("steer, tolerance", [(0.002, 2e-5), (0.02, 3e-3)])  # small-angle closed form
+@pytest.mark.parametrize(
+    "steer, tolerance", [(0.002, 2e-5), (0.02, 3e-3)]
+)  # small-angle closed form
 def test_linear_tire_steady_state_matches_understeer_gradient(speed, steer, tolerance):
     result = steady_state("enhanced", SEDAN, speed, steer, config=LINEAR)
     assert result.converged and result.residual < 1e-8
-    expected = speed * steer / (SEDAN.wheelbase + SEDAN.understeer_gradient * speed ** 2)
+    expected = speed * steer / (SEDAN.wheelbase + SEDAN.understeer_gradient * speed**2)
     assert result.yaw_rate == pytest.approx(expected, rel=tolerance)
     assert result.lateral_accel == pytest.approx(speed * result.yaw_rate)
 
 
 def test_steady_state_of_the_tire_models_is_a_true_equilibrium():
     from forceinv.vehicle import dynamic, enhanced
+
     for model, module in (("dynamic", dynamic), ("enhanced", enhanced)):
         result = steady_state(model, SEDAN, 12.0, 0.08)
         assert result.converged
@@ -71,7 +82,9 @@ def test_kinematic_internal_models_are_closed_form():
     assert kinematic.residual == pytest.approx(0.0, abs=1e-12)
     limited = steady_state("kinematic_friction", SEDAN, speed, steer)
     limit = SEDAN.mu * GRAVITY
-    assert limited.lateral_accel == pytest.approx(limit * math.tanh(kinematic.lateral_accel / limit))
+    assert limited.lateral_accel == pytest.approx(
+        limit * math.tanh(kinematic.lateral_accel / limit)
+    )
     assert limited.lateral_accel < limit
 
 
@@ -106,13 +119,20 @@ def test_table_marks_entries_without_a_steady_state():
     table = lateral_accel_table("enhanced", SEDAN, [25.0], np.linspace(0.0, 0.1, 11), config=LINEAR)
     assert table.reachable[0, 0] and not table.reachable[0, -1]
     unreachable = ~table.reachable[0]
-    assert np.all(np.isnan(table.lateral_accel[0, unreachable])) and np.all(table.saturated[0, unreachable])
+    assert np.all(np.isnan(table.lateral_accel[0, unreachable])) and np.all(
+        table.saturated[0, unreachable]
+    )
     assert np.all(np.diff(unreachable.astype(int)) >= 0)  # once lost, larger steers stay marked
 
 
 def test_internal_model_resolution_and_errors():
-    assert set(INTERNAL_MODELS) == {"kinematic", "kinematic_friction", "dynamic", "enhanced",
-                                    "enhanced_calibrated"}
+    assert set(INTERNAL_MODELS) == {
+        "kinematic",
+        "kinematic_friction",
+        "dynamic",
+        "enhanced",
+        "enhanced_calibrated",
+    }
     assert internal_model("dynamic", "thesis_sedan").params == SEDAN  # preset name resolves
     assert internal_model("enhanced", SEDAN).tire == "pacejka"
     assert internal_model("kinematic", SEDAN).tire is None
@@ -138,7 +158,10 @@ def test_fiala_inverse_is_exact_on_the_stick_branch_and_clips_at_the_peak():
         force = fiala_lateral(slip, load, stiffness, mu)[0]
         recovered, saturated = fiala_slip_for_force(force, stiffness, load, mu)
         assert recovered == pytest.approx(slip, abs=1e-9) and not saturated
-    assert fiala_slip_for_force(2.0 * mu * load, stiffness, load, mu) == (pytest.approx(slide), True)
+    assert fiala_slip_for_force(2.0 * mu * load, stiffness, load, mu) == (
+        pytest.approx(slide),
+        True,
+    )
 
 
 def test_kapania_gerdes_feedforward_signs_and_understeer():
@@ -152,9 +175,11 @@ def test_kapania_gerdes_feedforward_signs_and_understeer():
     # (the linear handling diagram); near the limit the Fiala axles add more (nonlinear).
     radius = 150.0
     for speed, low in ((6.0, True), (30.0, False)):
-        lateral = speed ** 2 / radius
+        lateral = speed**2 / radius
         terms = controller.feedforward_terms(1 / radius, speed)
-        paper = SEDAN.wheelbase / radius + terms["slip_front"] - terms["slip_rear"]  # small-angle form
+        paper = (
+            SEDAN.wheelbase / radius + terms["slip_front"] - terms["slip_rear"]
+        )  # small-angle form
         assert terms["steer_ff"] == pytest.approx(paper, rel=0.005)
         excess = terms["steer_ff"] - SEDAN.wheelbase / radius
         if low:
@@ -167,8 +192,13 @@ def test_kapania_gerdes_feedforward_signs_and_understeer():
 @pytest.mark.parametrize("name", CONTROLLERS)
 def test_converges_onto_a_circle_from_a_one_metre_offset(name):
     path = circle(15.0, speed=5.0)
-    trajectory = rollout(ModelPlant(SEDAN), make(name), path, SEDAN,
-                         initial=start_observation(path, lateral_offset=1.0))
+    trajectory = rollout(
+        ModelPlant(SEDAN),
+        make(name),
+        path,
+        SEDAN,
+        initial=start_observation(path, lateral_offset=1.0),
+    )
     assert trajectory.completed and not trajectory.diverged
     assert final_half_rms(trajectory) < 0.05
     assert abs(trajectory["cte"][-1]) < 0.05
@@ -189,15 +219,20 @@ def test_kapania_gerdes_without_beta_ss_keeps_the_papers_steady_state_error():
     path = circle(15.0, speed=5.0)
     trajectory = rollout(ModelPlant(SEDAN), make("kapania_gerdes", sideslip="none"), path, SEDAN)
     assert not trajectory.diverged
-    settled = trajectory["cte"][len(trajectory) // 2:]
+    settled = trajectory["cte"][len(trajectory) // 2 :]
     assert np.mean(settled) > 0.5  # left of the path = inside this counter-clockwise circle
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
 def test_f1tenth_circle(name):
     path = circle(2.0, speed=3.0)
-    trajectory = rollout(ModelPlant(F1TENTH), make(name), path, F1TENTH,
-                         initial=start_observation(path, lateral_offset=0.2))
+    trajectory = rollout(
+        ModelPlant(F1TENTH),
+        make(name),
+        path,
+        F1TENTH,
+        initial=start_observation(path, lateral_offset=0.2),
+    )
     assert trajectory.completed and not trajectory.diverged
     assert final_half_rms(trajectory) < 0.02
 
@@ -212,8 +247,8 @@ def test_signs(name):
         controller.reset(p, SEDAN)
         return controller.step(Observation(0.0, 1.0, y, yaw, v_x=5.0))[0].steer
 
-    assert steer(y=0.5) < 0 < steer(y=-0.5)          # left of the path -> steer right
-    assert steer(yaw=0.1) < 0 < steer(yaw=-0.1)      # pointing left -> steer right
+    assert steer(y=0.5) < 0 < steer(y=-0.5)  # left of the path -> steer right
+    assert steer(yaw=0.1) < 0 < steer(yaw=-0.1)  # pointing left -> steer right
     assert steer() == pytest.approx(0.0, abs=1e-9)
     curve = circle(15.0, speed=5.0)
     controller.reset(curve, SEDAN)
@@ -262,4 +297,8 @@ def test_never_nan_or_out_of_limits(name, observation, use_f1tenth):
         command, _info = controller.step(observation)
         assert math.isfinite(command.steer) and math.isfinite(command.drive_force)
         assert abs(command.steer) <= vehicle.steer_max
-        assert vehicle.mass * vehicle.accel_min <= command.drive_force <= vehicle.mass * vehicle.accel_max
+        assert (
+            vehicle.mass * vehicle.accel_min
+            <= command.drive_force
+            <= vehicle.mass * vehicle.accel_max
+        )

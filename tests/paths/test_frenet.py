@@ -8,7 +8,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from forceinv.paths import FrenetProjector, Path, Projection, circle, ellipse, figure8, heading_error, nearest_index, slalom
+from forceinv.paths import (
+    FrenetProjector,
+    Path,
+    Projection,
+    circle,
+    ellipse,
+    figure8,
+    heading_error,
+    nearest_index,
+    slalom,
+)
 
 
 def offset_point(path, s, offset):
@@ -21,11 +31,16 @@ def drive_along(path, distance, step=0.04, offset=0.0, start=0.0):
     """Reset on the path at ``start``, then project points moving along it ``offset`` m to the left."""
     projector = FrenetProjector(path)
     projector.reset(*offset_point(path, start, 0.0))
-    return [projector.project(*offset_point(path, s, offset)) for s in np.arange(start, start + distance, step)]
+    return [
+        projector.project(*offset_point(path, s, offset))
+        for s in np.arange(start, start + distance, step)
+    ]
 
 
 class TestFigure8Crossing:
-    @pytest.mark.parametrize("spacing", [0.1, 0.5])  # at 0.5 m the 500-sample window spans both loops
+    @pytest.mark.parametrize(
+        "spacing", [0.1, 0.5]
+    )  # at 0.5 m the 500-sample window spans both loops
     @pytest.mark.parametrize("offset", [0.0, -0.6, 0.6])
     def test_progress_is_monotone_and_match_stays_on_its_loop(self, offset, spacing):
         path = figure8(radius=10.0, spacing=spacing)
@@ -38,7 +53,9 @@ class TestFigure8Crossing:
         # (on a circle the foot point of an offset point moves at the same arc rate)
         np.testing.assert_allclose(progress, travelled, atol=0.02)
         s = np.array([r.s for r in results])
-        np.testing.assert_allclose(np.mod(s - travelled + path.length / 2, path.length) - path.length / 2, 0.0, atol=0.02)
+        np.testing.assert_allclose(
+            np.mod(s - travelled + path.length / 2, path.length) - path.length / 2, 0.0, atol=0.02
+        )
         np.testing.assert_allclose([r.cross_track_error for r in results], offset, atol=1e-3)
         index_steps = np.mod(np.diff([r.index for r in results]), len(path))
         assert index_steps.max() <= 1  # 4 cm per call: the index advances by at most one sample
@@ -46,18 +63,23 @@ class TestFigure8Crossing:
         away_from_junction = np.abs(expected_curvature) > 0.05
         matched_curvature = np.array([r.curvature for r in results])
         np.testing.assert_array_equal(
-            np.sign(matched_curvature[away_from_junction]), np.sign(expected_curvature[away_from_junction])
+            np.sign(matched_curvature[away_from_junction]),
+            np.sign(expected_curvature[away_from_junction]),
         )
 
     def test_global_search_would_jump_at_the_crossing(self):
         """The same points searched globally match the other loop: the window is what prevents it."""
         path = figure8(radius=10.0)
         s_near_crossing = path.length / 2 - 1.0  # end of the left loop, 1 m before the origin
-        x, y = offset_point(path, s_near_crossing, -0.6)  # 0.6 m to the right, towards the right loop
+        x, y = offset_point(
+            path, s_near_crossing, -0.6
+        )  # 0.6 m to the right, towards the right loop
         wrong_loop = path.s[nearest_index(path, x, y)]
         assert abs(wrong_loop - s_near_crossing) > 1.0
         start = s_near_crossing - 2.0
-        approach = drive_along(path, 2.0 + 1e-9, offset=-0.6, start=start)  # ends at s_near_crossing
+        approach = drive_along(
+            path, 2.0 + 1e-9, offset=-0.6, start=start
+        )  # ends at s_near_crossing
         assert approach[-1].s == pytest.approx(s_near_crossing, abs=1e-3)
         assert approach[-1].cross_track_error == pytest.approx(-0.6, abs=1e-3)
 
@@ -79,7 +101,9 @@ class TestCrossTrackError:
         assert projector.project(21.0, 0.0).cross_track_error == pytest.approx(1.0, abs=1e-4)
 
     def test_interpolates_between_samples(self):
-        path = Path.from_waypoints([0.0, 1.0, 2.0, 3.0, 4.0], [0, 0, 0, 0, 0], closed=False, spacing=1.0)
+        path = Path.from_waypoints(
+            [0.0, 1.0, 2.0, 3.0, 4.0], [0, 0, 0, 0, 0], closed=False, spacing=1.0
+        )
         result = FrenetProjector(path).reset(2.37, -0.25)
         assert result.index == 2
         assert result.s == pytest.approx(2.37)
@@ -102,7 +126,9 @@ class TestCrossTrackError:
         s_difference = (result.s - s + path.length / 2) % path.length - path.length / 2
         assert abs(s_difference) < 1e-3 + abs(offset) * path.spacing * np.abs(path.curvature).max()
         # the global search agrees at these offsets (all smaller than the radius of curvature)
-        assert projector.reset(*offset_point(path, s, offset)).cross_track_error == pytest.approx(offset, abs=1e-3)
+        assert projector.reset(*offset_point(path, s, offset)).cross_track_error == pytest.approx(
+            offset, abs=1e-3
+        )
 
 
 REFERENCES = {"circle": circle(), "ellipse": ellipse(), "slalom": slalom()}
@@ -192,7 +218,9 @@ class TestNearestIndex:
         assert indices.shape == (7, 3)
         brute = np.argmin((x[..., None] - path.x) ** 2 + (y[..., None] - path.y) ** 2, axis=-1)
         np.testing.assert_array_equal(indices, brute)
-        assert isinstance(nearest_index(path, 20.0, 0.0), int) and nearest_index(path, 20.0, 0.0) == 0
+        assert (
+            isinstance(nearest_index(path, 20.0, 0.0), int) and nearest_index(path, 20.0, 0.0) == 0
+        )
         with pytest.raises(ValueError, match="same shape"):
             nearest_index(path, [1.0, 2.0], [1.0])
 
@@ -217,7 +245,9 @@ def test_reset_from_start_finds_a_point_behind_the_start_of_a_closed_path():
     start = path.at(0.0)
     # a rear axle 1.25 m behind the start, on the circle
     behind = path.at(-1.25)
-    projection = FrenetProjector(path).reset_from_start(float(behind.x), float(behind.y), float(behind.heading))
+    projection = FrenetProjector(path).reset_from_start(
+        float(behind.x), float(behind.y), float(behind.heading)
+    )
     assert abs(projection.cross_track_error) < 1e-3
     assert abs(projection.s - (path.length - 1.25)) < 1e-2
     assert start.s == 0.0

@@ -96,7 +96,9 @@ class TestSlalom:
         amplitude, pitch = 5.0, 40.0
         path = slalom(amplitude=amplitude, pitch=pitch, periods=3)
         assert not path.closed
-        np.testing.assert_allclose(path.y, amplitude * np.sin(2 * np.pi * path.x / pitch), atol=1e-12)
+        np.testing.assert_allclose(
+            path.y, amplitude * np.sin(2 * np.pi * path.x / pitch), atol=1e-12
+        )
         assert path.x[-1] == pytest.approx(3 * pitch)
         peak_curvature = amplitude * (2 * np.pi / pitch) ** 2
         assert path.curvature.max() == pytest.approx(peak_curvature, rel=1e-4)

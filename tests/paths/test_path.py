@@ -62,7 +62,9 @@ class TestFromWaypoints:
         )
 
     def test_open_straight_line(self):
-        path = Path.from_waypoints([0, 1, 2, 3, 4, 5], [1, 1, 1, 1, 1, 1], closed=False, spacing=0.25)
+        path = Path.from_waypoints(
+            [0, 1, 2, 3, 4, 5], [1, 1, 1, 1, 1, 1], closed=False, spacing=0.25
+        )
         assert not path.closed
         assert path.length == pytest.approx(5.0)
         assert path.s[-1] == pytest.approx(5.0)
@@ -77,14 +79,18 @@ class TestFromWaypoints:
         noisy_y = y + rng.normal(0.0, 0.02, y.size)
         raw = Path.from_waypoints(noisy_x, noisy_y, closed=True)
         smooth = Path.from_waypoints(noisy_x, noisy_y, closed=True, smoothing=3.0)
-        assert np.max(np.abs(raw.curvature * 20.0 - 1.0)) > 0.5, "2 cm noise should spoil interpolated curvature"
+        assert np.max(np.abs(raw.curvature * 20.0 - 1.0)) > 0.5, (
+            "2 cm noise should spoil interpolated curvature"
+        )
         np.testing.assert_allclose(smooth.curvature, 1 / 20.0, rtol=0.05)
         np.testing.assert_allclose(np.hypot(smooth.x, smooth.y), 20.0, atol=0.05)
 
     def test_per_waypoint_speed_and_widths_are_resampled(self):
         x = np.linspace(0.0, 30.0, 7)
         speed = np.linspace(2.0, 8.0, 7)
-        path = Path.from_waypoints(x, 0 * x, closed=False, v_ref=speed, width_left=2.0, width_right=x / 10)
+        path = Path.from_waypoints(
+            x, 0 * x, closed=False, v_ref=speed, width_left=2.0, width_right=x / 10
+        )
         np.testing.assert_allclose(path.v_ref, 2.0 + path.s * 0.2, atol=1e-9)
         np.testing.assert_allclose(path.width_left, 2.0)
         np.testing.assert_allclose(path.width_right, path.s / 10, atol=1e-9)
@@ -100,7 +106,9 @@ class TestFromSamples:
     def test_keeps_samples_and_closes_with_chord(self):
         angle = np.linspace(0, 2 * np.pi, 100, endpoint=False)
         s = 5.0 + 10.0 * angle  # offset s is shifted to start at 0
-        path = Path.from_samples(s, 10 * np.cos(angle), 10 * np.sin(angle), wrapped(angle + np.pi / 2), 0.1 + 0 * s, True)
+        path = Path.from_samples(
+            s, 10 * np.cos(angle), 10 * np.sin(angle), wrapped(angle + np.pi / 2), 0.1 + 0 * s, True
+        )
         assert len(path) == 100
         assert path.s[0] == 0.0
         arc_step = 10.0 * (2 * np.pi / 100)
@@ -110,7 +118,14 @@ class TestFromSamples:
 
     def test_repeated_last_sample_is_dropped(self):
         angle = np.linspace(0, 2 * np.pi, 101)
-        path = Path.from_samples(10 * angle, 10 * np.cos(angle), 10 * np.sin(angle), angle + np.pi / 2, 0.1 + 0 * angle, True)
+        path = Path.from_samples(
+            10 * angle,
+            10 * np.cos(angle),
+            10 * np.sin(angle),
+            angle + np.pi / 2,
+            0.1 + 0 * angle,
+            True,
+        )
         assert len(path) == 100
         assert path.length == pytest.approx(20 * np.pi)
 
@@ -123,13 +138,17 @@ class TestQueries:
         assert point.x == pytest.approx(path.x[10]) and point.y == pytest.approx(path.y[10])
         assert isinstance(point.x, float)
         wrapped_point = path.at(path.s[10] + 2 * path.length)
-        assert wrapped_point.x == pytest.approx(point.x) and wrapped_point.s == pytest.approx(point.s)
+        assert wrapped_point.x == pytest.approx(point.x) and wrapped_point.s == pytest.approx(
+            point.s
+        )
         halfway = path.at(0.5 * (path.s[3] + path.s[4]))
         assert halfway.x == pytest.approx(0.5 * (path.x[3] + path.x[4]))
         # the closing segment is interpolated too, with continuous heading
         closing = path.at(path.length - 0.5 * path.spacing)
         assert closing.y == pytest.approx(0.5 * path.y[-1], abs=1e-9)
-        assert closing.heading == pytest.approx(path.heading[-1] + 0.5 * path.spacing / 15.0, abs=1e-4)
+        assert closing.heading == pytest.approx(
+            path.heading[-1] + 0.5 * path.spacing / 15.0, abs=1e-4
+        )
 
     def test_at_clamps_open_paths_and_vectorises(self):
         path = Path.from_waypoints([0, 1, 2, 3, 4], [0, 0, 0, 0, 0], closed=False)

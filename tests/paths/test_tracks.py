@@ -44,7 +44,10 @@ class TestTumftmCentreLine:
         step_change = np.abs(np.diff(monza.curvature))
         assert step_change.max() < 0.002  # no sample-to-sample jumps at 0.1 m spacing
         unsmoothed = load_tumftm(tracks_dir / "Monza.csv", smoothing=0.0)
-        assert np.abs(np.diff(monza.curvature)).sum() < 0.95 * np.abs(np.diff(unsmoothed.curvature)).sum()
+        assert (
+            np.abs(np.diff(monza.curvature)).sum()
+            < 0.95 * np.abs(np.diff(unsmoothed.curvature)).sum()
+        )
 
     def test_smoothed_line_stays_near_the_surveyed_points(self, tracks_dir, monza):
         raw = np.loadtxt(tracks_dir / "Monza.csv", delimiter=",")
@@ -65,7 +68,9 @@ class TestTumftmCentreLine:
         assert raceline.length < centre.length  # a race line cuts the corners
 
     def test_raceline_loader(self, tracks_dir):
-        path = load_tumftm_raceline(tracks_dir / "Spielberg_raceline.csv", speed=lambda s: 10.0 + 0 * s)
+        path = load_tumftm_raceline(
+            tracks_dir / "Spielberg_raceline.csv", speed=lambda s: 10.0 + 0 * s
+        )
         assert path.name == "Spielberg_raceline"
         np.testing.assert_allclose(path.v_ref, 10.0)
 
@@ -74,7 +79,11 @@ class TestTumftmCentreLine:
         rows = "\n".join(f"{20 * np.cos(a):.6f},{20 * np.sin(a):.6f}" for a in angle) + "\n"
         with_header = load_path(write(tmp_path, "x_m,y_m\n" + rows, "a.csv"))
         headerless = load_path(write(tmp_path, rows, "b.csv"))
-        assert with_header.length == pytest.approx(headerless.length) == pytest.approx(2 * np.pi * 20, rel=1e-3)
+        assert (
+            with_header.length
+            == pytest.approx(headerless.length)
+            == pytest.approx(2 * np.pi * 20, rel=1e-3)
+        )
 
     def test_any_file_of_the_format_loads(self, tmp_path):
         angle = np.linspace(0, 2 * np.pi, 40, endpoint=False)
@@ -92,13 +101,23 @@ def f1tenth_text(path, psi_from_y_axis=True, repeat_first=True, extra_header="")
     psi = (psi + np.pi) % (2 * np.pi) - np.pi
     rows = [
         f"{s:.7f}; {x:.7f}; {y:.7f}; {p:.7f}; {k:.7f}; {v:.7f}; 0.0000000"
-        for s, x, y, p, k, v in zip(path.s, path.x, path.y, psi, path.curvature, path.v_ref)
+        for s, x, y, p, k, v in zip(
+            path.s, path.x, path.y, psi, path.curvature, path.v_ref, strict=True
+        )
     ]
     if repeat_first:
-        rows.append(f"{path.length:.7f}; {path.x[0]:.7f}; {path.y[0]:.7f}; {psi[0]:.7f}; "
-                    f"{path.curvature[0]:.7f}; {path.v_ref[0]:.7f}; 0.0000000")
+        rows.append(
+            f"{path.length:.7f}; {path.x[0]:.7f}; {path.y[0]:.7f}; {psi[0]:.7f}; "
+            f"{path.curvature[0]:.7f}; {path.v_ref[0]:.7f}; 0.0000000"
+        )
     header = "# 26815e17-1d5c-4ef3-9420-b0fa03b8fae9\n# 603fd3987364b09f9aacb70d1ed12c268e24dd56\n"
-    return header + extra_header + "# s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2\n" + "\n".join(rows) + "\n"
+    return (
+        header
+        + extra_header
+        + "# s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2\n"
+        + "\n".join(rows)
+        + "\n"
+    )
 
 
 class TestF1tenthRaceline:
@@ -109,7 +128,9 @@ class TestF1tenthRaceline:
         path = load_f1tenth_raceline(file)
         assert path.closed and len(path) == len(reference)
         assert path.length == pytest.approx(reference.length, rel=1e-6)
-        np.testing.assert_allclose(path.heading - path.heading[0], reference.heading - reference.heading[0], atol=1e-6)
+        np.testing.assert_allclose(
+            path.heading - path.heading[0], reference.heading - reference.heading[0], atol=1e-6
+        )
         assert path.heading[0] == pytest.approx(np.pi / 2, abs=1e-6)  # starts at (12, 0) heading +y
         np.testing.assert_allclose(path.curvature, 1 / 12.0, atol=1e-6)
         np.testing.assert_allclose(path.v_ref, reference.v_ref, atol=1e-6)
@@ -128,8 +149,10 @@ class TestF1tenthRaceline:
 
     def test_real_file_excerpts_in_both_psi_conventions(self, tmp_path):
         """First rows of f1tenth_racetracks Monza_raceline.csv (psi from +y) and its _newconv twin (psi from +x)."""
-        header = "# 26815e17-1d5c-4ef3-9420-b0fa03b8fae9\n# 603fd3987364b09f9aacb70d1ed12c268e24dd56\n" \
-                 "# s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2\n"
+        header = (
+            "# 26815e17-1d5c-4ef3-9420-b0fa03b8fae9\n# 603fd3987364b09f9aacb70d1ed12c268e24dd56\n"
+            "# s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2\n"
+        )
         old_convention = header + (
             "0.0000000; -0.6562914; 0.1421486; -0.0681187; -0.0035463; 8.0000000; 0.0000000\n"
             "0.1999859; -0.6426086; 0.3416661; -0.0688241; -0.0035075; 8.0000000; 0.0000000\n"
@@ -149,8 +172,12 @@ class TestF1tenthRaceline:
         chord = np.arctan2(0.3416661 - 0.1421486, -0.6426086 + 0.6562914)
         for path in (old_path, new_path):
             assert not path.closed and len(path) == 5
-            assert path.heading[0] == pytest.approx(chord, abs=2e-3)  # heading ~ +y, slightly left of it
-            assert path.curvature[0] == pytest.approx(-0.0035463)  # turning right: heading decreases
+            assert path.heading[0] == pytest.approx(
+                chord, abs=2e-3
+            )  # heading ~ +y, slightly left of it
+            assert path.curvature[0] == pytest.approx(
+                -0.0035463
+            )  # turning right: heading decreases
             np.testing.assert_allclose(path.v_ref, 8.0)
         np.testing.assert_allclose(old_path.heading, new_path.heading, atol=1e-6)
 
@@ -167,7 +194,9 @@ class TestF1tenthRaceline:
         reference = circle(radius=12.0, spacing=0.2)
         text = f1tenth_text(reference.with_speed(1.0))
         lines = text.splitlines()
-        scrambled = [line if line.startswith("#") else _replace_field(line, 3, "2.5") for line in lines]
+        scrambled = [
+            line if line.startswith("#") else _replace_field(line, 3, "2.5") for line in lines
+        ]
         with pytest.raises(TrackFormatError, match="psi_rad"):
             load_f1tenth_raceline(write(tmp_path, "\n".join(scrambled) + "\n"))
 
@@ -179,7 +208,13 @@ def _replace_field(line, index, value):
 
 
 CENTRE_HEADER = "# x_m,y_m,w_tr_right_m,w_tr_left_m\n"
-GOOD_ROWS = ["0.0,0.0,5.0,5.0", "10.0,0.0,5.0,5.0", "10.0,10.0,5.0,5.0", "0.0,10.0,5.0,5.0", "-2.0,5.0,5.0,5.0"]
+GOOD_ROWS = [
+    "0.0,0.0,5.0,5.0",
+    "10.0,0.0,5.0,5.0",
+    "10.0,10.0,5.0,5.0",
+    "0.0,10.0,5.0,5.0",
+    "-2.0,5.0,5.0,5.0",
+]
 
 
 class TestMalformedFiles:
@@ -187,9 +222,21 @@ class TestMalformedFiles:
         "rows, bad_line, message",
         [
             (GOOD_ROWS[:2] + ["10.0,10.0,5.0"] + GOOD_ROWS[3:], 4, "expected 4 values"),
-            (GOOD_ROWS[:3] + ["0.0,ten,5.0,5.0"] + GOOD_ROWS[4:], 5, "y_m value 'ten' is not a number"),
-            (GOOD_ROWS[:1] + ["nan,0.0,5.0,5.0"] + GOOD_ROWS[2:], 3, "x_m value 'nan' is not finite"),
-            (GOOD_ROWS[:4] + ["-2.0,5.0,-1.0,5.0"], 6, "w_tr_right_m value '-1.0' must not be negative"),
+            (
+                GOOD_ROWS[:3] + ["0.0,ten,5.0,5.0"] + GOOD_ROWS[4:],
+                5,
+                "y_m value 'ten' is not a number",
+            ),
+            (
+                GOOD_ROWS[:1] + ["nan,0.0,5.0,5.0"] + GOOD_ROWS[2:],
+                3,
+                "x_m value 'nan' is not finite",
+            ),
+            (
+                GOOD_ROWS[:4] + ["-2.0,5.0,-1.0,5.0"],
+                6,
+                "w_tr_right_m value '-1.0' must not be negative",
+            ),
             (GOOD_ROWS[:3], 4, "only 3 data rows"),
         ],
     )
@@ -219,7 +266,9 @@ class TestMalformedFiles:
         assert isinstance(caught.value, ValueError)
 
     def test_wrong_format_for_loader(self, tmp_path):
-        raceline = write(tmp_path, "# x_m,y_m\n" + "\n".join(r.rsplit(",", 2)[0] for r in GOOD_ROWS) + "\n")
+        raceline = write(
+            tmp_path, "# x_m,y_m\n" + "\n".join(r.rsplit(",", 2)[0] for r in GOOD_ROWS) + "\n"
+        )
         with pytest.raises(TrackFormatError, match="line 1: a TUMFTM centre line needs columns"):
             load_tumftm(raceline)
         assert load_path(raceline).width_left is None
@@ -233,7 +282,10 @@ class TestMalformedFiles:
 
     def test_degenerate_geometry(self, tmp_path):
         rows = ["1.0,1.0,5.0,5.0"] * 6
-        with pytest.raises(TrackFormatError, match="data do not form a usable path: a path needs at least 4 distinct points"):
+        with pytest.raises(
+            TrackFormatError,
+            match="data do not form a usable path: a path needs at least 4 distinct points",
+        ):
             load_tumftm(write(tmp_path, CENTRE_HEADER + "\n".join(rows) + "\n"))
 
     def test_unrecognised_format(self, tmp_path):

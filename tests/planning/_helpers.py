@@ -8,7 +8,9 @@ from forceinv.params import GRAVITY
 from forceinv.paths import Path
 
 
-def path_from_curvature(curvature, spacing=0.1, closed=False, v_ref=5.0, name="synthetic", length=None):
+def path_from_curvature(
+    curvature, spacing=0.1, closed=False, v_ref=5.0, name="synthetic", length=None
+):
     """A geometrically consistent path built by integrating ``curvature`` samples along s."""
     curvature = np.asarray(curvature, dtype=float)
     s = np.arange(curvature.size) * spacing
@@ -16,7 +18,9 @@ def path_from_curvature(curvature, spacing=0.1, closed=False, v_ref=5.0, name="s
     mid = 0.5 * (heading[1:] + heading[:-1])
     x = np.concatenate(([0.0], np.cumsum(spacing * np.cos(mid))))
     y = np.concatenate(([0.0], np.cumsum(spacing * np.sin(mid))))
-    return Path.from_samples(s, x, y, heading, curvature, closed=closed, v_ref=v_ref, name=name, length=length)
+    return Path.from_samples(
+        s, x, y, heading, curvature, closed=closed, v_ref=v_ref, name=name, length=length
+    )
 
 
 def envelope_violation(path, speed, params, margin):

@@ -42,9 +42,14 @@ def test_ellipse_steering_flag_marks_both_ends_at_any_speed(sedan):
     flagged = path.s[report.exceeds_steering]
     near_start = np.minimum(flagged, path.length - flagged) < 3.0
     near_half = np.abs(flagged - 0.5 * path.length) < 3.0
-    assert np.all(near_start | near_half) and near_start.any() and near_half.any()  # ... the 5 m ends are not
+    assert (
+        np.all(near_start | near_half) and near_start.any() and near_half.any()
+    )  # ... the 5 m ends are not
     assert np.all(np.abs(path.curvature[report.exceeds_steering]) > curvature_limit(sedan))
-    assert "kinematic minimum" in report.describe() and "within the friction budget" in report.describe()
+    assert (
+        "kinematic minimum" in report.describe()
+        and "within the friction budget" in report.describe()
+    )
 
 
 def test_circle_at_thesis_top_speed(sedan):

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from forceinv.planning.steady_state import steady_state
 from forceinv.params import GRAVITY, load_preset
 from forceinv.planning import FrontEnd
 from forceinv.planning.budget import curvature_limit
 from forceinv.planning.cornering import cornering_envelope, speed_grid
+from forceinv.planning.steady_state import steady_state
 
 SEDAN = load_preset("thesis_sedan")
 
@@ -93,4 +93,6 @@ def test_front_end_falls_back_to_a_gentler_reshape_when_the_first_cannot_rejoin(
     assert report.changed
     assert report.curvature_limit == pytest.approx(0.95 * report.kappa_max)
     for field in ("x", "y", "heading"):  # rejoins the straight after the U-turn
-        assert getattr(prepared.tracked, field)[-1] == pytest.approx(getattr(hairpin, field)[-1], abs=1e-6)
+        assert getattr(prepared.tracked, field)[-1] == pytest.approx(
+            getattr(hairpin, field)[-1], abs=1e-6
+        )

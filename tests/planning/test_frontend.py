@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from forceinv.paths import circle, ellipse, slalom
-from forceinv.planning import FrontEnd, PreparedReference, curvature_limit, minimum_lap_time, traverse_time
+from forceinv.planning import (
+    FrontEnd,
+    PreparedReference,
+    curvature_limit,
+    minimum_lap_time,
+    traverse_time,
+)
 
 from ._helpers import envelope_violation
 
@@ -42,7 +48,11 @@ def test_default_mode_tracks_an_achievable_reference(sedan):
     text = prepared.describe()
     assert "1.47 g" in text and "reshaped" in text and "Tracked speed" in text
     row = prepared.summary()
-    assert row["mode"] == "default" and row["reshape_reshaped"] and row["tracked_max_utilisation"] <= 0.9 + 1e-9
+    assert (
+        row["mode"] == "default"
+        and row["reshape_reshaped"]
+        and row["tracked_max_utilisation"] <= 0.9 + 1e-9
+    )
 
 
 def test_feasible_reference_passes_through(sedan):
@@ -67,9 +77,13 @@ def test_to_original_maps_back_with_the_deviation(sedan):
     np.testing.assert_allclose(lateral, prepared.reshape_report.lateral_deviation[::20], atol=1e-9)
     # the reshaped ends are shorter than the 5 m arcs they replace: the two arc lengths
     # drift apart by under a metre over the lap (1 % of it)
-    assert np.all(np.abs(np.angle(np.exp(2j * np.pi * (s_original - s) / prepared.original.length))) < 0.065)
+    assert np.all(
+        np.abs(np.angle(np.exp(2j * np.pi * (s_original - s) / prepared.original.length))) < 0.065
+    )
     single = prepared.to_original(0.0)
-    assert isinstance(single[0], float) and single[1] == pytest.approx(prepared.reshape_report.lateral_deviation[0])
+    assert isinstance(single[0], float) and single[1] == pytest.approx(
+        prepared.reshape_report.lateral_deviation[0]
+    )
 
 
 def test_untrackable_geometry_is_reported_not_raised(sedan):

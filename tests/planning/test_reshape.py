@@ -25,11 +25,16 @@ def assert_continuous(path, original, limit, same_grid=True):
     # Heading agrees with the direction of travel between samples.
     direction = np.arctan2(np.diff(path.polyline.y), np.diff(path.polyline.x))
     mid = 0.5 * (path.polyline.heading[1:] + path.polyline.heading[:-1])
-    assert np.all(np.abs(np.angle(np.exp(1j * (direction - mid)))) < 1e-3)  # sub-sample junction error only
+    assert np.all(
+        np.abs(np.angle(np.exp(1j * (direction - mid)))) < 1e-3
+    )  # sub-sample junction error only
     if same_grid:
         np.testing.assert_allclose(path.s, original.s, rtol=0, atol=1e-9)
     else:
-        assert np.ptp(np.diff(path.s)) < 1e-9 and abs(path.spacing - original.spacing) < 0.01 * original.spacing
+        assert (
+            np.ptp(np.diff(path.s)) < 1e-9
+            and abs(path.spacing - original.spacing) < 0.01 * original.spacing
+        )
 
 
 def test_reshaped_ellipse_fits_steering_limit(sedan):
@@ -43,7 +48,9 @@ def test_reshaped_ellipse_fits_steering_limit(sedan):
     # Closed, about as long (cutting the ends short changes the length by centimetres).
     assert reshaped.closed and abs(reshaped.length - original.length) < 0.5
     assert report.length_change == pytest.approx(reshaped.length - original.length)
-    assert reshaped.polyline.heading[-1] - reshaped.polyline.heading[0] == pytest.approx(2 * math.pi, abs=1e-9)
+    assert reshaped.polyline.heading[-1] - reshaped.polyline.heading[0] == pytest.approx(
+        2 * math.pi, abs=1e-9
+    )
     assert_continuous(reshaped, original, 0.95 * kappa_max, same_grid=False)
     np.testing.assert_allclose(reshaped.v_ref, 8.5)
     # It still starts at the original start (the image of the apex at s = 0).
@@ -51,7 +58,9 @@ def test_reshaped_ellipse_fits_steering_limit(sedan):
     # Within a few metres of the original (in fact centimetres: the ends get blunter by ~9 cm).
     assert 0.01 < report.max_lateral_deviation < 2.0
     fine = ellipse(spacing=0.005)
-    distance, _ = cKDTree(np.column_stack((fine.x, fine.y))).query(np.column_stack((reshaped.x, reshaped.y)))
+    distance, _ = cKDTree(np.column_stack((fine.x, fine.y))).query(
+        np.column_stack((reshaped.x, reshaped.y))
+    )
     assert distance.max() == pytest.approx(report.max_lateral_deviation, abs=2e-3)
     # The ends move inward (left of a counter-clockwise path), untouched on the flanks.
     worst = np.argmax(np.abs(report.lateral_deviation))
@@ -111,8 +120,12 @@ def test_closed_rounded_square_stays_closed(sedan):
     assert np.max(np.abs(reshaped.curvature)) <= limit * (1 + 1e-12)
     assert_continuous(reshaped, original, limit, same_grid=False)
     gap = math.hypot(reshaped.x[0] - reshaped.x[-1], reshaped.y[0] - reshaped.y[-1])
-    assert gap == pytest.approx(reshaped.spacing, rel=1e-3)  # the closing segment is an ordinary one
-    assert reshaped.polyline.heading[-1] - reshaped.polyline.heading[0] == pytest.approx(2 * math.pi, abs=1e-9)
+    assert gap == pytest.approx(
+        reshaped.spacing, rel=1e-3
+    )  # the closing segment is an ordinary one
+    assert reshaped.polyline.heading[-1] - reshaped.polyline.heading[0] == pytest.approx(
+        2 * math.pi, abs=1e-9
+    )
     assert len(report.stretches) == 4
     assert report.max_lateral_deviation < 3.0
 
@@ -128,7 +141,9 @@ def test_project_near_recovers_offsets():
     point = path.at(s)
     normal = np.column_stack((-np.sin(point.heading), np.cos(point.heading)))
     offset = np.linspace(-1.0, 1.0, s.size)
-    s_foot, lateral = project_near(path, point.x + offset * normal[:, 0], point.y + offset * normal[:, 1], s)
+    s_foot, lateral = project_near(
+        path, point.x + offset * normal[:, 0], point.y + offset * normal[:, 1], s
+    )
     np.testing.assert_allclose(lateral, offset, atol=1e-3)
     np.testing.assert_allclose(s_foot, s, atol=0.15)
 
@@ -136,12 +151,18 @@ def test_project_near_recovers_offsets():
 @settings(max_examples=25)
 @given(
     mean_radius=st.floats(8.0, 30.0),
-    harmonics=st.lists(st.tuples(st.floats(-0.15, 0.15), st.floats(0.0, 2 * math.pi)), min_size=4, max_size=4),
+    harmonics=st.lists(
+        st.tuples(st.floats(-0.15, 0.15), st.floats(0.0, 2 * math.pi)), min_size=4, max_size=4
+    ),
 )
 def test_random_closed_shapes_are_limited_or_refused(sedan, mean_radius, harmonics):
     angle = np.linspace(0.0, 2 * math.pi, 60, endpoint=False)
-    radius = mean_radius * (1 + sum(a * np.cos((k + 2) * angle + phase) for k, (a, phase) in enumerate(harmonics)))
-    original = Path.from_waypoints(radius * np.cos(angle), radius * np.sin(angle), closed=True, spacing=0.2)
+    radius = mean_radius * (
+        1 + sum(a * np.cos((k + 2) * angle + phase) for k, (a, phase) in enumerate(harmonics))
+    )
+    original = Path.from_waypoints(
+        radius * np.cos(angle), radius * np.sin(angle), closed=True, spacing=0.2
+    )
     limit = 0.95 * curvature_limit(sedan)
     try:
         reshaped, report = reshape_path(original, sedan)

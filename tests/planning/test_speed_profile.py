@@ -40,12 +40,17 @@ def test_circle_above_limit_runs_at_margin_speed(sedan):
     no_drag = sedan.replace(drag_coefficient=0.0)
     path = circle(speed=20.0)
     expected = circle_speed_limit(sedan, 0.9, 15.0)
-    np.testing.assert_allclose(achievable_speed_profile(path, no_drag, margin=0.9), expected, rtol=1e-9)
+    np.testing.assert_allclose(
+        achievable_speed_profile(path, no_drag, margin=0.9), expected, rtol=1e-9
+    )
     # With drag the tires also push forward, so slightly (< 0.1 %) below.
     with_drag = achievable_speed_profile(path, sedan, margin=0.9)
     assert np.all(with_drag < expected) and np.all(with_drag > expected * 0.999)
-    np.testing.assert_allclose(achievable_speed_profile(path, no_drag, margin=0.6),
-                               circle_speed_limit(sedan, 0.6, 15.0), rtol=1e-9)
+    np.testing.assert_allclose(
+        achievable_speed_profile(path, no_drag, margin=0.6),
+        circle_speed_limit(sedan, 0.6, 15.0),
+        rtol=1e-9,
+    )
 
 
 def test_ellipse_slows_only_for_its_ends(sedan):
@@ -63,17 +68,28 @@ def test_closed_profile_is_periodic(sedan):
     path = ellipse(speed=8.5)
     profile = achievable_speed_profile(path, sedan)
     shift = 237
-    rolled = Path.from_samples(np.arange(len(path)) * path.spacing, np.roll(path.x, -shift), np.roll(path.y, -shift),
-                               np.roll(path.heading, -shift), np.roll(path.curvature, -shift), closed=True,
-                               v_ref=np.roll(path.v_ref, -shift), length=path.length)
+    rolled = Path.from_samples(
+        np.arange(len(path)) * path.spacing,
+        np.roll(path.x, -shift),
+        np.roll(path.y, -shift),
+        np.roll(path.heading, -shift),
+        np.roll(path.curvature, -shift),
+        closed=True,
+        v_ref=np.roll(path.v_ref, -shift),
+        length=path.length,
+    )
     # The same loop started elsewhere gives the same speeds: the start/finish joins.
-    np.testing.assert_allclose(achievable_speed_profile(rolled, sedan), np.roll(profile, -shift), rtol=1e-9)
+    np.testing.assert_allclose(
+        achievable_speed_profile(rolled, sedan), np.roll(profile, -shift), rtol=1e-9
+    )
     # The closing segment (last sample back to the first) is inside the envelope.
     assert envelope_violation(path, profile, sedan, 0.9) <= TOLERANCE
     # Without drag (which makes braking in and driving out differ) the profile is symmetric
     # about s = 0, start and finish, and both ends of the ellipse get the same speed.
     profile = achievable_speed_profile(path, sedan.replace(drag_coefficient=0.0))
-    assert profile[0] == pytest.approx(profile[np.argmin(np.abs(path.s - 0.5 * path.length))], rel=1e-4)
+    assert profile[0] == pytest.approx(
+        profile[np.argmin(np.abs(path.s - 0.5 * path.length))], rel=1e-4
+    )
     assert profile[-1] == pytest.approx(profile[1], rel=1e-6)  # symmetric about s = 0
 
 
@@ -101,8 +117,10 @@ def test_straight_line_acceleration_matches_drive_limit(sedan):
 def test_v_max_overrides_the_cap(sedan):
     path = circle(speed=3.0)
     np.testing.assert_allclose(achievable_speed_profile(path, sedan, v_max=6.0), 6.0)
-    np.testing.assert_allclose(achievable_speed_profile(path, sedan, v_max=100.0),
-                               achievable_speed_profile(path.with_speed(100.0), sedan))
+    np.testing.assert_allclose(
+        achievable_speed_profile(path, sedan, v_max=100.0),
+        achievable_speed_profile(path.with_speed(100.0), sedan),
+    )
     with pytest.raises(ValueError, match="envelope"):
         achievable_speed_profile(path, sedan, envelope="box")
     with pytest.raises(ValueError, match="margin"):
@@ -121,13 +139,16 @@ curvature_profiles = st.lists(st.floats(-0.4, 0.4), min_size=2, max_size=12)
     margin=st.floats(0.3, 1.0),
     envelope=st.sampled_from(["ellipse", "circle"]),
 )
-def test_random_profiles_never_leave_envelope_or_exceed_cap(sedan, knots, length, closed, caps, mu, margin, envelope):
+def test_random_profiles_never_leave_envelope_or_exceed_cap(
+    sedan, knots, length, closed, caps, mu, margin, envelope
+):
     count = int(length / 0.25)
     s = np.linspace(0.0, 1.0, count)
     curvature = np.interp(s, np.linspace(0, 1, len(knots)), knots)
     v_ref = np.interp(s, np.linspace(0, 1, len(caps)), caps)
-    path = path_from_curvature(curvature, spacing=0.25, closed=closed, v_ref=v_ref,
-                               length=count * 0.25 if closed else None)
+    path = path_from_curvature(
+        curvature, spacing=0.25, closed=closed, v_ref=v_ref, length=count * 0.25 if closed else None
+    )
     params = sedan.replace(mu=mu)
     profile = achievable_speed_profile(path, params, margin=margin, envelope=envelope)
     assert np.all(np.isfinite(profile)) and np.all(profile >= 0.0)
@@ -154,7 +175,9 @@ def test_minimum_lap_time_on_feasible_circle_is_length_over_speed(sedan):
     fast = circle(speed=30.0)
     v_limit = circle_speed_limit(sedan, 1.0, 15.0)
     assert minimum_lap_time(fast, sedan) == pytest.approx(fast.length / v_limit, rel=1e-3)
-    assert minimum_lap_time(fast, sedan) < traverse_time(fast, achievable_speed_profile(fast, sedan))
+    assert minimum_lap_time(fast, sedan) < traverse_time(
+        fast, achievable_speed_profile(fast, sedan)
+    )
 
 
 def test_minimum_lap_time_is_a_lower_bound_of_the_margin_profile(sedan):

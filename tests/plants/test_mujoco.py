@@ -13,8 +13,15 @@ from forceinv.control.base import Command, Observation
 from forceinv.params import GRAVITY
 from forceinv.paths import circle
 from forceinv.plants import ModelPlant
-from forceinv.plants.mujoco import (CORNERS, MujocoPlant, ackermann_angles, bicycle_from_ackermann,
-                                    build_mjcf, car_geometry, composite_inertia)
+from forceinv.plants.mujoco import (
+    CORNERS,
+    MujocoPlant,
+    ackermann_angles,
+    bicycle_from_ackermann,
+    build_mjcf,
+    car_geometry,
+    composite_inertia,
+)
 from forceinv.sim.rollout import rollout
 
 SEDAN = params.load_preset("thesis_sedan")
@@ -74,15 +81,21 @@ def test_every_part_is_found_by_name():
                   (obj.mjOBJ_JOINT, f"spin_{corner}"), (obj.mjOBJ_GEOM, f"tire_{corner}"),
                   (obj.mjOBJ_PAIR, f"contact_{corner}"), (obj.mjOBJ_ACTUATOR, f"drive_{corner}")]
     for corner in ("fl", "fr"):
-        names += [(obj.mjOBJ_JOINT, f"steer_{corner}"), (obj.mjOBJ_ACTUATOR, f"steer_servo_{corner}")]
+        names += [
+            (obj.mjOBJ_JOINT, f"steer_{corner}"),
+            (obj.mjOBJ_ACTUATOR, f"steer_servo_{corner}"),
+        ]
     for kind, name in names:
         assert mujoco.mj_name2id(m, kind, name) >= 0, name
     # joint order per corner: suspension slide, steer hinge (front), spin hinge
     wheel = mujoco.mj_name2id(m, obj.mjOBJ_BODY, "wheel_fl")
     first = m.body_jntadr[wheel]
     kinds = [m.jnt_type[first + k] for k in range(m.body_jntnum[wheel])]
-    assert kinds == [mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE,
-                     mujoco.mjtJoint.mjJNT_HINGE]
+    assert kinds == [
+        mujoco.mjtJoint.mjJNT_SLIDE,
+        mujoco.mjtJoint.mjJNT_HINGE,
+        mujoco.mjtJoint.mjJNT_HINGE,
+    ]
     assert mujoco.mj_id2name(m, obj.mjOBJ_JOINT, first + 1) == "steer_fl"
 
 
@@ -111,8 +124,9 @@ def test_sign_smoke_test_positive_steer_turns_left(name, tire):
 
 def test_reset_reproduces_the_initial_observation():
     plant = MujocoPlant(SEDAN)
-    initial = Observation(1.5, x=3.0, y=-2.0, yaw=2.5, v_x=7.0, v_y=0.3, yaw_rate=-0.2,
-                          steer=-0.1, roll=0.01)
+    initial = Observation(
+        1.5, x=3.0, y=-2.0, yaw=2.5, v_x=7.0, v_y=0.3, yaw_rate=-0.2, steer=-0.1, roll=0.01
+    )
     seen = plant.reset(initial)
     for field in ("time", "x", "y", "yaw", "v_x", "v_y", "yaw_rate", "steer", "roll"):
         assert getattr(seen, field) == pytest.approx(getattr(initial, field), abs=1e-9), field
@@ -146,7 +160,7 @@ def test_straight_line_drive_force_accelerates_at_f_over_m():
     accel = observation.v_x - start.v_x
     g = plant.geometry
     # the wheels' spin inertia adds sum(I / R^2) of apparent mass; drag is a few N here
-    apparent_mass = SEDAN.mass + 4 * g.wheel_spin_inertia / g.wheel_radius ** 2
+    apparent_mass = SEDAN.mass + 4 * g.wheel_spin_inertia / g.wheel_radius**2
     assert accel == pytest.approx(force / apparent_mass, rel=0.02)
     assert accel == pytest.approx(force / SEDAN.mass, rel=0.08)
     assert abs(observation.y) < 1e-6 and abs(observation.yaw) < 1e-9
@@ -161,8 +175,9 @@ def test_steady_circle_yaw_rate_matches_the_linear_bicycle(tire):
     plant = MujocoPlant(SEDAN, tire=tire)
     plant.reset(Observation(0.0, 0.0, 0.0, 0.0, v_x=8.0))
     observation = _hold_speed(plant, 8.0, steer, 1500)  # 6 s
-    linear = observation.v_x * steer / (SEDAN.wheelbase + SEDAN.understeer_gradient
-                                        * observation.v_x ** 2)
+    linear = (
+        observation.v_x * steer / (SEDAN.wheelbase + SEDAN.understeer_gradient * observation.v_x**2)
+    )
     ratio = observation.yaw_rate / linear
     print(f"\nsteady circle, {tire} tires: yaw rate / linear bicycle = {ratio:.4f}")
     assert ratio == pytest.approx(1.0, abs=0.25)

@@ -45,7 +45,10 @@ def test_plant_sign_smoke_test():
 def test_plant_saturates_actuators_and_lags_the_steer():
     plant = ModelPlant(SEDAN, model="dynamic")
     plant.reset(Observation(0.0, 0, 0, 0, v_x=10.0))
-    assert plant.saturate(Command(steer=1.0, drive_force=1e6)) == (SEDAN.steer_max, SEDAN.mass * SEDAN.accel_max)
+    assert plant.saturate(Command(steer=1.0, drive_force=1e6)) == (
+        SEDAN.steer_max,
+        SEDAN.mass * SEDAN.accel_max,
+    )
     first = plant.step(Command(steer=0.2, drive_force=0.0))
     assert first.steer == pytest.approx(0.2 * (1 - math.exp(-0.004 / SEDAN.steer_lag)))
     enhanced = ModelPlant(SEDAN, model="enhanced")
@@ -76,8 +79,13 @@ def test_bad_plant_arguments():
 
 def test_rollout_completes_a_lap_and_logs_everything(tmp_path):
     path = circle(15.0, speed=5.0)
-    trajectory = rollout(ModelPlant(SEDAN), _Stanley(), path, SEDAN,
-                         initial=start_observation(path, lateral_offset=0.5))
+    trajectory = rollout(
+        ModelPlant(SEDAN),
+        _Stanley(),
+        path,
+        SEDAN,
+        initial=start_observation(path, lateral_offset=0.5),
+    )
     assert trajectory.completed and not trajectory.diverged
     assert trajectory["progress"][-1] == pytest.approx(path.length, abs=0.1)
     assert trajectory.duration == pytest.approx(path.length / 5.0, rel=0.05)
@@ -87,8 +95,12 @@ def test_rollout_completes_a_lap_and_logs_everything(tmp_path):
     np.testing.assert_allclose(again["cte"], trajectory["cte"], rtol=1e-8, atol=1e-9)
     trajectory.to_parquet(tmp_path / "run.parquet")
     assert (tmp_path / "run.parquet").stat().st_size > 0
-    row = compute_metrics(trajectory, path, minimum_time=path.length / 5.0,
-                          labels={"controller": "test_stanley", "path": "circle", "speed": 5.0})
+    row = compute_metrics(
+        trajectory,
+        path,
+        minimum_time=path.length / 5.0,
+        labels={"controller": "test_stanley", "path": "circle", "speed": 5.0},
+    )
     assert set(row) == set(METRIC_COLUMNS)
     assert row["rms_cte"] == pytest.approx(row["rms_cte_tracked"], rel=1e-6)
     assert row["rms_cte"] < 0.3 and not row["diverged"]

@@ -69,7 +69,7 @@ def test_dugoff_is_continuous_at_lambda_one():
 @given(st.floats(-0.6, 0.6), st.floats(2000.0, 12000.0))
 def test_partials_match_central_differences(slip, load):
     h_slip, h_load = 1e-7, 1e-3
-    for name, (force, dslip, dload) in _all_laws(slip, load):
+    for name, (_force, dslip, dload) in _all_laws(slip, load):
         plus = dict(_all_laws(slip + h_slip, load))[name][0]
         minus = dict(_all_laws(slip - h_slip, load))[name][0]
         if (

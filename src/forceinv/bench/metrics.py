@@ -54,32 +54,45 @@ def compute_metrics(trajectory: Trajectory, original: Path, *, minimum_time: flo
     """All metric columns for one run; ``labels`` fills controller, path, speed, ... ."""
     t = trajectory["time"]
     evaluated = t >= t[0] + IGNORE_TIME if len(trajectory) else np.zeros(0, bool)
-    cte, heading, v_demand = project_on(original, trajectory["x"], trajectory["y"], trajectory["yaw"])
+    cte, heading, v_demand = project_on(
+        original, trajectory["x"], trajectory["y"], trajectory["yaw"]
+    )
     cte_e, heading_e = cte[evaluated], heading[evaluated]
     v_x = trajectory["v_x"][evaluated]
     tracked_cte = trajectory["cte"][evaluated]
-    diverged = bool(trajectory.diverged or
-                    (cte_e.size and np.max(np.abs(cte_e)) > DIVERGENCE_THRESHOLD) or
-                    (tracked_cte.size and np.max(np.abs(tracked_cte)) > DIVERGENCE_THRESHOLD))
+    diverged = bool(
+        trajectory.diverged
+        or (cte_e.size and np.max(np.abs(cte_e)) > DIVERGENCE_THRESHOLD)
+        or (tracked_cte.size and np.max(np.abs(tracked_cte)) > DIVERGENCE_THRESHOLD)
+    )
     feasible = trajectory.info_series("feasible") if trajectory.info else np.zeros(0)
     iterations = trajectory.info_series("iterations") if trajectory.info else np.zeros(0)
-    feasible = feasible[evaluated[:feasible.size]] if feasible.size else feasible
-    iterations = iterations[evaluated[:iterations.size]] if iterations.size else iterations
-    traverse = (float(trajectory.duration + (t[1] - t[0] if len(t) > 1 else 0.0))
-                if trajectory.completed else math.nan)
+    feasible = feasible[evaluated[: feasible.size]] if feasible.size else feasible
+    iterations = iterations[evaluated[: iterations.size]] if iterations.size else iterations
+    traverse = (
+        float(trajectory.duration + (t[1] - t[0] if len(t) > 1 else 0.0))
+        if trajectory.completed
+        else math.nan
+    )
     row = {name: None for name in METRIC_COLUMNS}
     row.update(labels or {})
-    row.update({
-        "diverged": diverged,
-        "rms_cte": _rms(cte_e),
-        "max_cte": float(np.max(np.abs(cte_e))) if cte_e.size else math.nan,
-        "rms_cte_tracked": _rms(tracked_cte),
-        "heading_rmse_deg": math.degrees(_rms(heading_e)),
-        "rms_speed_error": _rms(v_x - v_demand[evaluated]),
-        "rms_speed_error_reshaped": _rms(v_x - trajectory["speed_ref"][evaluated]),
-        "feasibility_rate": float(np.nanmean(feasible)) if np.any(np.isfinite(feasible)) else math.nan,
-        "mean_iters": float(np.nanmean(iterations)) if np.any(np.isfinite(iterations)) else math.nan,
-        "traverse_time": traverse,
-        "time_ratio_to_limit": traverse / minimum_time if minimum_time > 0 else math.nan,
-    })
+    row.update(
+        {
+            "diverged": diverged,
+            "rms_cte": _rms(cte_e),
+            "max_cte": float(np.max(np.abs(cte_e))) if cte_e.size else math.nan,
+            "rms_cte_tracked": _rms(tracked_cte),
+            "heading_rmse_deg": math.degrees(_rms(heading_e)),
+            "rms_speed_error": _rms(v_x - v_demand[evaluated]),
+            "rms_speed_error_reshaped": _rms(v_x - trajectory["speed_ref"][evaluated]),
+            "feasibility_rate": float(np.nanmean(feasible))
+            if np.any(np.isfinite(feasible))
+            else math.nan,
+            "mean_iters": float(np.nanmean(iterations))
+            if np.any(np.isfinite(iterations))
+            else math.nan,
+            "traverse_time": traverse,
+            "time_ratio_to_limit": traverse / minimum_time if minimum_time > 0 else math.nan,
+        }
+    )
     return row

@@ -78,17 +78,30 @@ def measure(model_name: str, params, n: int = 200_000, repeats: int = 7, seed: i
     _repeat(kernel, state, command, p, 10)
     integrators.batch_derivatives(kernel, states[:10], commands[:10], p)
     compiled = _median_seconds(lambda: _repeat(kernel, state, command, p, n), repeats) / n
-    batch = _median_seconds(lambda: integrators.batch_derivatives(kernel, states, commands, p), repeats)
+    batch = _median_seconds(
+        lambda: integrators.batch_derivatives(kernel, states, commands, p), repeats
+    )
     calls = 2000
-    python = _median_seconds(lambda: [kernel(state, command, p) for _ in range(calls)], repeats) / calls
-    return {"model": model_name, "compiled_ns": compiled * 1e9, "batch_per_s": n / batch,
-            "python_call_us": python * 1e6, "n": n, "repeats": repeats}
+    python = (
+        _median_seconds(lambda: [kernel(state, command, p) for _ in range(calls)], repeats) / calls
+    )
+    return {
+        "model": model_name,
+        "compiled_ns": compiled * 1e9,
+        "batch_per_s": n / batch,
+        "python_call_us": python * 1e6,
+        "n": n,
+        "repeats": repeats,
+    }
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="thesis_sedan", help="parameter preset or TOML file")
-    parser.add_argument("--models", default=",".join(MODELS),
-                        help=f"comma-separated models (default: {','.join(MODELS)})")
+    parser.add_argument(
+        "--models",
+        default=",".join(MODELS),
+        help=f"comma-separated models (default: {','.join(MODELS)})",
+    )
     parser.add_argument("--n", type=int, default=200_000, help="states per timed run")
     parser.add_argument("--repeats", type=int, default=7, help="timed runs; the median is reported")
     parser.add_argument("--out", type=Path, default=None, help="write DIR/model_speed.json")
@@ -103,12 +116,20 @@ def run(args) -> int:
     if args.n <= 0 or args.repeats <= 0:
         raise ValueError("--n and --repeats must be positive")
     rows = [measure(name, params, args.n, args.repeats) for name in names]
-    print(f"model kernel speed ({params.name}; median of {args.repeats} runs, {args.n} states each)")
-    print(f"{'model':<14}{'compiled [ns/eval]':>20}{'batch [states/s]':>20}{'from Python [us/call]':>24}")
+    print(
+        f"model kernel speed ({params.name}; median of {args.repeats} runs, {args.n} states each)"
+    )
+    print(
+        f"{'model':<14}{'compiled [ns/eval]':>20}{'batch [states/s]':>20}{'from Python [us/call]':>24}"
+    )
     for row in rows:
-        print(f"{row['model']:<14}{row['compiled_ns']:>20.0f}{row['batch_per_s']:>20.3e}"
-              f"{row['python_call_us']:>24.2f}")
+        print(
+            f"{row['model']:<14}{row['compiled_ns']:>20.0f}{row['batch_per_s']:>20.3e}"
+            f"{row['python_call_us']:>24.2f}"
+        )
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "model_speed.json").write_text(json.dumps({"preset": params.name, "rows": rows}, indent=2))
+        (args.out / "model_speed.json").write_text(
+            json.dumps({"preset": params.name, "rows": rows}, indent=2)
+        )
     return 0

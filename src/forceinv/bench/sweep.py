@@ -23,18 +23,37 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
+from forceinv import params as parameters
 from forceinv.bench.experiment import RunSpec, build_path, execute, make_controller
 from forceinv.bench.metrics import METRIC_COLUMNS
-from forceinv import params as parameters
 from forceinv.errors import OptionError
 
-EXTRA_COLUMNS = ("step_time_us_median", "step_time_us_p95", "plant", "preset", "seed", "completed",
-                 "stop_reason", "infeasible", "run_id")
+EXTRA_COLUMNS = (
+    "step_time_us_median",
+    "step_time_us_p95",
+    "plant",
+    "preset",
+    "seed",
+    "completed",
+    "stop_reason",
+    "infeasible",
+    "run_id",
+)
 CSV_COLUMNS = METRIC_COLUMNS + EXTRA_COLUMNS
 GROUP_KEYS = ("controller", "internal_model", "mode", "mu_assumed")
-MEAN_KEYS = ("rms_cte", "max_cte", "rms_cte_tracked", "heading_rmse_deg", "rms_speed_error",
-             "rms_speed_error_reshaped", "feasibility_rate", "mean_iters", "time_ratio_to_limit",
-             "step_time_us_median", "step_time_us_p95")
+MEAN_KEYS = (
+    "rms_cte",
+    "max_cte",
+    "rms_cte_tracked",
+    "heading_rmse_deg",
+    "rms_speed_error",
+    "rms_speed_error_reshaped",
+    "feasibility_rate",
+    "mean_iters",
+    "time_ratio_to_limit",
+    "step_time_us_median",
+    "step_time_us_p95",
+)
 
 
 def _format(value) -> str:
@@ -48,8 +67,17 @@ def _format(value) -> str:
 def _parse(name: str, text: str):
     if name in ("diverged", "completed"):
         return text == "true"
-    if name in ("controller", "internal_model", "path", "mode", "plant", "preset", "stop_reason",
-                "infeasible", "run_id"):
+    if name in (
+        "controller",
+        "internal_model",
+        "path",
+        "mode",
+        "plant",
+        "preset",
+        "stop_reason",
+        "infeasible",
+        "run_id",
+    ):
         return text
     if name == "seed":
         return int(text)
@@ -82,8 +110,14 @@ def keep_trajectory(spec: RunSpec) -> bool:
 
 
 def _trajectory_file(spec: RunSpec, folder: FilePath) -> FilePath:
-    name = "__".join([spec.controller, spec.internal_model or "geometric", spec.mode,
-                      "" if spec.mu_assumed is None else f"mu{spec.mu_assumed:g}"]).rstrip("_")
+    name = "__".join(
+        [
+            spec.controller,
+            spec.internal_model or "geometric",
+            spec.mode,
+            "" if spec.mu_assumed is None else f"mu{spec.mu_assumed:g}",
+        ]
+    ).rstrip("_")
     return folder / "trajectories" / f"{name}.csv"
 
 
@@ -95,8 +129,17 @@ def _run_one(spec: RunSpec, out_dir: str | None = None) -> dict:
     except Exception as exc:  # a crashing run is recorded and counted, not fatal to the sweep
         row = {name: math.nan for name in METRIC_COLUMNS}
         row.update(spec.labels())
-        row.update({"diverged": False, "completed": False, "stop_reason": f"error: {exc}",
-                    "plant": spec.plant, "preset": spec.preset, "seed": spec.seed, "infeasible": ""})
+        row.update(
+            {
+                "diverged": False,
+                "completed": False,
+                "stop_reason": f"error: {exc}",
+                "plant": spec.plant,
+                "preset": spec.preset,
+                "seed": spec.seed,
+                "infeasible": "",
+            }
+        )
     row["run_id"] = spec.run_id()
     return row
 
@@ -107,7 +150,14 @@ def validate(specs: list[RunSpec]) -> None:
         raise OptionError("the sweep has no runs (check the filters)")
     checked = set()
     for spec in specs:
-        key = (spec.controller, spec.internal_model, spec.preset, spec.path, spec.options, spec.distance)
+        key = (
+            spec.controller,
+            spec.internal_model,
+            spec.preset,
+            spec.path,
+            spec.options,
+            spec.distance,
+        )
         if key in checked:
             continue
         checked.add(key)
@@ -116,21 +166,31 @@ def validate(specs: list[RunSpec]) -> None:
         build_path(spec.path, spec.speed, spec.distance)
 
 
-def run_sweep(specs: list[RunSpec], out_dir, *, workers: int | None = None, resume: bool = False,
-              progress: bool = True) -> list[dict]:
+def run_sweep(
+    specs: list[RunSpec],
+    out_dir,
+    *,
+    workers: int | None = None,
+    resume: bool = False,
+    progress: bool = True,
+) -> list[dict]:
     """Run every spec (skipping finished ones with ``resume``); returns rows in spec order."""
     validate(specs)
     out = FilePath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "command.txt").write_text("forceinv " + " ".join(sys.argv[1:]) + "\n"
-                                     if FilePath(sys.argv[0]).name == "forceinv" else
-                                     "run_sweep(...) from Python\n")
+    (out / "command.txt").write_text(
+        "forceinv " + " ".join(sys.argv[1:]) + "\n"
+        if FilePath(sys.argv[0]).name == "forceinv"
+        else "run_sweep(...) from Python\n"
+    )
     metrics_file = out / "metrics.csv"
     done: dict[str, dict] = {}
     if metrics_file.exists():
         if not resume:
-            raise OptionError(f"{metrics_file} already exists: pass --resume to continue that sweep "
-                              "or choose another --out")
+            raise OptionError(
+                f"{metrics_file} already exists: pass --resume to continue that sweep "
+                "or choose another --out"
+            )
         done = {row["run_id"]: row for row in read_metrics(metrics_file, skip_partial=True)}
         _rewrite_in_order(metrics_file, list(done.values()))  # drop a cut-off last line
     todo = [spec for spec in specs if spec.run_id() not in done]
@@ -151,10 +211,13 @@ def run_sweep(specs: list[RunSpec], out_dir, *, workers: int | None = None, resu
             if progress:
                 elapsed = time.perf_counter() - start
                 status = "DIVERGED" if row["diverged"] else row["stop_reason"]
-                print(f"[{count}/{len(todo)}] {elapsed:6.1f}s {row['controller']:<30} "
-                      f"{row['internal_model'] or '-':<20} {row['path']:<8} {row['speed']:>4} "
-                      f"{row['mode']:<8} rms_cte={row['rms_cte']:.3f} {status}",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"[{count}/{len(todo)}] {elapsed:6.1f}s {row['controller']:<30} "
+                    f"{row['internal_model'] or '-':<20} {row['path']:<8} {row['speed']:>4} "
+                    f"{row['mode']:<8} rms_cte={row['rms_cte']:.3f} {status}",
+                    file=sys.stderr,
+                    flush=True,
+                )
 
         if workers == 1:
             for count, spec in enumerate(todo, start=1):
@@ -194,10 +257,15 @@ def summarize(rows: list[dict]) -> list[dict]:
     summary = []
     for key, members in groups.items():
         kept = [r for r in members if not r["diverged"] and r["completed"]]
-        entry = dict(zip(GROUP_KEYS, key))
-        entry.update({"n_runs": len(members), "n_diverged": sum(bool(r["diverged"]) for r in members),
-                      "n_failed": sum(not r["completed"] and not r["diverged"] for r in members),
-                      "n_completed": len(kept)})
+        entry = dict(zip(GROUP_KEYS, key, strict=True))
+        entry.update(
+            {
+                "n_runs": len(members),
+                "n_diverged": sum(bool(r["diverged"]) for r in members),
+                "n_failed": sum(not r["completed"] and not r["diverged"] for r in members),
+                "n_completed": len(kept),
+            }
+        )
         for name in MEAN_KEYS:
             entry[f"mean_{name}"] = _mean([r[name] for r in kept])
         summary.append(entry)
@@ -215,16 +283,30 @@ def write_summary(rows: list[dict], out_dir) -> dict:
 
 
 def markdown_table(summary: list[dict]) -> str:
-    header = ("| controller | internal model | mode | mu | runs | diverged | failed | mean RMS CTE [m] "
-              "| mean RMS CTE tracked [m] | mean RMS speed err. [m/s] | mean speed err. reshaped [m/s] "
-              "| time ratio | step time median [us] |")
+    header = (
+        "| controller | internal model | mode | mu | runs | diverged | failed | mean RMS CTE [m] "
+        "| mean RMS CTE tracked [m] | mean RMS speed err. [m/s] | mean speed err. reshaped [m/s] "
+        "| time ratio | step time median [us] |"
+    )
     lines = [header, "|" + "---|" * 13]
     for e in summary:
-        cells = [e["controller"], e["internal_model"] or "-", e["mode"],
-                 "-" if e["mu_assumed"] in ("nan", "") else e["mu_assumed"], str(e["n_runs"]),
-                 str(e["n_diverged"]), str(e["n_failed"])]
-        for name in ("rms_cte", "rms_cte_tracked", "rms_speed_error", "rms_speed_error_reshaped",
-                     "time_ratio_to_limit", "step_time_us_median"):
+        cells = [
+            e["controller"],
+            e["internal_model"] or "-",
+            e["mode"],
+            "-" if e["mu_assumed"] in ("nan", "") else e["mu_assumed"],
+            str(e["n_runs"]),
+            str(e["n_diverged"]),
+            str(e["n_failed"]),
+        ]
+        for name in (
+            "rms_cte",
+            "rms_cte_tracked",
+            "rms_speed_error",
+            "rms_speed_error_reshaped",
+            "time_ratio_to_limit",
+            "step_time_us_median",
+        ):
             value = e[f"mean_{name}"]
             digits = 0 if name.startswith("step_time") else 3
             cells.append("N/A" if not math.isfinite(value) else f"{value:.{digits}f}")

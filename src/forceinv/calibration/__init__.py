@@ -20,13 +20,45 @@ The fit itself (on logs you already have) is
 as a name here so the module stays reachable as ``forceinv.calibration.fit``).
 """
 
-from forceinv.calibration.fit import (CHANNELS, DEFAULT_FITTED, FIT_PARAMETERS, STAGES, CalibrationResult,
-                                      PredictionError, evaluate, make_windows, steady_state_guess)
-from forceinv.calibration.manoeuvres import (KINDS, ManoeuvreLog, ManoeuvreSpec, default_manoeuvres,
-                                             run_all, run_manoeuvre)
+from forceinv.calibration.fit import (
+                                      CHANNELS,
+                                      DEFAULT_FITTED,
+                                      FIT_PARAMETERS,
+                                      STAGES,
+                                      CalibrationResult,
+                                      PredictionError,
+                                      evaluate,
+                                      make_windows,
+                                      steady_state_guess,
+)
+from forceinv.calibration.manoeuvres import (
+                                      KINDS,
+                                      ManoeuvreLog,
+                                      ManoeuvreSpec,
+                                      default_manoeuvres,
+                                      run_all,
+                                      run_manoeuvre,
+)
 from forceinv.calibration.pipeline import calibrate, description, fingerprint, make_plant
 
-__all__ = ["CHANNELS", "DEFAULT_FITTED", "FIT_PARAMETERS", "STAGES", "CalibrationResult", "PredictionError",
-           "evaluate", "make_windows", "steady_state_guess", "KINDS", "ManoeuvreLog", "ManoeuvreSpec",
-           "default_manoeuvres", "run_all", "run_manoeuvre", "calibrate", "description", "fingerprint",
-           "make_plant"]
+__all__ = [
+    "CHANNELS",
+    "DEFAULT_FITTED",
+    "FIT_PARAMETERS",
+    "STAGES",
+    "CalibrationResult",
+    "PredictionError",
+    "evaluate",
+    "make_windows",
+    "steady_state_guess",
+    "KINDS",
+    "ManoeuvreLog",
+    "ManoeuvreSpec",
+    "default_manoeuvres",
+    "run_all",
+    "run_manoeuvre",
+    "calibrate",
+    "description",
+    "fingerprint",
+    "make_plant",
+]

@@ -53,12 +53,11 @@ import numpy as np
 from numba import njit, prange
 from scipy.optimize import least_squares
 
+from forceinv.calibration.manoeuvres import ManoeuvreLog
 from forceinv.params import GRAVITY, VehicleParams
 from forceinv.vehicle import enhanced
 from forceinv.vehicle.integrators import rk4_step
 from forceinv.vehicle.parameter_vector import ModelConfig
-
-from forceinv.calibration.manoeuvres import ManoeuvreLog
 
 CHANNELS = ("v_x", "v_y", "yaw_rate", "steer")
 CHANNEL_UNITS = {"v_x": "m/s", "v_y": "m/s", "yaw_rate": "rad/s", "steer": "rad"}
@@ -191,16 +190,24 @@ def simulate_windows(params: VehicleParams, windows: Windows, config: ModelConfi
     """The enhanced model's channels over every window, shape of ``windows.targets``."""
     p = enhanced.pack(params, config)
     with np.errstate(all="ignore"):
-        out = _simulate_windows(enhanced.derivatives_packed, windows.states, windows.commands,
-                                windows.starts, windows.n_steps, windows.every, _CHANNEL_STATE, p,
-                                windows.dt)
+        out = _simulate_windows(
+            enhanced.derivatives_packed,
+            windows.states,
+            windows.commands,
+            windows.starts,
+            windows.n_steps,
+            windows.every,
+            _CHANNEL_STATE,
+            p,
+            windows.dt,
+        )
     return out
 
 
 def channel_scales(windows: Windows) -> np.ndarray:
     """RMS change of each channel over a window (the 'predict no change' error)."""
     change = windows.targets - windows.origins[:, None, :]
-    rms = np.sqrt(np.mean(change ** 2, axis=(0, 1)))
+    rms = np.sqrt(np.mean(change**2, axis=(0, 1)))
     return np.maximum(rms, 1e-6)
 
 
@@ -222,12 +229,15 @@ class PredictionError:
 
     def describe(self) -> str:
         parts = [f"normalised {self.normalized:.4f}"]
-        parts += [f"{name} {value:.4g} {CHANNEL_UNITS[name]}" for name, value in self.channels.items()]
+        parts += [
+            f"{name} {value:.4g} {CHANNEL_UNITS[name]}" for name, value in self.channels.items()
+        ]
         return ", ".join(parts)
 
 
-def prediction_error(params: VehicleParams, windows: Windows, scales: np.ndarray,
-                     config: ModelConfig | None = None) -> PredictionError:
+def prediction_error(
+    params: VehicleParams, windows: Windows, scales: np.ndarray, config: ModelConfig | None = None
+) -> PredictionError:
     predicted = simulate_windows(params, windows, config)
     return _error_summary(predicted, windows, scales)
 
@@ -240,18 +250,28 @@ def _error_summary(predicted, windows, scales) -> PredictionError:
     if np.any(bad):
         worst = np.max(np.abs(error[~bad]), axis=(0, 1)) if np.any(~bad) else scales * 10
         error[bad] = np.maximum(worst, scales * 10)
-    channels = {name: float(np.sqrt(np.mean(error[:, :, c] ** 2))) for c, name in enumerate(CHANNELS)}
+    channels = {
+        name: float(np.sqrt(np.mean(error[:, :, c] ** 2))) for c, name in enumerate(CHANNELS)
+    }
     normalized_error = error / scales
     kinds = np.array(windows.kinds)
-    by_kind = {kind: float(np.sqrt(np.mean(normalized_error[kinds == kind] ** 2)))
-               for kind in dict.fromkeys(windows.kinds)}
-    return PredictionError(channels=channels, normalized=float(np.sqrt(np.mean(normalized_error ** 2))),
-                           by_kind=by_kind, windows=windows.count, diverged=int(np.sum(bad)))
+    by_kind = {
+        kind: float(np.sqrt(np.mean(normalized_error[kinds == kind] ** 2)))
+        for kind in dict.fromkeys(windows.kinds)
+    }
+    return PredictionError(
+        channels=channels,
+        normalized=float(np.sqrt(np.mean(normalized_error**2))),
+        by_kind=by_kind,
+        windows=windows.count,
+        diverged=int(np.sum(bad)),
+    )
 
 
 # ------------------------------------------------------------- initial guess
-def steady_state_guess(logs: list[ManoeuvreLog], params: VehicleParams,
-                       max_accel_share: float = 0.6) -> dict:
+def steady_state_guess(
+    logs: list[ManoeuvreLog], params: VehicleParams, max_accel_share: float = 0.6
+) -> dict:
     """Axle cornering stiffnesses from the steady circles (linear single-track statics).
 
     At steady state F_yr = m a_y a / L and F_yf cos(delta) = m a_y b / L with
@@ -268,7 +288,13 @@ def steady_state_guess(logs: list[ManoeuvreLog], params: VehicleParams,
             continue
         if abs(s["lateral_accel"]) > max_accel_share * p.mu * GRAVITY or s["speed"] <= 0:
             continue
-        v_x, v_y, r, steer, a_y = s["speed"], s["v_y"], s["yaw_rate"], s["steer"], s["lateral_accel"]
+        v_x, v_y, r, steer, a_y = (
+            s["speed"],
+            s["v_y"],
+            s["yaw_rate"],
+            s["steer"],
+            s["lateral_accel"],
+        )
         alpha_f = steer - math.atan2(v_y + p.cg_to_front * r, v_x)
         alpha_r = -math.atan2(v_y - p.cg_to_rear * r, v_x)
         force_f = p.mass * a_y * p.cg_to_rear / p.wheelbase / math.cos(steer)
@@ -334,8 +360,10 @@ class CalibrationResult:
         return math.nan if self.heldout_after is None else self.heldout_after.normalized
 
     def parameter_rows(self) -> list[tuple[str, float, float, str]]:
-        return [(name, self.before[name], self.after[name], FIT_PARAMETERS[name].unit)
-                for name in self.fitted]
+        return [
+            (name, self.before[name], self.after[name], FIT_PARAMETERS[name].unit)
+            for name in self.fitted
+        ]
 
     def table(self) -> str:
         """A plain-text before/after table of the parameters and the errors."""
@@ -344,21 +372,31 @@ class CalibrationResult:
             ratio = f"{after / before:9.3f}" if before else f"{'-':>9}"
             lines.append(f"{name:<28}{before:>14.6g}{after:>14.6g}{ratio}  {unit}")
         lines.append("")
-        lines.append(f"{'prediction error (' + format(self.eval_horizon, '.2f') + ' s windows)':<42}"
-                     f"{'preset':>12}{'calibrated':>12}")
+        lines.append(
+            f"{'prediction error (' + format(self.eval_horizon, '.2f') + ' s windows)':<42}"
+            f"{'preset':>12}{'calibrated':>12}"
+        )
         rows = [("training", self.train_before, self.train_after)]
         if self.heldout_after is not None:
             rows.append(("held-out", self.heldout_before, self.heldout_after))
         for label, before, after in rows:
-            lines.append(f"{label + ' normalised RMSE':<42}{before.normalized:>12.4f}{after.normalized:>12.4f}")
+            lines.append(
+                f"{label + ' normalised RMSE':<42}{before.normalized:>12.4f}{after.normalized:>12.4f}"
+            )
             for name in CHANNELS:
-                lines.append(f"{'  ' + label + ' ' + name + ' [' + CHANNEL_UNITS[name] + ']':<42}"
-                             f"{before.channels[name]:>12.4g}{after.channels[name]:>12.4g}")
+                lines.append(
+                    f"{'  ' + label + ' ' + name + ' [' + CHANNEL_UNITS[name] + ']':<42}"
+                    f"{before.channels[name]:>12.4g}{after.channels[name]:>12.4g}"
+                )
             for kind in after.by_kind:
-                lines.append(f"{'  ' + label + ' ' + kind + ' (normalised)':<42}"
-                             f"{before.by_kind[kind]:>12.4f}{after.by_kind[kind]:>12.4f}")
+                lines.append(
+                    f"{'  ' + label + ' ' + kind + ' (normalised)':<42}"
+                    f"{before.by_kind[kind]:>12.4f}{after.by_kind[kind]:>12.4f}"
+                )
             if before.diverged or after.diverged:
-                lines.append(f"{'  ' + label + ' diverged windows':<42}{before.diverged:>12d}{after.diverged:>12d}")
+                lines.append(
+                    f"{'  ' + label + ' diverged windows':<42}{before.diverged:>12d}{after.diverged:>12d}"
+                )
         return "\n".join(lines)
 
 
@@ -380,8 +418,13 @@ class Stage:
 STAGES = (
     Stage("steering", ("steer_lag",), None, ("steer",)),
     Stage("resistance", ("drag_coefficient", "rolling_resistance"), ("coast_down",), ("v_x",)),
-    Stage("lateral", ("cornering_stiffness_front", "cornering_stiffness_rear", "mu"),
-          ("circle", "steer_step", "sine_steer", "ramp_steer"), ("v_y", "yaw_rate"), steady=True),
+    Stage(
+        "lateral",
+        ("cornering_stiffness_front", "cornering_stiffness_rear", "mu"),
+        ("circle", "steer_step", "sine_steer", "ramp_steer"),
+        ("v_y", "yaw_rate"),
+        steady=True,
+    ),
 )
 """The staged identification (default): actuator first, then the coast-down
 resistances, then the tire parameters with the first two held."""
@@ -399,8 +442,15 @@ def _from_x(spec: FitParameter, x: float, reference: float) -> float:
     return x * (reference if reference > 0 else spec.typical)
 
 
-def _solve(params: VehicleParams, start: dict, names: tuple, references: dict, groups,
-           config: ModelConfig, max_evaluations: int):
+def _solve(
+    params: VehicleParams,
+    start: dict,
+    names: tuple,
+    references: dict,
+    groups,
+    config: ModelConfig,
+    max_evaluations: int,
+):
     """Bounded least squares of ``names`` (others held at ``params``).
 
     ``groups`` is a list of (windows, channel weights); each group's mean
@@ -418,12 +468,14 @@ def _solve(params: VehicleParams, start: dict, names: tuple, references: dict, g
         x0.append(min(max(_to_x(spec, value, reference), x_lo), x_hi))
     if np.allclose(lower, upper):
         raise ValueError("fit bounds are empty")
-    weighted = [(windows, channel_weight / math.sqrt(max(1, windows.targets.size)))
-                for windows, channel_weight in groups]
+    weighted = [
+        (windows, channel_weight / math.sqrt(max(1, windows.targets.size)))
+        for windows, channel_weight in groups
+    ]
 
     def params_at(x, snap: bool = False) -> VehicleParams:
         changes = {}
-        for spec, xi, lo, hi in zip(specs, x, lower, upper):
+        for spec, xi, lo, hi in zip(specs, x, lower, upper, strict=True):
             if snap:  # the optimiser stays strictly inside the bounds: put a value at its bound
                 width = 1e-9 * max(1.0, hi - lo)
                 xi = lo if xi - lo < width else hi if hi - xi < width else xi
@@ -438,8 +490,14 @@ def _solve(params: VehicleParams, start: dict, names: tuple, references: dict, g
             parts.append(np.where(np.isfinite(error), error, 1e3).ravel())
         return np.concatenate(parts)
 
-    solution = least_squares(residuals, np.array(x0), bounds=(np.array(lower), np.array(upper)),
-                             method="trf", diff_step=1e-5, max_nfev=max_evaluations)
+    solution = least_squares(
+        residuals,
+        np.array(x0),
+        bounds=(np.array(lower), np.array(upper)),
+        method="trf",
+        diff_step=1e-5,
+        max_nfev=max_evaluations,
+    )
     return params_at(solution.x, snap=True), solution
 
 
@@ -456,8 +514,9 @@ single-track model cannot reproduce together with the yaw response."""
 """Steady-state windows: the last this many seconds of every complete circle [s]."""
 
 
-def steady_windows(logs: list[ManoeuvreLog], horizon: float = STEADY_HORIZON,
-                   every: int = DEFAULT_EVERY) -> Windows | None:
+def steady_windows(
+    logs: list[ManoeuvreLog], horizon: float = STEADY_HORIZON, every: int = DEFAULT_EVERY
+) -> Windows | None:
     """One long window over the end of each complete (not truncated) circle.
 
     Started from the logged state ``horizon`` before the end, the model
@@ -466,8 +525,11 @@ def steady_windows(logs: list[ManoeuvreLog], horizon: float = STEADY_HORIZON,
     which short windows alone weigh too little.  None when no circle is long
     enough.
     """
-    circles = [log for log in logs if log.spec.kind == "circle" and not log.truncated
-               and log.duration >= horizon + 0.5]
+    circles = [
+        log
+        for log in logs
+        if log.spec.kind == "circle" and not log.truncated and log.duration >= horizon + 0.5
+    ]
     if not circles:
         return None
     dt = circles[0].dt
@@ -484,16 +546,34 @@ def steady_windows(logs: list[ManoeuvreLog], horizon: float = STEADY_HORIZON,
     states, commands = np.vstack(states), np.vstack(commands)
     starts = np.array(starts, dtype=np.int64)
     samples = starts[:, None] + every * np.arange(1, n_steps // every + 1)[None, :]
-    return Windows(states, commands, starts, states[samples][:, :, _CHANNEL_STATE],
-                   states[starts][:, _CHANNEL_STATE], tuple(kinds), n_steps, every, dt)
+    return Windows(
+        states,
+        commands,
+        starts,
+        states[samples][:, :, _CHANNEL_STATE],
+        states[starts][:, _CHANNEL_STATE],
+        tuple(kinds),
+        n_steps,
+        every,
+        dt,
+    )
 
 
-def fit(train_logs: list[ManoeuvreLog], params: VehicleParams,
-        heldout_logs: list[ManoeuvreLog] | None = None, *, fitted=DEFAULT_FITTED,
-        initial: VehicleParams | dict | None = None, config: ModelConfig | None = None,
-        staged: bool = True, horizon: float = DEFAULT_HORIZON, stride: float | None = DEFAULT_STRIDE,
-        every: int = DEFAULT_EVERY, eval_horizon: float = EVAL_HORIZON,
-        max_evaluations: int = 200) -> CalibrationResult:
+def fit(
+    train_logs: list[ManoeuvreLog],
+    params: VehicleParams,
+    heldout_logs: list[ManoeuvreLog] | None = None,
+    *,
+    fitted=DEFAULT_FITTED,
+    initial: VehicleParams | dict | None = None,
+    config: ModelConfig | None = None,
+    staged: bool = True,
+    horizon: float = DEFAULT_HORIZON,
+    stride: float | None = DEFAULT_STRIDE,
+    every: int = DEFAULT_EVERY,
+    eval_horizon: float = EVAL_HORIZON,
+    max_evaluations: int = 200,
+) -> CalibrationResult:
     """Least-squares fit of ``fitted`` parameters of the enhanced model to ``train_logs``.
 
     ``params`` is the preset: the parameters not fitted keep its values and
@@ -512,11 +592,15 @@ def fit(train_logs: list[ManoeuvreLog], params: VehicleParams,
     fitted = tuple(dict.fromkeys(fitted))
     unknown = [name for name in fitted if name not in FIT_PARAMETERS]
     if unknown or not fitted:
-        raise ValueError(f"unknown fitted parameter(s) {unknown}; choose from {', '.join(FIT_PARAMETERS)}")
+        raise ValueError(
+            f"unknown fitted parameter(s) {unknown}; choose from {', '.join(FIT_PARAMETERS)}"
+        )
     config = config or enhanced.DEFAULT_CONFIG
     if not config.steering_lag:
-        raise ValueError("calibration compares the road-wheel steer, so the model config needs "
-                         "its steering_lag layer on")
+        raise ValueError(
+            "calibration compares the road-wheel steer, so the model config needs "
+            "its steering_lag layer on"
+        )
     train = make_windows(train_logs, horizon, stride, every)
     scales = channel_scales(train)
     train_eval = make_windows(train_logs, eval_horizon, None, every)
@@ -530,7 +614,9 @@ def fit(train_logs: list[ManoeuvreLog], params: VehicleParams,
             references[spec.name] = spec.typical
     start = {spec.name: spec.value(params) for spec in specs}
     if initial is None:
-        start.update({k: v for k, v in steady_state_guess(train_logs, params).items() if k in start})
+        start.update(
+            {k: v for k, v in steady_state_guess(train_logs, params).items() if k in start}
+        )
     elif isinstance(initial, VehicleParams):
         start = {spec.name: spec.value(initial) for spec in specs}
     else:
@@ -558,40 +644,62 @@ def fit(train_logs: list[ManoeuvreLog], params: VehicleParams,
         except ValueError:
             windows = None
         if windows is None:
-            notes.append(f"stage {stage.name}: no {'/'.join(stage.kinds or ())} manoeuvres long enough; "
-                         f"{', '.join(names)} left at the start value")
+            notes.append(
+                f"stage {stage.name}: no {'/'.join(stage.kinds or ())} manoeuvres long enough; "
+                f"{', '.join(names)} left at the start value"
+            )
             continue
         mask = np.array([1.0 if c in stage.channels else 0.0 for c in CHANNELS]) / scales
         groups = [(windows, mask)]
         steady = steady_windows(logs, every=every) if stage.steady else None
         if steady is not None:
-            steady_mask = np.array([1.0 if c in STEADY_CHANNELS else 0.0 for c in CHANNELS]) / scales
+            steady_mask = (
+                np.array([1.0 if c in STEADY_CHANNELS else 0.0 for c in CHANNELS]) / scales
+            )
             groups.append((steady, steady_mask))
         stage_start = {spec.name: spec.value(current) for spec in specs}
-        current, solution = _solve(current, stage_start, names, references, groups, config,
-                                   max_evaluations)
+        current, solution = _solve(
+            current, stage_start, names, references, groups, config, max_evaluations
+        )
         evaluations += int(solution.nfev)
         success = success and bool(solution.success)
         messages.append(f"{stage.name}: {solution.message}")
 
     return CalibrationResult(
-        preset=params, params=current, fitted=fitted,
+        preset=params,
+        params=current,
+        fitted=fitted,
         before={spec.name: spec.value(params) for spec in specs},
         after={spec.name: spec.value(current) for spec in specs},
         initial=dict(start),
         train_before=prediction_error(params, train_eval, eval_scales, config),
         train_after=prediction_error(current, train_eval, eval_scales, config),
-        heldout_before=prediction_error(params, heldout_eval, eval_scales, config) if heldout_eval else None,
-        heldout_after=prediction_error(current, heldout_eval, eval_scales, config) if heldout_eval else None,
-        scales=dict(zip(CHANNELS, map(float, eval_scales))), success=success,
-        message="; ".join(messages), evaluations=evaluations, config=config,
+        heldout_before=prediction_error(params, heldout_eval, eval_scales, config)
+        if heldout_eval
+        else None,
+        heldout_after=prediction_error(current, heldout_eval, eval_scales, config)
+        if heldout_eval
+        else None,
+        scales=dict(zip(CHANNELS, map(float, eval_scales), strict=True)),
+        success=success,
+        message="; ".join(messages),
+        evaluations=evaluations,
+        config=config,
         eval_horizon=train_eval.n_steps * train_eval.dt,
-        fit_horizon=train.n_steps * train.dt, notes=notes)
+        fit_horizon=train.n_steps * train.dt,
+        notes=notes,
+    )
 
 
-def evaluate(params: VehicleParams, logs: list[ManoeuvreLog], scales: dict,
-             config: ModelConfig | None = None, horizon: float = EVAL_HORIZON,
-             stride: float | None = None, every: int = DEFAULT_EVERY) -> PredictionError:
+def evaluate(
+    params: VehicleParams,
+    logs: list[ManoeuvreLog],
+    scales: dict,
+    config: ModelConfig | None = None,
+    horizon: float = EVAL_HORIZON,
+    stride: float | None = None,
+    every: int = DEFAULT_EVERY,
+) -> PredictionError:
     """Prediction error of ``params`` on ``logs`` with given channel ``scales``.
 
     With a result's ``scales`` and the default horizon the numbers compare with
@@ -601,6 +709,22 @@ def evaluate(params: VehicleParams, logs: list[ManoeuvreLog], scales: dict,
     return prediction_error(params, windows, np.array([scales[name] for name in CHANNELS]), config)
 
 
-__all__ = ["CHANNELS", "FIT_PARAMETERS", "DEFAULT_FITTED", "STAGES", "Stage", "FitParameter", "Windows",
-           "make_windows", "steady_windows", "simulate_windows", "channel_scales", "PredictionError", "prediction_error",
-           "steady_state_guess", "CalibrationResult", "fit", "evaluate"]
+__all__ = [
+    "CHANNELS",
+    "FIT_PARAMETERS",
+    "DEFAULT_FITTED",
+    "STAGES",
+    "Stage",
+    "FitParameter",
+    "Windows",
+    "make_windows",
+    "steady_windows",
+    "simulate_windows",
+    "channel_scales",
+    "PredictionError",
+    "prediction_error",
+    "steady_state_guess",
+    "CalibrationResult",
+    "fit",
+    "evaluate",
+]

@@ -80,13 +80,17 @@ class ManoeuvreSpec:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(f"unknown manoeuvre kind {self.kind!r}; choose one of {', '.join(KINDS)}")
+            raise ValueError(
+                f"unknown manoeuvre kind {self.kind!r}; choose one of {', '.join(KINDS)}"
+            )
         if not (math.isfinite(self.speed) and self.speed > 0):
             raise ValueError(f"invalid manoeuvre speed={self.speed!r}: must be > 0 m/s")
         if not math.isfinite(self.steer):
             raise ValueError(f"invalid manoeuvre steer={self.steer!r}: must be finite")
         if not (math.isfinite(self.duration) and self.duration > LEAD_TIME):
-            raise ValueError(f"invalid manoeuvre duration={self.duration!r}: must be > {LEAD_TIME} s")
+            raise ValueError(
+                f"invalid manoeuvre duration={self.duration!r}: must be > {LEAD_TIME} s"
+            )
         if self.kind == "sine_steer" and not (math.isfinite(self.frequency) and self.frequency > 0):
             raise ValueError(f"invalid sine_steer frequency={self.frequency!r}: must be > 0 Hz")
 
@@ -166,8 +170,10 @@ class SpeedHold:
 
 def _clip(params: VehicleParams, steer: float, force: float) -> tuple[float, float]:
     p = params
-    return (min(max(steer, -p.steer_max), p.steer_max),
-            min(max(force, p.mass * p.accel_min), p.mass * p.accel_max))
+    return (
+        min(max(steer, -p.steer_max), p.steer_max),
+        min(max(force, p.mass * p.accel_min), p.mass * p.accel_max),
+    )
 
 
 def _row(observation: Observation) -> list[float]:
@@ -184,8 +190,13 @@ def roll_axis_height(plant, params: VehicleParams) -> float:
     return 0.0
 
 
-def run_manoeuvre(plant, params: VehicleParams, spec: ManoeuvreSpec, dt: float | None = None,
-                  roll_height: float | None = None) -> ManoeuvreLog:
+def run_manoeuvre(
+    plant,
+    params: VehicleParams,
+    spec: ManoeuvreSpec,
+    dt: float | None = None,
+    roll_height: float | None = None,
+) -> ManoeuvreLog:
     """Run ``spec`` on ``plant`` (reset here) with ``params`` for the speed loop and limits.
 
     ``roll_height`` overrides :func:`roll_axis_height` (the v_y convention).
@@ -222,9 +233,15 @@ def run_manoeuvre(plant, params: VehicleParams, spec: ManoeuvreSpec, dt: float |
     if len(roll) > 1:
         states[:, STATE_FIELDS.index("roll_rate")] = np.gradient(roll, time)
     states[:, STATE_FIELDS.index("v_y")] += height * states[:, STATE_FIELDS.index("roll_rate")]
-    log = ManoeuvreLog(spec=spec, dt=dt, time=time, states=states,
-                       commands=np.array(commands, float).reshape(-1, 2), truncated=truncated,
-                       roll_axis_height=height)
+    log = ManoeuvreLog(
+        spec=spec,
+        dt=dt,
+        time=time,
+        states=states,
+        commands=np.array(commands, float).reshape(-1, 2),
+        truncated=truncated,
+        roll_axis_height=height,
+    )
     log.summary = summarize(log)
     return log
 
@@ -238,15 +255,20 @@ def summarize(log: ManoeuvreLog) -> dict:
         v_x = log.column("v_x")[tail]
         yaw_rate = log.column("yaw_rate")[tail]
         summary.update(
-            speed=float(np.mean(v_x)), yaw_rate=float(np.mean(yaw_rate)),
+            speed=float(np.mean(v_x)),
+            yaw_rate=float(np.mean(yaw_rate)),
             v_y=float(np.mean(log.column("v_y")[tail])),
             lateral_accel=float(np.mean(v_x * yaw_rate)),
             steer=float(np.mean(log.column("steer")[tail])),
-            drive_force=float(np.mean(log.commands[tail[1:], 0])))
+            drive_force=float(np.mean(log.commands[tail[1:], 0])),
+        )
     if spec.kind == "coast_down":
         v_x = log.column("v_x")
-        summary.update(start_speed=float(v_x[0]), end_speed=float(v_x[-1]),
-                       mean_decel=float((v_x[0] - v_x[-1]) / max(log.duration, 1e-9)))
+        summary.update(
+            start_speed=float(v_x[0]),
+            end_speed=float(v_x[-1]),
+            mean_decel=float((v_x[0] - v_x[-1]) / max(log.duration, 1e-9)),
+        )
     return summary
 
 
@@ -262,18 +284,29 @@ def characteristic_speed(params: VehicleParams) -> float:
 
 def kinematic_steer(params: VehicleParams, speed: float, lateral_accel: float) -> float:
     """atan(a_y L / v^2), limited to 95 % of steer_max [rad]."""
-    steer = math.atan(lateral_accel * params.wheelbase / speed ** 2)
+    steer = math.atan(lateral_accel * params.wheelbase / speed**2)
     limit = 0.95 * params.steer_max
     return min(max(steer, -limit), limit)
 
 
 # (speed / sqrt(g L), lateral accel / (mu g), sign) per manoeuvre; durations in seconds.
 _TRAINING = {
-    "circle": [(1.6, 0.25, 1), (1.6, 0.55, -1), (1.6, 0.8, 1),
-               (2.4, 0.25, -1), (2.4, 0.55, 1), (2.4, 0.8, -1),
-               (3.2, 0.25, 1), (3.2, 0.55, -1), (3.2, 0.8, 1),
-               (4.0, 0.25, -1), (4.0, 0.55, 1), (4.0, 0.8, -1),
-               (1.6, 1.0, -1), (2.4, 1.0, 1)],
+    "circle": [
+        (1.6, 0.25, 1),
+        (1.6, 0.55, -1),
+        (1.6, 0.8, 1),
+        (2.4, 0.25, -1),
+        (2.4, 0.55, 1),
+        (2.4, 0.8, -1),
+        (3.2, 0.25, 1),
+        (3.2, 0.55, -1),
+        (3.2, 0.8, 1),
+        (4.0, 0.25, -1),
+        (4.0, 0.55, 1),
+        (4.0, 0.8, -1),
+        (1.6, 1.0, -1),
+        (2.4, 1.0, 1),
+    ],
     "steer_step": [(2.0, 0.4, 1), (3.0, 0.3, -1), (4.0, 0.5, 1), (2.6, 0.7, -1)],
     "coast_down": [(2.0,), (3.0,), (4.0,), (5.0,)],
     "sine_steer": [(3.0, 0.4, 1, 0.7)],
@@ -300,12 +333,25 @@ _REDUCED_HELD_OUT = {
     "sine_steer": [(2.8, 0.4, 1, 0.8)],
     "ramp_steer": [],
 }
-DURATIONS = {"circle": 4.0, "steer_step": 2.0, "coast_down": 6.0, "sine_steer": 4.0, "ramp_steer": 5.0}
-REDUCED_DURATIONS = {"circle": 3.0, "steer_step": 1.5, "coast_down": 4.0, "sine_steer": 2.5,
-                     "ramp_steer": 4.0}
+DURATIONS = {
+    "circle": 4.0,
+    "steer_step": 2.0,
+    "coast_down": 6.0,
+    "sine_steer": 4.0,
+    "ramp_steer": 5.0,
+}
+REDUCED_DURATIONS = {
+    "circle": 3.0,
+    "steer_step": 1.5,
+    "coast_down": 4.0,
+    "sine_steer": 2.5,
+    "ramp_steer": 4.0,
+}
 
 
-def default_manoeuvres(params: VehicleParams, split: str = "train", reduced: bool = False) -> list[ManoeuvreSpec]:
+def default_manoeuvres(
+    params: VehicleParams, split: str = "train", reduced: bool = False
+) -> list[ManoeuvreSpec]:
     """The default training (``split="train"``) or held-out (``"heldout"``) set.
 
     The held-out set uses other speeds, steers and frequencies than the
@@ -313,8 +359,12 @@ def default_manoeuvres(params: VehicleParams, split: str = "train", reduced: boo
     """
     if split not in ("train", "heldout"):
         raise ValueError(f"unknown split {split!r}; choose train or heldout")
-    table = {("train", False): _TRAINING, ("heldout", False): _HELD_OUT,
-             ("train", True): _REDUCED_TRAINING, ("heldout", True): _REDUCED_HELD_OUT}[(split, reduced)]
+    table = {
+        ("train", False): _TRAINING,
+        ("heldout", False): _HELD_OUT,
+        ("train", True): _REDUCED_TRAINING,
+        ("heldout", True): _REDUCED_HELD_OUT,
+    }[(split, reduced)]
     durations = REDUCED_DURATIONS if reduced else DURATIONS
     v_c = characteristic_speed(params)
     grip = params.mu * GRAVITY
@@ -331,6 +381,17 @@ def default_manoeuvres(params: VehicleParams, split: str = "train", reduced: boo
     return specs
 
 
-__all__ = ["KINDS", "STATE_FIELDS", "ManoeuvreSpec", "ManoeuvreLog", "SpeedHold", "roll_axis_height",
-           "run_manoeuvre",
-           "run_all", "summarize", "characteristic_speed", "kinematic_steer", "default_manoeuvres"]
+__all__ = [
+    "KINDS",
+    "STATE_FIELDS",
+    "ManoeuvreSpec",
+    "ManoeuvreLog",
+    "SpeedHold",
+    "roll_axis_height",
+    "run_manoeuvre",
+    "run_all",
+    "summarize",
+    "characteristic_speed",
+    "kinematic_steer",
+    "default_manoeuvres",
+]

@@ -59,7 +59,9 @@ def demanded_speed(path: Path, speed=None) -> np.ndarray:
     if values.ndim == 0:
         values = np.full(len(path), float(values))
     if values.shape != (len(path),):
-        raise ValueError(f"speed must be a scalar or one value per path sample ({len(path)}), got shape {values.shape}")
+        raise ValueError(
+            f"speed must be a scalar or one value per path sample ({len(path)}), got shape {values.shape}"
+        )
     if not np.all(np.isfinite(values)) or np.any(values < 0.0):
         raise ValueError("speed must be finite and non-negative")
     return values
@@ -196,10 +198,15 @@ class FrictionReport:
         return not bool(np.any(self.infeasible))
 
     def infeasibility_reason(self) -> str:
-        """"friction", "steering", "friction+steering" or "" (feasible): for benchmark tables."""
-        reasons = [name for name, fraction in (("friction", self.friction_infeasible_fraction),
-                                               ("steering", self.steering_infeasible_fraction))
-                   if fraction > 0.0]
+        """ "friction", "steering", "friction+steering" or "" (feasible): for benchmark tables."""
+        reasons = [
+            name
+            for name, fraction in (
+                ("friction", self.friction_infeasible_fraction),
+                ("steering", self.steering_infeasible_fraction),
+            )
+            if fraction > 0.0
+        ]
         return "+".join(reasons)
 
     def summary(self) -> dict:
@@ -241,27 +248,36 @@ class FrictionReport:
         if self.max_longitudinal_g > 1e-9:
             parts[0] += f", longitudinal demand up to {self.max_longitudinal_g:.2f} g"
         if np.any(self.exceeds_friction):
-            parts.append(f"{self.friction_infeasible_fraction:.0%} of the path exceeds the friction budget")
+            parts.append(
+                f"{self.friction_infeasible_fraction:.0%} of the path exceeds the friction budget"
+            )
         elif np.any(self.exceeds_margin):
-            parts.append(f"within the friction budget but {self.margin_exceeded_fraction:.0%} of the path "
-                         f"exceeds the {self.margin:.0%} planning margin")
+            parts.append(
+                f"within the friction budget but {self.margin_exceeded_fraction:.0%} of the path "
+                f"exceeds the {self.margin:.0%} planning margin"
+            )
         else:
             parts.append("within the friction budget")
         if np.any(self.exceeds_steering):
             parts.append(
                 f"its {self.min_radius:.1f} m tightest radius is below the {self.min_turn_radius:.1f} m kinematic "
                 f"minimum (steer limit {math.degrees(self.steer_max):.1f} deg) on "
-                f"{self.steering_infeasible_fraction:.0%} of the path")
+                f"{self.steering_infeasible_fraction:.0%} of the path"
+            )
         if np.any(self.exceeds_drive):
-            parts.append(f"its speed changes need more than the drive/brake limits "
-                         f"[{self.accel_min:.1f}, {self.accel_max:.1f}] m/s^2")
+            parts.append(
+                f"its speed changes need more than the drive/brake limits "
+                f"[{self.accel_min:.1f}, {self.accel_max:.1f}] m/s^2"
+            )
         return "; ".join(parts) + "."
 
     def __str__(self) -> str:
         return self.describe()
 
 
-def friction_report(path: Path, params: VehicleParams, speed=None, margin: float = DEFAULT_MARGIN) -> FrictionReport:
+def friction_report(
+    path: Path, params: VehicleParams, speed=None, margin: float = DEFAULT_MARGIN
+) -> FrictionReport:
     """Screen the demand of following ``path`` at ``speed`` against the friction budget and the steering limit.
 
     ``speed``: None (use ``path.v_ref``), a constant [m/s] or one value per
@@ -291,8 +307,10 @@ def friction_report(path: Path, params: VehicleParams, speed=None, margin: float
         exceeds_friction=_read_only(utilisation > 1.0 + tolerance),
         exceeds_margin=_read_only(utilisation > margin + tolerance),
         exceeds_steering=_read_only(np.abs(curvature) > kappa_max * (1.0 + tolerance)),
-        exceeds_drive=_read_only((longitudinal > params.accel_max + tolerance)
-                                 | (longitudinal < params.accel_min - tolerance)),
+        exceeds_drive=_read_only(
+            (longitudinal > params.accel_max + tolerance)
+            | (longitudinal < params.accel_min - tolerance)
+        ),
         mu=float(params.mu),
         margin=margin,
         kappa_max=kappa_max,

@@ -93,7 +93,9 @@ class ReshapeReport:
 
     @property
     def min_radius_before(self) -> float:
-        return math.inf if self.max_abs_curvature_before == 0 else 1.0 / self.max_abs_curvature_before
+        return (
+            math.inf if self.max_abs_curvature_before == 0 else 1.0 / self.max_abs_curvature_before
+        )
 
     @property
     def min_radius_after(self) -> float:
@@ -118,11 +120,13 @@ class ReshapeReport:
         if not self.changed:
             return f"{name} not reshaped ({self.reason})."
         spans = ", ".join(f"{a:.1f}-{b:.1f} m" for a, b in self.stretches)
-        return (f"{name} reshaped on {len(self.stretches)} stretch(es) (s = {spans}): tightest radius "
-                f"{self.min_radius_before:.2f} m -> {self.min_radius_after:.2f} m "
-                f"(limit {1.0 / self.curvature_limit:.2f} m); max lateral deviation "
-                f"{self.max_lateral_deviation:.2f} m at s = {self.max_deviation_s:.1f} m; "
-                f"length {self.length_change:+.2f} m.")
+        return (
+            f"{name} reshaped on {len(self.stretches)} stretch(es) (s = {spans}): tightest radius "
+            f"{self.min_radius_before:.2f} m -> {self.min_radius_after:.2f} m "
+            f"(limit {1.0 / self.curvature_limit:.2f} m); max lateral deviation "
+            f"{self.max_lateral_deviation:.2f} m at s = {self.max_deviation_s:.1f} m; "
+            f"length {self.length_change:+.2f} m."
+        )
 
     def __str__(self) -> str:
         return self.describe()
@@ -164,8 +168,12 @@ class _Original:
 
     def at(self, s: float):
         """Position and heading at unwrapped arc length ``s`` (linear between samples)."""
-        return (float(np.interp(s, self.s, self.x)), float(np.interp(s, self.s, self.y)),
-                float(np.interp(s, self.s, self.heading)), float(np.interp(s, self.s, self.kappa)))
+        return (
+            float(np.interp(s, self.s, self.x)),
+            float(np.interp(s, self.s, self.y)),
+            float(np.interp(s, self.s, self.heading)),
+            float(np.interp(s, self.s, self.kappa)),
+        )
 
 
 @dataclass(frozen=True)
@@ -188,8 +196,9 @@ class _Window:
     ds: np.ndarray
 
 
-def _solve_window(original: _Original, first: int, last: int, limit: float, free_end: bool,
-                  slide: bool) -> _Window | None:
+def _solve_window(
+    original: _Original, first: int, last: int, limit: float, free_end: bool, slide: bool
+) -> _Window | None:
     """Curvature on samples ``first..last`` within ``+-limit`` whose curve rejoins the original; None on failure.
 
     ``slide=False``: the curve must end exactly at the original pose of sample
@@ -197,7 +206,7 @@ def _solve_window(original: _Original, first: int, last: int, limit: float, free
     anywhere along the original near there (heading and lateral offset only),
     which a corner needs when the limited curve is shorter or longer.
     """
-    kappa = np.clip(original.kappa[first:last + 1], -limit, limit)
+    kappa = np.clip(original.kappa[first : last + 1], -limit, limit)
     ds = original.ds[first:last]
     start = (original.x[first], original.y[first], original.heading[first])
     s_start, s_end = original.s[first], original.s[last]
@@ -214,7 +223,9 @@ def _solve_window(original: _Original, first: int, last: int, limit: float, free
         if slide:  # foot of the end point on the original, sliding along it from the previous join
             for _ in range(3):
                 px, py, join_heading, join_kappa = original.at(s_join)
-                s_join += (x[-1] - px) * math.cos(join_heading) + (y[-1] - py) * math.sin(join_heading)
+                s_join += (x[-1] - px) * math.cos(join_heading) + (y[-1] - py) * math.sin(
+                    join_heading
+                )
                 if not (s_start < s_join < s_max):
                     return None
         px, py, join_heading, join_kappa = original.at(s_join)
@@ -230,7 +241,9 @@ def _solve_window(original: _Original, first: int, last: int, limit: float, free
         else:
             residual = np.array([heading[-1] - join_heading, offset @ tangent, offset @ normal])
             jacobian = np.vstack((weights_ds, along, normal @ lever))
-        if abs(residual[0]) < _HEADING_TOLERANCE and np.all(np.abs(residual[1:]) < _POSITION_TOLERANCE):
+        if abs(residual[0]) < _HEADING_TOLERANCE and np.all(
+            np.abs(residual[1:]) < _POSITION_TOLERANCE
+        ):
             return _Window(first, last, s_start, s_join, x, y, heading, kappa, ds)
         headroom = np.clip(limit - np.abs(kappa), 0.0, None) / limit
         weighted = jacobian * (taper * headroom**2)
@@ -259,7 +272,7 @@ def _offending_runs(mask: np.ndarray, closed: bool) -> list[tuple[int, int]]:
         starts.insert(0, 0)
     if mask[-1]:
         ends.append(n - 1)
-    runs = list(zip(starts, ends))
+    runs = list(zip(starts, ends, strict=True))
     if closed and len(runs) > 1 and mask[0] and mask[-1]:
         first = runs.pop(0)
         last = runs.pop()
@@ -306,8 +319,14 @@ def _lap_tables(path: Path):
     turn = path.polyline.heading[-1] - path.polyline.heading[0]
     index = np.arange(2 * n + 1) % n
     lap = np.arange(2 * n + 1) // n
-    return (path.x[index], path.y[index], path.heading[index] + lap * turn, path.curvature[index],
-            ds[index], path.s[index] + lap * path.length)
+    return (
+        path.x[index],
+        path.y[index],
+        path.heading[index] + lap * turn,
+        path.curvature[index],
+        ds[index],
+        path.s[index] + lap * path.length,
+    )
 
 
 # ---------------------------------------------------------------------- projection
@@ -365,10 +384,13 @@ def project_near(path: Path, x, y, s_hint, reach_m: float = 20.0):
     s_hint = np.broadcast_to(np.asarray(s_hint, dtype=np.float64), x.shape)
     poly = path.polyline
     spacing = path.spacing
-    hints = np.clip(np.round(np.asarray(s_hint) / spacing).astype(np.int64), -10 * len(path), 10 * len(path))
+    hints = np.clip(
+        np.round(np.asarray(s_hint) / spacing).astype(np.int64), -10 * len(path), 10 * len(path)
+    )
     reach = int(min(len(path), max(3, math.ceil(reach_m / spacing))))
     segment, fraction, lateral = _project_local(
-        np.ascontiguousarray(poly.x), np.ascontiguousarray(poly.y), x, y, hints, reach, path.closed)
+        np.ascontiguousarray(poly.x), np.ascontiguousarray(poly.y), x, y, hints, reach, path.closed
+    )
     s = poly.s[segment] + fraction * (poly.s[segment + 1] - poly.s[segment])
     if path.closed:
         s = np.mod(s, path.length)
@@ -402,7 +424,8 @@ def reshape_path(
     kappa = np.asarray(path.curvature, dtype=np.float64)
     if float(np.max(np.abs(kappa))) <= limit:
         return path, ReshapeReport.unchanged(
-            path, f"curvature within {curvature_margin:.0%} of the steering limit", limit, kappa_max)
+            path, f"curvature within {curvature_margin:.0%} of the steering limit", limit, kappa_max
+        )
     if transition is None:
         transition = 0.5 / limit
     if not (math.isfinite(transition) and transition > 0.0):
@@ -424,14 +447,16 @@ def reshape_path(
         if whole or (not path.closed and spans == [(0, n - 1)]):
             raise ValueError(
                 f"cannot reshape {path.name or 'path'}: its turning does not fit under the curvature limit "
-                f"{limit:.4f} 1/m (radius {1 / limit:.2f} m) anywhere on the path")
+                f"{limit:.4f} 1/m (radius {1 / limit:.2f} m) anywhere on the path"
+            )
         pad *= 2
     if not path.closed and solved[-1].last == n - 1 and runs[-1][1] < n - 1 - first_pad:
         # Only a window running out to the end of the path fitted: the reshaped path would
         # leave the original for good instead of rejoining it after the tight stretch.
         raise ValueError(
             f"cannot reshape {path.name or 'path'}: under the curvature limit {limit:.4f} 1/m "
-            f"(radius {1 / limit:.2f} m) the reshaped stretch does not rejoin the path before it ends")
+            f"(radius {1 / limit:.2f} m) the reshaped stretch does not rejoin the path before it ends"
+        )
     return _assemble(path, original, solved, limit, kappa_max)
 
 
@@ -455,7 +480,7 @@ def _solve_all(original: _Original, spans, limit: float, closed: bool) -> list[_
         if windows[-1].s_join > original.s[-1]:
             return None
     gap = 1e-6 * original.ds.min()
-    for window, start in zip(windows, starts):
+    for window, start in zip(windows, starts, strict=True):
         if window.s_join > start + gap:  # runs into the next window (meeting it is fine)
             return None
         kept = _original_between(original, window.s_join, start)[3]
@@ -468,10 +493,18 @@ def _original_between(original: _Original, s_from: float, s_to: float):
     """Original samples strictly between two unwrapped arc lengths, as (x, y, heading, kappa, s)."""
     gap = 1e-6 * original.ds.min()
     keep = (original.s > s_from + gap) & (original.s < s_to - gap)
-    return original.x[keep], original.y[keep], original.heading[keep], original.kappa[keep], original.s[keep]
+    return (
+        original.x[keep],
+        original.y[keep],
+        original.heading[keep],
+        original.kappa[keep],
+        original.s[keep],
+    )
 
 
-def _assemble(path: Path, original: _Original, windows: list[_Window], limit: float, kappa_max: float):
+def _assemble(
+    path: Path, original: _Original, windows: list[_Window], limit: float, kappa_max: float
+):
     """Join original stretches and solved windows, resample evenly, and report the deviation."""
     pieces = []  # (sigma = new arc length, x, y, heading, kappa, tag = original arc length)
     if path.closed:
@@ -488,13 +521,27 @@ def _assemble(path: Path, original: _Original, windows: list[_Window], limit: fl
         scale = (window.s_join - window.s_start) / local[-1]
         next_start = windows[index + 1].s_start if index + 1 < len(windows) else lap_end
         # The last sample is dropped where the window meets the next one (or closes the lap).
-        keep = slice(None) if window.s_join < next_start - 1e-6 * original.ds.min() else slice(None, -1)
-        pieces.append((sigma0 + local[keep], window.x[keep], window.y[keep], window.heading[keep],
-                       window.kappa[keep], window.s_start + local[keep] * scale))
+        keep = (
+            slice(None)
+            if window.s_join < next_start - 1e-6 * original.ds.min()
+            else slice(None, -1)
+        )
+        pieces.append(
+            (
+                sigma0 + local[keep],
+                window.x[keep],
+                window.y[keep],
+                window.heading[keep],
+                window.kappa[keep],
+                window.s_start + local[keep] * scale,
+            )
+        )
         shift = sigma0 + local[-1] - window.s_join
         x, y, heading, kappa, tag = _original_between(original, window.s_join, next_start)
         pieces.append((tag + shift, x, y, heading, kappa, tag))
-    sigma, x, y, heading, kappa, tag = (np.concatenate(parts) for parts in zip(*pieces))
+    sigma, x, y, heading, kappa, tag = (
+        np.concatenate(parts) for parts in zip(*pieces, strict=True)
+    )
 
     spacing = path.spacing
     if path.closed:
@@ -503,8 +550,10 @@ def _assemble(path: Path, original: _Original, windows: list[_Window], limit: fl
         # Two laps, so the even resampling may start anywhere on the first.
         sigma2 = np.concatenate((sigma, sigma + new_length, [sigma[0] + 2 * new_length]))
         tags2 = np.concatenate((tag, tag + path.length, [tag[0] + 2 * path.length]))
-        tables = [np.concatenate((v, v + offset, [v[0] + 2 * offset]))
-                  for v, offset in ((x, 0.0), (y, 0.0), (heading, turn), (kappa, 0.0))]
+        tables = [
+            np.concatenate((v, v + offset, [v[0] + 2 * offset]))
+            for v, offset in ((x, 0.0), (y, 0.0), (heading, turn), (kappa, 0.0))
+        ]
         target = 0.0 if windows[0].s_start <= 0.0 else path.length  # the original start point
         sigma_start = float(np.interp(target, tags2, sigma2))
         count = max(4, round(new_length / spacing))
@@ -529,12 +578,21 @@ def _assemble(path: Path, original: _Original, windows: list[_Window], limit: fl
     for field, sign in (("width_left", -1.0), ("width_right", 1.0)):
         width = getattr(path, field)
         if width is not None:
-            widths[field] = np.clip(np.interp(foot_s, path.s, width, period=period) + sign * lateral, 0.0, None)
+            widths[field] = np.clip(
+                np.interp(foot_s, path.s, width, period=period) + sign * lateral, 0.0, None
+            )
     reshaped = Path.from_samples(
-        new_s, new_x, new_y, new_heading, new_kappa, closed=path.closed,
+        new_s,
+        new_x,
+        new_y,
+        new_heading,
+        new_kappa,
+        closed=path.closed,
         v_ref=np.interp(foot_s, path.s, path.v_ref, period=period),
         name=f"{path.name} (reshaped)" if path.name else "reshaped",
-        length=new_length if path.closed else None, **widths)
+        length=new_length if path.closed else None,
+        **widths,
+    )
     worst = int(np.argmax(np.abs(lateral)))
     report = ReshapeReport(
         path_name=path.name,

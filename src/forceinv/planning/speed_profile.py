@@ -55,7 +55,9 @@ def _longitudinal_limit(lateral, longitudinal_max, lateral_max, circle):
     if lateral > lateral_max:
         return -1.0
     if circle:
-        return min(longitudinal_max, math.sqrt(max(0.0, lateral_max * lateral_max - lateral * lateral)))
+        return min(
+            longitudinal_max, math.sqrt(max(0.0, lateral_max * lateral_max - lateral * lateral))
+        )
     ratio = lateral / lateral_max
     return longitudinal_max * math.sqrt(max(0.0, 1.0 - ratio * ratio))
 
@@ -68,7 +70,9 @@ def _steady_ok(u, kappa, drive_max, lateral_max, resist_const, resist_quad, circ
 
 
 @njit(cache=True)
-def _accelerate_ok(w, u, kappa_from, kappa_to, ds, drive_max, lateral_max, resist_const, resist_quad, circle):
+def _accelerate_ok(
+    w, u, kappa_from, kappa_to, ds, drive_max, lateral_max, resist_const, resist_quad, circle
+):
     """Segment from speed^2 ``w`` up to ``u`` (>= w): tire drive demand inside the envelope?"""
     lateral = max(w * kappa_from, u * kappa_to)
     limit = _longitudinal_limit(lateral, drive_max, lateral_max, circle)
@@ -85,8 +89,19 @@ def _brake_ok(w, u, kappa_from, kappa_to, ds, brake_max, lateral_max, circle):
 
 
 @njit(cache=True)
-def _speed_squared_profile(abs_kappa, ds, cap_sq, lateral_max, drive_max, brake_max,
-                           resist_const, resist_quad, circle, closed, start_sq):
+def _speed_squared_profile(
+    abs_kappa,
+    ds,
+    cap_sq,
+    lateral_max,
+    drive_max,
+    brake_max,
+    resist_const,
+    resist_quad,
+    circle,
+    closed,
+    start_sq,
+):
     """Forward-backward pass on speed^2; ``ds[i]`` joins sample i to i+1 (mod n when ``closed``)."""
     n = abs_kappa.size
     limit_sq = np.empty(n)
@@ -98,7 +113,9 @@ def _speed_squared_profile(abs_kappa, ds, cap_sq, lateral_max, drive_max, brake_
         lo = 0.0
         for _ in range(_BISECTION_STEPS):
             mid = 0.5 * (lo + hi)
-            if _steady_ok(mid, abs_kappa[i], drive_max, lateral_max, resist_const, resist_quad, circle):
+            if _steady_ok(
+                mid, abs_kappa[i], drive_max, lateral_max, resist_const, resist_quad, circle
+            ):
                 lo = mid
             else:
                 hi = mid
@@ -123,18 +140,48 @@ def _speed_squared_profile(abs_kappa, ds, cap_sq, lateral_max, drive_max, brake_
         top = limit_sq[b]
         if top <= w:
             forward[j + 1] = top
-        elif _accelerate_ok(w, top, abs_kappa[a], abs_kappa[b], seg, drive_max, lateral_max,
-                            resist_const, resist_quad, circle):
+        elif _accelerate_ok(
+            w,
+            top,
+            abs_kappa[a],
+            abs_kappa[b],
+            seg,
+            drive_max,
+            lateral_max,
+            resist_const,
+            resist_quad,
+            circle,
+        ):
             forward[j + 1] = top
-        elif not _accelerate_ok(w, w, abs_kappa[a], abs_kappa[b], seg, drive_max, lateral_max,
-                                resist_const, resist_quad, circle):
+        elif not _accelerate_ok(
+            w,
+            w,
+            abs_kappa[a],
+            abs_kappa[b],
+            seg,
+            drive_max,
+            lateral_max,
+            resist_const,
+            resist_quad,
+            circle,
+        ):
             forward[j + 1] = w  # cannot hold speed either: the backward pass brakes earlier
         else:
             lo, hi = w, top
             for _ in range(_BISECTION_STEPS):
                 mid = 0.5 * (lo + hi)
-                if _accelerate_ok(w, mid, abs_kappa[a], abs_kappa[b], seg, drive_max, lateral_max,
-                                  resist_const, resist_quad, circle):
+                if _accelerate_ok(
+                    w,
+                    mid,
+                    abs_kappa[a],
+                    abs_kappa[b],
+                    seg,
+                    drive_max,
+                    lateral_max,
+                    resist_const,
+                    resist_quad,
+                    circle,
+                ):
                     lo = mid
                 else:
                     hi = mid
@@ -155,7 +202,9 @@ def _speed_squared_profile(abs_kappa, ds, cap_sq, lateral_max, drive_max, brake_
             lo, hi = u, top
             for _ in range(_BISECTION_STEPS):
                 mid = 0.5 * (lo + hi)
-                if _brake_ok(mid, u, abs_kappa[a], abs_kappa[b], seg, brake_max, lateral_max, circle):
+                if _brake_ok(
+                    mid, u, abs_kappa[a], abs_kappa[b], seg, brake_max, lateral_max, circle
+                ):
                     lo = mid
                 else:
                     hi = mid
@@ -206,11 +255,22 @@ def achievable_speed_profile(
     resist_const = params.rolling_resistance * GRAVITY
     if start_speed is not None and not (math.isfinite(start_speed) and start_speed >= 0.0):
         raise ValueError(f"start_speed must be a finite speed >= 0, got {start_speed!r}")
-    arguments = (np.abs(np.asarray(path.curvature, dtype=np.float64)), segment_lengths(path), cap**2,
-                 grip, drive_max, brake_max, resist_const, resist_quad, envelope == "circle")
+    arguments = (
+        np.abs(np.asarray(path.curvature, dtype=np.float64)),
+        segment_lengths(path),
+        cap**2,
+        grip,
+        drive_max,
+        brake_max,
+        resist_const,
+        resist_quad,
+        envelope == "circle",
+    )
     speed_sq = _speed_squared_profile(*arguments, path.closed, float(cap[0]) ** 2)
     if start_speed is not None:
-        launch_sq = _speed_squared_profile(*arguments, False, min(float(start_speed), float(cap[0])) ** 2)
+        launch_sq = _speed_squared_profile(
+            *arguments, False, min(float(start_speed), float(cap[0])) ** 2
+        )
         speed_sq = np.minimum(speed_sq, launch_sq)
     return np.minimum(np.sqrt(speed_sq), cap)
 
@@ -242,7 +302,9 @@ def traverse_time(path: Path, speed, finish_speed: float | None = None) -> float
     return float(np.sum(ds / mean))
 
 
-def minimum_lap_time(path: Path, params: VehicleParams, v_cap=None, start_speed: float | None = None) -> float:
+def minimum_lap_time(
+    path: Path, params: VehicleParams, v_cap=None, start_speed: float | None = None
+) -> float:
     """Point-mass lower bound on the traverse time [s] (one lap when closed).
 
     The full friction budget (margin 1) with the tire friction circle and the
@@ -255,11 +317,14 @@ def minimum_lap_time(path: Path, params: VehicleParams, v_cap=None, start_speed:
     or at ``start_speed`` when given (a closed lap then ends at the periodic
     speed of its start point).
     """
-    profile = achievable_speed_profile(path, params, margin=1.0, v_max=v_cap, envelope="circle",
-                                       start_speed=start_speed)
+    profile = achievable_speed_profile(
+        path, params, margin=1.0, v_max=v_cap, envelope="circle", start_speed=start_speed
+    )
     finish = None
     if path.closed and start_speed is not None:
-        finish = float(achievable_speed_profile(path, params, margin=1.0, v_max=v_cap, envelope="circle")[0])
+        finish = float(
+            achievable_speed_profile(path, params, margin=1.0, v_max=v_cap, envelope="circle")[0]
+        )
     return traverse_time(path, profile, finish_speed=finish)
 
 

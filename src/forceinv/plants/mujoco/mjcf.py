@@ -153,10 +153,12 @@ def as_patches(patches) -> tuple[FrictionPatch, ...]:
             try:
                 name, x, y, size_x, size_y, mu = patch
             except (TypeError, ValueError):
-                raise OptionError(f"invalid patch {patch!r}: expected (name, x, y, size_x, size_y, mu)"
-                                 ) from None
-            patch = FrictionPatch(str(name), float(x), float(y), float(size_x), float(size_y),
-                                  float(mu))
+                raise OptionError(
+                    f"invalid patch {patch!r}: expected (name, x, y, size_x, size_y, mu)"
+                ) from None
+            patch = FrictionPatch(
+                str(name), float(x), float(y), float(size_x), float(size_y), float(mu)
+            )
         result.append(patch)
     names = [p.name for p in result]
     if len(set(names)) != len(names):
@@ -182,12 +184,12 @@ class CarGeometry:
     @property
     def wheel_spin_inertia(self) -> float:
         """Solid-disc approximation 0.5 m R^2 [kg m^2]."""
-        return 0.5 * self.wheel_mass * self.wheel_radius ** 2
+        return 0.5 * self.wheel_mass * self.wheel_radius**2
 
     @property
     def wheel_diametral_inertia(self) -> float:
         """Solid cylinder about a diameter, m (3 R^2 + w^2) / 12 [kg m^2]."""
-        return self.wheel_mass * (3 * self.wheel_radius ** 2 + self.wheel_width ** 2) / 12.0
+        return self.wheel_mass * (3 * self.wheel_radius**2 + self.wheel_width**2) / 12.0
 
     @property
     def steer_servo_delay(self) -> float:
@@ -195,10 +197,17 @@ class CarGeometry:
         return 2.0 / self.steer_servo_frequency
 
 
-def car_geometry(params: VehicleParams, *, wheel_radius: float | None = None,
-                 wheel_width: float | None = None, wheel_mass_fraction: float = 0.025,
-                 pitch_inertia: float | None = None, steer_servo_frequency: float = 150.0,
-                 contact_impedance: float = 0.95, contact_timeconst: float = 0.02) -> CarGeometry:
+def car_geometry(
+    params: VehicleParams,
+    *,
+    wheel_radius: float | None = None,
+    wheel_width: float | None = None,
+    wheel_mass_fraction: float = 0.025,
+    pitch_inertia: float | None = None,
+    steer_servo_frequency: float = 150.0,
+    contact_impedance: float = 0.95,
+    contact_timeconst: float = 0.02,
+) -> CarGeometry:
     """Default geometry for ``params`` (each choice is overridable).
 
     * wheel radius 0.6 cg_height (thesis sedan 0.30 m, F1TENTH 0.044 m), width 0.7 R;
@@ -214,27 +223,41 @@ def car_geometry(params: VehicleParams, *, wheel_radius: float | None = None,
     if not (radius > 0 and width > 0):
         raise OptionError(f"invalid wheel size radius={radius!r}, width={width!r}: must be > 0 m")
     if not 0.0 < wheel_mass_fraction < 0.2:
-        raise OptionError(f"invalid wheel_mass_fraction={wheel_mass_fraction!r}: must lie in (0, 0.2)")
+        raise OptionError(
+            f"invalid wheel_mass_fraction={wheel_mass_fraction!r}: must lie in (0, 0.2)"
+        )
     if not 0.0 < contact_impedance < 1.0:
         raise OptionError(f"invalid contact_impedance={contact_impedance!r}: must lie in (0, 1)")
     track = params.track_width
-    stiffness = params.roll_stiffness / track ** 2
+    stiffness = params.roll_stiffness / track**2
     if stiffness <= 0:
-        raise OptionError("the MuJoCo car needs roll_stiffness > 0 to carry the chassis on its springs")
+        raise OptionError(
+            "the MuJoCo car needs roll_stiffness > 0 to carry the chassis on its springs"
+        )
     return CarGeometry(
-        wheel_radius=radius, wheel_width=width, wheel_mass=wheel_mass_fraction * params.mass,
+        wheel_radius=radius,
+        wheel_width=width,
+        wheel_mass=wheel_mass_fraction * params.mass,
         pitch_inertia=params.yaw_inertia if pitch_inertia is None else pitch_inertia,
-        suspension_stiffness=stiffness, suspension_damping=params.roll_damping / track ** 2,
-        suspension_travel=0.4 * track, steer_servo_frequency=steer_servo_frequency,
-        contact_impedance=contact_impedance, contact_timeconst=contact_timeconst)
+        suspension_stiffness=stiffness,
+        suspension_damping=params.roll_damping / track**2,
+        suspension_travel=0.4 * track,
+        steer_servo_frequency=steer_servo_frequency,
+        contact_impedance=contact_impedance,
+        contact_timeconst=contact_timeconst,
+    )
 
 
 def corner_positions(params: VehicleParams, geometry: CarGeometry) -> dict[str, np.ndarray]:
     """Wheel centres relative to the CG in the chassis frame at ride height [m]."""
     a, b, half = params.cg_to_front, params.cg_to_rear, 0.5 * params.track_width
     z = geometry.wheel_radius - params.cg_height
-    return {"fl": np.array([a, half, z]), "fr": np.array([a, -half, z]),
-            "rl": np.array([-b, half, z]), "rr": np.array([-b, -half, z])}
+    return {
+        "fl": np.array([a, half, z]),
+        "fr": np.array([a, -half, z]),
+        "rl": np.array([-b, half, z]),
+        "rr": np.array([-b, -half, z]),
+    }
 
 
 def static_corner_loads(params: VehicleParams) -> dict[str, float]:
@@ -253,8 +276,13 @@ def chassis_inertial(params: VehicleParams, geometry: CarGeometry):
     positions = corner_positions(params, geometry)
     com = -wheel_mass * sum(positions.values()) / chassis_mass
     total = np.diag([params.roll_inertia, geometry.pitch_inertia, params.yaw_inertia])
-    wheel_own = np.diag([geometry.wheel_diametral_inertia, geometry.wheel_spin_inertia,
-                         geometry.wheel_diametral_inertia])
+    wheel_own = np.diag(
+        [
+            geometry.wheel_diametral_inertia,
+            geometry.wheel_spin_inertia,
+            geometry.wheel_diametral_inertia,
+        ]
+    )
     inertia = total.copy()
     for d in positions.values():
         inertia -= wheel_own + wheel_mass * (d @ d * np.eye(3) - np.outer(d, d))
@@ -266,7 +294,8 @@ def chassis_inertial(params: VehicleParams, geometry: CarGeometry):
             f"preset inertias (roll {params.roll_inertia}, pitch {geometry.pitch_inertia}, yaw "
             f"{params.yaw_inertia} kg m^2) leave no physical chassis inertia once the wheels "
             f"are taken out (principal moments {principal}); lower wheel_mass_fraction or "
-            "adjust pitch_inertia")
+            "adjust pitch_inertia"
+        )
     return chassis_mass, com, inertia
 
 
@@ -282,8 +311,9 @@ def ackermann_angles(steer: float, wheelbase: float, track_width: float) -> tupl
     return math.atan(t / (1.0 - k * t)), math.atan(t / (1.0 + k * t))
 
 
-def bicycle_from_ackermann(left: float, right: float, wheelbase: float,
-                           track_width: float) -> float:
+def bicycle_from_ackermann(
+    left: float, right: float, wheelbase: float, track_width: float
+) -> float:
     """Mean of the bicycle angles implied by each front wheel (inverse of ``ackermann_angles``)."""
     k = 0.5 * track_width / wheelbase
     tl, tr = math.tan(left), math.tan(right)
@@ -298,8 +328,14 @@ def _v(values) -> str:
     return " ".join(_f(v) for v in values)
 
 
-def build_mjcf(params: VehicleParams, *, mu: float = 1.0, patches=None,
-               timestep: float = TIMESTEP, geometry: CarGeometry | None = None) -> str:
+def build_mjcf(
+    params: VehicleParams,
+    *,
+    mu: float = 1.0,
+    patches=None,
+    timestep: float = TIMESTEP,
+    geometry: CarGeometry | None = None,
+) -> str:
     """The MJCF text of the car on a flat ground with sliding friction ``mu``.
 
     ``patches``: :class:`FrictionPatch` objects or ``(name, x, y, size_x,
@@ -324,12 +360,15 @@ def build_mjcf(params: VehicleParams, *, mu: float = 1.0, patches=None,
     # Steer servo: stiff enough that the largest torsional contact torque (mu_t F_z) deflects a
     # front wheel by at most 0.2 mrad; the inertia it acts on is the wheel's plus an armature
     # (the steering system) that puts the critically damped servo at ``omega``.
-    kp = max(g.wheel_diametral_inertia * omega ** 2,
-             torsion * max(mu, 1.0) * loads["fl"] / 2e-4)
-    armature = kp / omega ** 2 - g.wheel_diametral_inertia
+    kp = max(g.wheel_diametral_inertia * omega**2, torsion * max(mu, 1.0) * loads["fl"] / 2e-4)
+    armature = kp / omega**2 - g.wheel_diametral_inertia
     kv = 2.0 * kp / omega
-    steer_limit = max(abs(a) for a in ackermann_angles(params.steer_max, params.wheelbase,
-                                                       params.track_width)) + 0.2
+    steer_limit = (
+        max(
+            abs(a) for a in ackermann_angles(params.steer_max, params.wheelbase, params.track_width)
+        )
+        + 0.2
+    )
     d = g.contact_impedance
     solimp = f"{_f(d)} {_f(d)} 0.001 0.5 2"
     solref = f"{_f(g.contact_timeconst)} 1"
@@ -340,63 +379,87 @@ def build_mjcf(params: VehicleParams, *, mu: float = 1.0, patches=None,
 
     out = []
     add = out.append
-    add(f'<mujoco model={quoteattr("forceinv_" + params.name)}>')
+    add(f"<mujoco model={quoteattr('forceinv_' + params.name)}>")
     add('  <compiler angle="radian" autolimits="true"/>')
-    add(f'  <option timestep="{_f(timestep)}" gravity="0 0 {_f(-GRAVITY)}" integrator="implicitfast"'
-        ' cone="elliptic" solver="Newton" iterations="50" tolerance="1e-10"/>')
+    add(
+        f'  <option timestep="{_f(timestep)}" gravity="0 0 {_f(-GRAVITY)}" integrator="implicitfast"'
+        ' cone="elliptic" solver="Newton" iterations="50" tolerance="1e-10"/>'
+    )
     add('  <visual><global offwidth="1280" offheight="720"/></visual>')
-    add('  <asset>')
-    add('    <texture name="grid" type="2d" builtin="checker" rgb1="0.3 0.32 0.34" rgb2="0.25 0.27 0.29"'
-        ' width="512" height="512"/>')
+    add("  <asset>")
+    add(
+        '    <texture name="grid" type="2d" builtin="checker" rgb1="0.3 0.32 0.34" rgb2="0.25 0.27 0.29"'
+        ' width="512" height="512"/>'
+    )
     add('    <material name="ground" texture="grid" texrepeat="1 1" texuniform="true"/>')
-    add('  </asset>')
-    add('  <worldbody>')
+    add("  </asset>")
+    add("  <worldbody>")
     add('    <light name="sun" pos="0 0 50" dir="0 0 -1" directional="true"/>')
-    add('    <geom name="ground" type="plane" size="0 0 1" material="ground" contype="0"'
-        ' conaffinity="0"/>')
+    add(
+        '    <geom name="ground" type="plane" size="0 0 1" material="ground" contype="0"'
+        ' conaffinity="0"/>'
+    )
     for patch in patches:
         colour = "0.7 0.85 1 0.6" if "ice" in patch.name.lower() else "0.15 0.1 0.05 0.6"
-        add(f'    <geom name="patch_{patch.name}" type="box" pos="{_v((patch.x, patch.y, 0.0005))}"'
+        add(
+            f'    <geom name="patch_{patch.name}" type="box" pos="{_v((patch.x, patch.y, 0.0005))}"'
             f' size="{_v((0.5 * patch.size_x, 0.5 * patch.size_y, 0.0005))}" rgba="{colour}"'
-            ' contype="0" conaffinity="0"/>')
+            ' contype="0" conaffinity="0"/>'
+        )
     add(f'    <body name="chassis" pos="0 0 {_f(params.cg_height)}">')
     add('      <freejoint name="chassis_free"/>')
-    add(f'      <inertial pos="{_v(chassis_com)}" mass="{_f(chassis_mass)}"'
-        f' fullinertia="{_v((ixx, iyy, izz, ixy, ixz, iyz))}"/>')
+    add(
+        f'      <inertial pos="{_v(chassis_com)}" mass="{_f(chassis_mass)}"'
+        f' fullinertia="{_v((ixx, iyy, izz, ixy, ixz, iyz))}"/>'
+    )
     add('      <site name="cg" pos="0 0 0" size="0.02"/>')
-    add(f'      <geom name="chassis_shell" type="box" pos="0 0 {_f(0.1 * params.cg_height)}"'
-        f' size="{_v(body_size)}" rgba="0.8 0.1 0.1 0.5" contype="0" conaffinity="0" mass="0"/>')
+    add(
+        f'      <geom name="chassis_shell" type="box" pos="0 0 {_f(0.1 * params.cg_height)}"'
+        f' size="{_v(body_size)}" rgba="0.8 0.1 0.1 0.5" contype="0" conaffinity="0" mass="0"/>'
+    )
     for corner in CORNERS:
         spring_ref = -(loads[corner] - g.wheel_mass * GRAVITY) / k
         add(f'      <body name="{body_name(corner)}" pos="{_v(positions[corner])}">')
-        add(f'        <joint name="{joint_name("suspension", corner)}" type="slide" axis="0 0 1"'
+        add(
+            f'        <joint name="{joint_name("suspension", corner)}" type="slide" axis="0 0 1"'
             f' stiffness="{_f(k)}" damping="{_f(c)}" springref="{_f(spring_ref)}"'
-            f' range="{_f(-g.suspension_travel)} {_f(g.suspension_travel)}"/>')
+            f' range="{_f(-g.suspension_travel)} {_f(g.suspension_travel)}"/>'
+        )
         if corner in FRONT:
-            add(f'        <joint name="{joint_name("steer", corner)}" type="hinge" axis="0 0 1"'
-                f' range="{_f(-steer_limit)} {_f(steer_limit)}" armature="{_f(armature)}"/>')
+            add(
+                f'        <joint name="{joint_name("steer", corner)}" type="hinge" axis="0 0 1"'
+                f' range="{_f(-steer_limit)} {_f(steer_limit)}" armature="{_f(armature)}"/>'
+            )
         add(f'        <joint name="{joint_name("spin", corner)}" type="hinge" axis="0 1 0"/>')
-        add(f'        <inertial pos="0 0 0" mass="{_f(g.wheel_mass)}" diaginertia="'
-            f'{_v((g.wheel_diametral_inertia, g.wheel_spin_inertia, g.wheel_diametral_inertia))}"/>')
-        add(f'        <geom name="{tire_name(corner)}" type="ellipsoid" size="{_v((R, 0.5 * w, R))}"'
-            ' rgba="0.1 0.1 0.1 1" contype="0" conaffinity="0" mass="0"/>')
-        add('      </body>')
-    add('    </body>')
-    add('  </worldbody>')
-    add('  <contact>')
+        add(
+            f'        <inertial pos="0 0 0" mass="{_f(g.wheel_mass)}" diaginertia="'
+            f'{_v((g.wheel_diametral_inertia, g.wheel_spin_inertia, g.wheel_diametral_inertia))}"/>'
+        )
+        add(
+            f'        <geom name="{tire_name(corner)}" type="ellipsoid" size="{_v((R, 0.5 * w, R))}"'
+            ' rgba="0.1 0.1 0.1 1" contype="0" conaffinity="0" mass="0"/>'
+        )
+        add("      </body>")
+    add("    </body>")
+    add("  </worldbody>")
+    add("  <contact>")
     for corner in CORNERS:
-        add(f'    <pair name="{pair_name(corner)}" geom1="{tire_name(corner)}" geom2="ground" condim="6"'
+        add(
+            f'    <pair name="{pair_name(corner)}" geom1="{tire_name(corner)}" geom2="ground" condim="6"'
             f' friction="{_v((mu, mu, torsion, rolling, rolling))}"'
-            f' solref="{solref}" solimp="{solimp}"/>')
-    add('  </contact>')
-    add('  <actuator>')
+            f' solref="{solref}" solimp="{solimp}"/>'
+        )
+    add("  </contact>")
+    add("  <actuator>")
     for corner in FRONT:
-        add(f'    <general name="steer_servo_{corner}" joint="{joint_name("steer", corner)}"'
-            f' gaintype="fixed" gainprm="{_f(kp)}" biastype="affine" biasprm="0 {_f(-kp)} {_f(-kv)}"/>')
+        add(
+            f'    <general name="steer_servo_{corner}" joint="{joint_name("steer", corner)}"'
+            f' gaintype="fixed" gainprm="{_f(kp)}" biastype="affine" biasprm="0 {_f(-kp)} {_f(-kv)}"/>'
+        )
     for corner in CORNERS:
         add(f'    <motor name="drive_{corner}" joint="{joint_name("spin", corner)}" gear="1"/>')
-    add('  </actuator>')
-    add('  <sensor>')
+    add("  </actuator>")
+    add("  <sensor>")
     add('    <framepos name="cg_pos" objtype="site" objname="cg"/>')
     add('    <framequat name="cg_quat" objtype="site" objname="cg"/>')
     add('    <velocimeter name="cg_vel" site="cg"/>')
@@ -405,10 +468,12 @@ def build_mjcf(params: VehicleParams, *, mu: float = 1.0, patches=None,
     for corner in FRONT:
         add(f'    <jointpos name="steer_{corner}_angle" joint="{joint_name("steer", corner)}"/>')
     for corner in CORNERS:
-        add(f'    <jointpos name="suspension_{corner}_pos" joint="{joint_name("suspension", corner)}"/>')
+        add(
+            f'    <jointpos name="suspension_{corner}_pos" joint="{joint_name("suspension", corner)}"/>'
+        )
         add(f'    <jointvel name="spin_{corner}_rate" joint="{joint_name("spin", corner)}"/>')
-    add('  </sensor>')
-    add('</mujoco>')
+    add("  </sensor>")
+    add("</mujoco>")
     return "\n".join(out) + "\n"
 
 
@@ -429,7 +494,7 @@ def composite_inertia(model, data, root: str = "chassis"):
     total = float(masses.sum())
     com = masses @ coms / total
     inertia = np.zeros((3, 3))
-    for i, m, p in zip(bodies, masses, coms):
+    for i, m, p in zip(bodies, masses, coms, strict=True):
         rot = data.ximat[i].reshape(3, 3)
         own = rot @ np.diag(model.body_inertia[i]) @ rot.T
         d = p - com

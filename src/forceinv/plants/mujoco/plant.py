@@ -235,13 +235,15 @@ class MujocoPlant:
         # Re-preload the springs so that equilibrium is at slide = -penetration (chassis at ride height).
         for i in range(4):
             sprung = self.static_loads[i] - g.wheel_mass * GRAVITY
-            m.qpos_spring[self._suspension_qpos[i]] = (-sprung / g.suspension_stiffness
-                                                       - self.static_penetration[i])
+            m.qpos_spring[self._suspension_qpos[i]] = (
+                -sprung / g.suspension_stiffness - self.static_penetration[i]
+            )
         self.rolling_radius = g.wheel_radius - 0.5 * self.static_penetration
         self.corner_xy = np.array([mjcf.corner_positions(p, g)[c][:2] for c in CORNERS])
         t = p.tire
-        self.cornering_stiffness = np.array([0.5 * t.cornering_stiffness_front] * 2
-                                            + [0.5 * t.cornering_stiffness_rear] * 2)
+        self.cornering_stiffness = np.array(
+            [0.5 * t.cornering_stiffness_front] * 2 + [0.5 * t.cornering_stiffness_rear] * 2
+        )
         self._load_power = 1.0 - t.load_exponent
         if self.tire == "calibrated":
             # Phantom inertia 1/R = PHANTOM_MASS_SHARE x static corner mass (R = R0 / impratio).
@@ -252,12 +254,16 @@ class MujocoPlant:
         self.friction_regulariser = (1 - d) / d * self._contact_weight / self._impratio
         inverse_mass = self._contact_inverse_mass()
         r = self.friction_regulariser
-        self.max_viscous = STABILITY_FACTOR * (inverse_mass + r) / (self.timestep * inverse_mass * r)
+        self.max_viscous = (
+            STABILITY_FACTOR * (inverse_mass + r) / (self.timestep * inverse_mass * r)
+        )
         self.floor_speed = self.cornering_stiffness / self.max_viscous
         self._lag = max(p.steer_lag - g.steer_servo_delay, 0.0)
         self._cg_from_com = tuple(-float(v) for v in m.body_ipos[self.chassis_id])  # chassis frame
-        self._torque_share = np.array([0.5 * p.drive_split] * 2
-                                      + [0.5 * (1 - p.drive_split)] * 2) * self.rolling_radius
+        self._torque_share = (
+            np.array([0.5 * p.drive_split] * 2 + [0.5 * (1 - p.drive_split)] * 2)
+            * self.rolling_radius
+        )
         self._friction = np.full(4, self._mu)
         self._saturation = np.zeros(4)
         self._loads = self.static_loads.copy()
@@ -327,20 +333,23 @@ class MujocoPlant:
         steer = min(max(initial.steer, -p.steer_max), p.steer_max)
         qa, qv = self._free_qpos, self._free_qvel
         quat = _yaw_roll_quat(initial.yaw, initial.roll)
-        d.qpos[qa:qa + 3] = (initial.x, initial.y, p.cg_height)
-        d.qpos[qa + 3:qa + 7] = quat
+        d.qpos[qa : qa + 3] = (initial.x, initial.y, p.cg_height)
+        d.qpos[qa + 3 : qa + 7] = quat
         rot = np.array(_quat_to_matrix(*quat))
         c, s = math.cos(initial.yaw), math.sin(initial.yaw)
-        d.qvel[qv:qv + 3] = (c * initial.v_x - s * initial.v_y, s * initial.v_x + c * initial.v_y,
-                             0.0)
-        d.qvel[qv + 3:qv + 6] = rot.T @ np.array([0.0, 0.0, initial.yaw_rate])
+        d.qvel[qv : qv + 3] = (
+            c * initial.v_x - s * initial.v_y,
+            s * initial.v_x + c * initial.v_y,
+            0.0,
+        )
+        d.qvel[qv + 3 : qv + 6] = rot.T @ np.array([0.0, 0.0, initial.yaw_rate])
         positions = mjcf.corner_positions(p, self.geometry)
         for i, corner in enumerate(CORNERS):
             hub = p.cg_height + rot[2] @ positions[corner]
             target = self.geometry.wheel_radius - self.static_penetration[i]
             d.qpos[self._suspension_qpos[i]] = (target - hub) / rot[2, 2]
         angles = mjcf.ackermann_angles(steer, p.wheelbase, p.track_width)
-        for adr, angle, servo in zip(self._steer_qpos, angles, self._steer_servo):
+        for adr, angle, servo in zip(self._steer_qpos, angles, self._steer_servo, strict=True):
             d.qpos[adr] = angle
             d.ctrl[servo] = angle
         wheel_steer = (angles[0], angles[1], 0.0, 0.0)
@@ -393,8 +402,9 @@ class MujocoPlant:
         dt = self.dt if dt is None else dt
         n = int(round(dt / self.timestep))
         if n < 1 or abs(n * self.timestep - dt) > 1e-9 * max(dt, 1.0):
-            raise OptionError(f"dt={dt!r} must be a multiple of the MuJoCo timestep "
-                             f"{self.timestep!r} s")
+            raise OptionError(
+                f"dt={dt!r} must be a multiple of the MuJoCo timestep {self.timestep!r} s"
+            )
         steer_cmd, force = self.saturate(command)
         m, d, p = self.model, self.data, self.params
         blend = 1.0 - math.exp(-self.timestep / self._lag) if self._lag > 0 else 1.0
@@ -404,7 +414,7 @@ class MujocoPlant:
             left, right = mjcf.ackermann_angles(self.steer, p.wheelbase, p.track_width)
             d.ctrl[self._steer_servo[0]] = left
             d.ctrl[self._steer_servo[1]] = right
-            for actuator, torque in zip(self._drive, torques):
+            for actuator, torque in zip(self._drive, torques, strict=True):
                 d.ctrl[actuator] = torque
             self._apply_resistance()
             if self.tire == "calibrated":
@@ -417,8 +427,9 @@ class MujocoPlant:
                 self._loads_stale = True
             mujoco.mj_step1(m, d)
         warnings = self._warning_count()
-        if warnings != self._warnings or not (np.all(np.isfinite(d.qpos))
-                                              and np.all(np.isfinite(d.qvel))):
+        if warnings != self._warnings or not (
+            np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+        ):
             self._warnings = warnings
             self._ready = False
             raise FloatingPointError(f"MuJoCo plant state became invalid at t={self.time:.3f} s")
@@ -438,19 +449,33 @@ class MujocoPlant:
         vw_x = rot[0][0] * v_body[0] + rot[0][1] * v_body[1] + rot[0][2] * v_body[2]
         vw_y = rot[1][0] * v_body[0] + rot[1][1] * v_body[1] + rot[1][2] * v_body[2]
         c, s = math.cos(yaw), math.sin(yaw)
-        yaw_rate = ((w_body[1] * math.sin(roll) + w_body[2] * math.cos(roll))
-                    / max(math.cos(pitch), 1e-6))
+        yaw_rate = (w_body[1] * math.sin(roll) + w_body[2] * math.cos(roll)) / max(
+            math.cos(pitch), 1e-6
+        )
         p = self.params
-        steer = mjcf.bicycle_from_ackermann(float(sd[self._s_steer[0]][0]),
-                                            float(sd[self._s_steer[1]][0]), p.wheelbase,
-                                            p.track_width)
+        steer = mjcf.bicycle_from_ackermann(
+            float(sd[self._s_steer[0]][0]),
+            float(sd[self._s_steer[1]][0]),
+            p.wheelbase,
+            p.track_width,
+        )
         # Lateral velocity at the roll axis (the ground), the v_y of the single-track
         # models that sets the slip angles: the CG above it swings by -h * roll_rate.
-        roll_rate = w_body[0] + (w_body[1] * math.sin(roll) + w_body[2] * math.cos(roll)) * math.tan(pitch)
+        roll_rate = w_body[0] + (
+            w_body[1] * math.sin(roll) + w_body[2] * math.cos(roll)
+        ) * math.tan(pitch)
         v_y = -s * vw_x + c * vw_y + p.cg_height * roll_rate
-        return Observation(time=self.time, x=float(x), y=float(y), yaw=yaw,
-                           v_x=float(c * vw_x + s * vw_y), v_y=float(v_y),
-                           yaw_rate=float(yaw_rate), steer=steer, roll=roll)
+        return Observation(
+            time=self.time,
+            x=float(x),
+            y=float(y),
+            yaw=yaw,
+            v_x=float(c * vw_x + s * vw_y),
+            v_y=float(v_y),
+            yaw_rate=float(yaw_rate),
+            steer=steer,
+            roll=roll,
+        )
 
     # ------------------------------------------------------------ diagnostics
     @property
@@ -521,8 +546,11 @@ class MujocoPlant:
         out = np.empty((4, 3))
         for i in range(4):
             c, s = math.cos(yaw + steer[i]), math.sin(yaw + steer[i])
-            out[i] = (c * world[i, 0] + s * world[i, 1], -s * world[i, 0] + c * world[i, 1],
-                      world[i, 2])
+            out[i] = (
+                c * world[i, 0] + s * world[i, 1],
+                -s * world[i, 0] + c * world[i, 1],
+                world[i, 2],
+            )
         return out
 
     def wheel_friction(self) -> np.ndarray:
@@ -557,12 +585,13 @@ class MujocoPlant:
             geoms = d.contact.geom
             addresses = d.contact.efc_address
             for k in range(d.ncon):
-                corner = self._geom_corner.get(int(geoms[k, 0]),
-                                               self._geom_corner.get(int(geoms[k, 1])))
+                corner = self._geom_corner.get(
+                    int(geoms[k, 0]), self._geom_corner.get(int(geoms[k, 1]))
+                )
                 adr = int(addresses[k])
                 if corner is None or adr < 0:
                     continue
-                f = d.efc_force[adr:adr + 3]
+                f = d.efc_force[adr : adr + 3]
                 loads[corner] += f[0]
                 if f[0] > 0:
                     saturation[corner] = math.hypot(f[1], f[2]) / (self._friction[corner] * f[0])
@@ -572,15 +601,22 @@ class MujocoPlant:
     def _chassis_state(self):
         """(x, y, yaw, v_x, v_y, yaw_rate, rotation) of the chassis straight from qpos/qvel."""
         d, qa, qv = self.data, self._free_qpos, self._free_qvel
-        w, qx, qy, qz = d.qpos[qa + 3:qa + 7]
+        w, qx, qy, qz = d.qpos[qa + 3 : qa + 7]
         rot = _quat_to_matrix(w, qx, qy, qz)
         yaw = math.atan2(rot[1][0], rot[0][0])
         c, s = math.cos(yaw), math.sin(yaw)
         vx_w, vy_w = d.qvel[qv], d.qvel[qv + 1]
-        omega = d.qvel[qv + 3:qv + 6]
+        omega = d.qvel[qv + 3 : qv + 6]
         yaw_rate = rot[2][0] * omega[0] + rot[2][1] * omega[1] + rot[2][2] * omega[2]
-        return (d.qpos[qa], d.qpos[qa + 1], yaw, c * vx_w + s * vy_w, -s * vx_w + c * vy_w,
-                yaw_rate, rot)
+        return (
+            d.qpos[qa],
+            d.qpos[qa + 1],
+            yaw,
+            c * vx_w + s * vy_w,
+            -s * vx_w + c * vy_w,
+            yaw_rate,
+            rot,
+        )
 
     def _wheel_steer(self):
         d = self.data
@@ -592,7 +628,7 @@ class MujocoPlant:
         Runs between mj_step2 and mj_step1 (and before mj_forward in reset),
         from qpos/qvel, so the next constraint build uses the current state.
         """
-        m, d = self.model, self.data
+        m = self.model
         x, y, yaw, v_x, v_y, yaw_rate, _ = self._chassis_state()
         c, s = math.cos(yaw), math.sin(yaw)
         steer = self._wheel_steer()
@@ -640,8 +676,9 @@ class MujocoPlant:
             positions = d.contact.pos
             jacp, jacr, jacp_dot, jacr_dot = self._jacp, self._jacr, self._jacp_dot, self._jacr_dot
             for k in range(d.ncon):
-                corner = self._geom_corner.get(int(geoms[k, 0]),
-                                               self._geom_corner.get(int(geoms[k, 1])))
+                corner = self._geom_corner.get(
+                    int(geoms[k, 0]), self._geom_corner.get(int(geoms[k, 1]))
+                )
                 adr = int(addresses[k])
                 if corner is None or adr < 0:
                     continue
@@ -669,7 +706,8 @@ class MujocoPlant:
         force = resistance_force(v_x, p)
         f = (-force * math.cos(yaw), -force * math.sin(yaw), 0.0)
         offset = self._cg_from_com
-        arm = [rot[i][0] * offset[0] + rot[i][1] * offset[1] + rot[i][2] * offset[2]
-               for i in range(3)]
+        arm = [
+            rot[i][0] * offset[0] + rot[i][1] * offset[1] + rot[i][2] * offset[2] for i in range(3)
+        ]
         d.xfrc_applied[self.chassis_id, :3] = f
         d.xfrc_applied[self.chassis_id, 3:] = _cross(arm, f)
