@@ -93,7 +93,8 @@ def test_friction_ellipse_usage(p_dynamic):
 
 
 def test_saturated_tire_zero_drive_partial(p_dynamic):
-    """A tire whose lateral force uses the whole friction circle passes no drive force (dF_x/dF_in = 0)."""
+    """A tire whose lateral force uses the whole friction circle passes no drive force
+    (dF_x/dF_in = 0)."""
     state = dynamic_state(1.0, 1.0, 0.0)  # both axles at -45 deg slip: Fiala fully sliding
     exact = exact_jacobian(dynamic, p_dynamic, state, (0.0, 0.0))
     central = fd_jacobian(dynamic, p_dynamic, state, (0.0, 0.0), central=True)
@@ -101,7 +102,8 @@ def test_saturated_tire_zero_drive_partial(p_dynamic):
 
 
 def test_lifted_wheel_drive_partial():
-    """With a lifted wheel the loaded tire carries the whole axle: its load moves with all of dF_z/dF_in."""
+    """With a lifted wheel the loaded tire carries the whole axle: its load moves with all of
+    dF_z/dF_in."""
     from forceinv.vehicle import planar
     from forceinv.vehicle.parameter_vector import ModelConfig
 

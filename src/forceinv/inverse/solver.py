@@ -1,13 +1,20 @@
 """The inverse solve: demanded accelerations -> inputs ``u = [F_in, delta]`` (sec. 5).
 
-One Python call of :func:`solve` is one compiled call (:func:`solve_state`
-with a warm start, :func:`solve_state_cold` without): argument checks are
-Python (cheap fast paths for packed parameters, float64 states,
-:class:`Target` and repeated options), the operating point, start point,
-iteration, friction-ellipse checks and the classification of the outcome are
-compiled, and the :class:`InverseResult` reads its fields from the kernel's
-output vector when they are asked for.  Compiled callers (controllers,
-rollouts) can call :func:`solve_state` directly.
+Two entry points for the same job:
+
+* :class:`Solver` -- a *prepared* solver: model, parameters, update rule and
+  options are validated and packed once; each :meth:`Solver.solve` is then a
+  few type checks, one compiled call (:mod:`.kernel`) and a result object that
+  reads its fields from the kernel's output vector when they are asked for.
+  :meth:`Solver.solve_batch` solves many demands in one compiled loop.
+* :func:`solve` -- the one-shot call, built over :class:`Solver` (for
+  scripts and tests; repeated callers should hold a :class:`Solver`).
+
+The problem (eq. 80): minimise ``0.5 sum_i w_i rho_i(u)^2`` over the input
+box, ``rho = y_hat(u) - y*``, in the scaled variables ``z = S^-1 u``; the
+update rules are those of Table 7 (:mod:`.methods`), the start point the
+tire-law guess (:mod:`.guess`) or a warm start, the Jacobian exact or by
+eq. (81) finite differences.
 
 Outcome (``InverseResult.reason``)
 ----------------------------------
@@ -37,333 +44,38 @@ the returned point is the best one the method visited.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from types import ModuleType
 
 import numpy as np
-from numba import njit
 
 from forceinv.inverse.guess import initial_guess
-from forceinv.inverse.jacobian import (ELLIPSE_TOLERANCE, JACOBIAN_MODES, MODEL_DYNAMIC,
-                                       MODEL_ENHANCED, MODEL_KINEMATIC_BODY, N_Q, Q_HI0, Q_HI1,
-                                       Q_JAC, Q_LO0, Q_LO1, Q_LT, Q_MODEL, Q_R, Q_S0, Q_S1,
-                                       Q_TOL, Q_VX, Q_VY, Q_W0, Q_W1, Q_W2, Q_Y0, Q_Y1, Q_Y2,
-                                       evaluate, friction_usage)
-from forceinv.inverse.methods import (BROYDEN, LM_PLAIN, LM_SCALED, LM_TAU_PLAIN,
-                                      METHOD_CODES, METHODS, NEWTON, NEWTON_PLAIN, SECANT,
-                                      ST_CONVERGED, ST_SINGULAR, ST_STATIONARY, T_BEST_COST,
-                                      T_BEST_RES0, T_BEST_USAGE, T_BEST_Z0, T_BEST_Z1, T_ITER,
-                                      T_VIOLATIONS, W_BUF, W_JAC, W_RES, W_SCRATCH, W_Z,
-                                      damped_newton_plain, first_order, gauss_newton,
-                                      levenberg_marquardt, lm_with_fold_restart, new_work,
-                                      quasi_newton)
-from forceinv.inverse.target import (_INVERTIBLE, MIN_SPEED, STEER_SCALE, Target,
-                                     derivative_target, force_box, operating_point,
+from forceinv.inverse.jacobian import JACOBIAN_MODES
+from forceinv.inverse.kernel import (C_ACCEL_LIMITS, C_JAC, C_MAX_ITER, C_METHOD,
+                                     C_MIN_SPEED, C_MODEL, C_S0, C_S1, C_TOL, C_W0, C_W2,
+                                     MODEL_CODES, N_SETTINGS, build_problem,
+                                     solve_batch_kernel, solve_state, solve_state_cold,
+                                     solve_state_weighted)
+from forceinv.inverse.methods import METHOD_CODES, METHODS
+from forceinv.inverse.result import (N_OUT, REASONS, BatchResult, InverseResult,
+                                     wrap_result)
+from forceinv.inverse.target import (_INVERTIBLE, MIN_SPEED, Target, operating_point,
                                      packed_params, resolve_model, state_vector, target_values,
                                      weights_vector)
-from forceinv.vehicle import dynamic, enhanced, kinematic_body
 from forceinv.vehicle import parameter_vector as pv
-
-REASONS = ("converged", "saturated", "unreachable", "low_speed", "iteration_limit", "singular")
-(R_CONVERGED, R_SATURATED, R_UNREACHABLE, R_LOW_SPEED, R_ITERATION_LIMIT,
- R_SINGULAR) = range(6)
 
 DEFAULT_MAX_ITER = 50
 DEFAULT_TOL = 1e-6
 """Default tolerance on the weighted residual norm [m/s^2]."""
 
 _MODULES = {**_INVERTIBLE, **{module: module for module in _INVERTIBLE.values()}}
-
 _F64 = np.dtype(np.float64)
-
-BOUND_SHARE = 1e-9
-"""A coordinate within this share of the box width from a bound counts as on it."""
-
-# Output layout of solve_state.
-(O_FORCE, O_STEER, O_NORM, O_ITER, O_REASON, O_USAGE, O_VIOLATIONS, O_RES0, O_RES1, O_RES2,
- O_ON_FORCE_BOUND, O_ON_STEER_BOUND, O_FORCE_OK, O_STEER_OK) = range(14)
-N_OUT = 14
-
-
-class InverseResult:
-    """Outcome of one inverse solve (see the module docstring for ``reason``).
-
-    ``u`` = [F_in (N), road-wheel steer (rad)].  ``residual`` is
-    the unweighted eq. (80) residual y_hat(u) - y* at ``u``;
-    ``residual_norm`` its weighted norm sqrt(sum w_i rho_i^2) [m/s^2].
-    Feasibility flags (sec. 5.2 (a)-(c) and Table 4): ``residual_ok``
-    (norm <= tol), ``force_ok`` (|F_in| <= mu m g), ``steer_ok``
-    (|delta| <= steer_max), ``friction_ellipse_ok`` (every axle's
-    sqrt(F_x^2 + F_y^2) <= mu F_z at ``u``, relative slack 1e-6).
-    ``friction_usage`` is the largest axle ratio sqrt(F_x^2 + F_y^2)/(mu F_z)
-    at ``u``; ``ellipse_violations`` counts the accepted iterates (the start
-    point included) that violated the ellipse.
-
-    The result wraps the compiled solver's output vector (layout ``O_*``):
-    building it costs one object, and each field is a read-only property
-    read from that vector when asked for (``u`` and ``residual`` are views
-    of it; copy them before changing them).
-    """
-
-    __slots__ = ("_out", "_tol", "_method")
-
-    def __init__(self, out, tol: float, method: str):
-        values = np.array(out, dtype=float).ravel()
-        if values.shape != (N_OUT,):
-            raise ValueError(f"an InverseResult wraps the {N_OUT} solver outputs, "
-                             f"got shape {values.shape}")
-        self._out = values
-        self._tol = float(tol)
-        self._method = method
-
-    @property
-    def method(self) -> str:
-        return self._method
-
-    @property
-    def u(self) -> np.ndarray:
-        """[F_in, delta]: a view of this result's output vector (copy it to modify it)."""
-        return self._out[:2]
-
-    @property
-    def drive_force(self) -> float:
-        return float(self._out[O_FORCE])
-
-    @property
-    def steer(self) -> float:
-        return float(self._out[O_STEER])
-
-    @property
-    def residual(self) -> np.ndarray:
-        """The unweighted residual (3 values): a view of this result's output vector."""
-        return self._out[O_RES0:O_RES2 + 1]
-
-    @property
-    def residual_norm(self) -> float:
-        return float(self._out[O_NORM])
-
-    @property
-    def iterations(self) -> int:
-        return int(self._out[O_ITER])
-
-    @property
-    def reason(self) -> str:
-        return REASONS[int(self._out[O_REASON])]
-
-    @property
-    def converged(self) -> bool:
-        return int(self._out[O_REASON]) == R_CONVERGED
-
-    @property
-    def residual_ok(self) -> bool:
-        return float(self._out[O_NORM]) <= self._tol
-
-    @property
-    def force_ok(self) -> bool:
-        return bool(self._out[O_FORCE_OK] > 0.5)
-
-    @property
-    def steer_ok(self) -> bool:
-        return bool(self._out[O_STEER_OK] > 0.5)
-
-    @property
-    def friction_usage(self) -> float:
-        return float(self._out[O_USAGE])
-
-    @property
-    def friction_ellipse_ok(self) -> bool:
-        return float(self._out[O_USAGE]) <= _ELLIPSE_LIMIT
-
-    @property
-    def ellipse_violations(self) -> int:
-        return int(self._out[O_VIOLATIONS])
-
-    @property
-    def feasible(self) -> bool:
-        """All four checks hold: the inputs realise the demand within the limits."""
-        return (self.residual_ok and self.force_ok and self.steer_ok
-                and self.friction_ellipse_ok)
-
-    def as_dict(self) -> dict:
-        """Every field as plain Python values (``u`` and ``residual`` as lists)."""
-        return {"u": self.u.tolist(), "residual_norm": self.residual_norm,
-                "iterations": self.iterations, "converged": self.converged,
-                "reason": self.reason, "residual_ok": self.residual_ok,
-                "force_ok": self.force_ok, "steer_ok": self.steer_ok,
-                "friction_ellipse_ok": self.friction_ellipse_ok,
-                "friction_usage": self.friction_usage,
-                "ellipse_violations": self.ellipse_violations,
-                "residual": self.residual.tolist(), "method": self.method}
-
-    def __repr__(self) -> str:
-        force, steer = self._out[:2].tolist()
-        return (f"InverseResult(u=[{force:.6g}, {steer:.6g}], reason={self.reason!r}, "
-                f"residual_norm={self.residual_norm:.3g}, iterations={self.iterations}, "
-                f"feasible={self.feasible}, method={self.method!r})")
-
-
-@njit(cache=True, inline="always")
-def build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, w2, s0, s1,
-                  tol, jac_mode, accel_limits, plain, model):
-    """The flat problem description ``q`` (layout ``Q_*`` of :mod:`.jacobian`)."""
-    q = np.empty(N_Q)
-    q[Q_VX] = v_x
-    q[Q_VY] = v_y
-    q[Q_R] = yaw_rate
-    q[Q_LT] = transfer
-    q[Q_Y0], q[Q_Y1], q[Q_Y2] = derivative_target(v_x, v_y, yaw_rate, a_x, a_y, yaw_accel)
-    q[Q_W0] = w0
-    q[Q_W1] = w1
-    q[Q_W2] = w2
-    if plain:
-        q[Q_S0] = 1.0
-        q[Q_S1] = 1.0
-    else:
-        q[Q_S0] = s0 if s0 > 0.0 else p[pv.P_MASS] * p[pv.P_GRAVITY]
-        q[Q_S1] = s1 if s1 > 0.0 else STEER_SCALE
-    force_min, force_max, steer_max = force_box(p, accel_limits)
-    q[Q_LO0] = force_min
-    q[Q_HI0] = force_max
-    q[Q_LO1] = -steer_max
-    q[Q_HI1] = steer_max
-    q[Q_TOL] = tol
-    q[Q_JAC] = jac_mode
-    q[Q_MODEL] = model
-    return q
-
-
-# Settings vector of solve_state (one cached array per distinct option set).
-(C_METHOD, C_MAX_ITER, C_TOL, C_JAC, C_W0, C_W1, C_W2, C_S0, C_S1, C_ACCEL_LIMITS,
- C_MIN_SPEED, C_MODEL) = range(12)
-N_SETTINGS = 12
-_MODEL_CODES = {dynamic: MODEL_DYNAMIC, enhanced: MODEL_ENHANCED,
-                kinematic_body: MODEL_KINEMATIC_BODY}
-BAD_INPUT = -1.0
-
-
-@njit(cache=True)
-def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, out):
-    """Compiled solve from a model state; fills ``out`` (layout ``O_*``).
-
-    ``start`` > 0.5 starts from ``(force0, steer0)`` (warm start, projected
-    into the box), otherwise from the tire-law guess (a float flag: a literal
-    bool argument would make numba compile a second specialisation).
-
-    ``settings`` (layout ``C_*``) holds the method code, iteration budget,
-    tolerance, Jacobian mode, weights, scaling (<= 0: the default S), box
-    mode, low-speed threshold and model code.  Returns the reason code
-    (``out[O_REASON]``); a non-finite state, target or start returns -1
-    (``BAD_INPUT``) with the rest of ``out`` unfilled.
-    """
-    for i in range(state.shape[0]):
-        if not math.isfinite(state[i]):
-            out[O_REASON] = BAD_INPUT
-            return -1
-    if not (math.isfinite(a_x) and math.isfinite(a_y) and math.isfinite(yaw_accel)
-            and math.isfinite(force0) and math.isfinite(steer0)):
-        out[O_REASON] = BAD_INPUT
-        return -1
-    method = int(settings[C_METHOD])
-    max_iter = settings[C_MAX_ITER]
-    tol = settings[C_TOL]
-    min_speed = settings[C_MIN_SPEED]
-    v_x = state[dynamic.V_X]
-    v_y = state[dynamic.V_Y]
-    yaw_rate = state[dynamic.YAW_RATE]
-    transfer = 0.0
-    if settings[C_MODEL] == MODEL_ENHANCED:
-        transfer = enhanced.lateral_transfer(state, p)
-    plain = method == LM_PLAIN or method == NEWTON_PLAIN
-    q = build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, settings[C_W0],
-                      settings[C_W1], settings[C_W2], settings[C_S0], settings[C_S1], tol,
-                      settings[C_JAC], settings[C_ACCEL_LIMITS] > 0.5, plain,
-                      settings[C_MODEL])
-    if start > 0.5:
-        force = min(max(force0, q[Q_LO0]), q[Q_HI0])
-        steer = min(max(steer0, q[Q_LO1]), q[Q_HI1])
-    elif v_x < min_speed:
-        force = min(max(0.0, q[Q_LO0]), q[Q_HI0])
-        steer = 0.0
-    else:
-        force, steer = initial_guess(p, q)
-    w = new_work(q)
-    if v_x < min_speed:
-        cost = evaluate(p, q, force / q[Q_S0], steer / q[Q_S1], w, W_BUF, W_RES, W_JAC,
-                        W_SCRATCH)
-        usage = friction_usage(w, W_BUF, p)
-        out[O_FORCE] = force
-        out[O_STEER] = steer
-        out[O_NORM] = math.sqrt(2.0 * cost) if math.isfinite(cost) else 1e300
-        out[O_ITER] = 0.0
-        out[O_REASON] = R_LOW_SPEED
-        out[O_USAGE] = usage
-        out[O_VIOLATIONS] = 1.0 if usage > 1.0 + ELLIPSE_TOLERANCE else 0.0
-        for i in range(3):
-            out[O_RES0 + i] = w[W_RES + i] if math.isfinite(w[W_RES + i]) else 0.0
-    else:
-        w[W_Z] = force / q[Q_S0]
-        w[W_Z + 1] = steer / q[Q_S1]
-        if method == LM_SCALED:
-            status = lm_with_fold_restart(p, q, w, max_iter)
-        elif method == LM_PLAIN:
-            status = levenberg_marquardt(p, q, w, max_iter, LM_TAU_PLAIN, math.inf, 0)
-        elif method == NEWTON:
-            status = gauss_newton(p, q, w, max_iter)
-        elif method == NEWTON_PLAIN:
-            status = damped_newton_plain(p, q, w, max_iter)
-        elif method == BROYDEN:
-            status = quasi_newton(p, q, w, max_iter, True)
-        elif method == SECANT:
-            status = quasi_newton(p, q, w, max_iter, False)
-        else:
-            status = first_order(p, q, w, max_iter, method)
-        best_cost = w[T_BEST_COST]
-        if best_cost == math.inf:  # the model never produced a finite value
-            out[O_FORCE] = force
-            out[O_STEER] = steer
-            out[O_NORM] = 1e300
-            out[O_USAGE] = 0.0
-            for i in range(3):
-                out[O_RES0 + i] = 0.0
-            out[O_REASON] = R_SINGULAR
-        else:
-            out[O_FORCE] = min(max(w[T_BEST_Z0] * q[Q_S0], q[Q_LO0]), q[Q_HI0])
-            out[O_STEER] = min(max(w[T_BEST_Z1] * q[Q_S1], q[Q_LO1]), q[Q_HI1])
-            out[O_NORM] = math.sqrt(2.0 * best_cost)
-            out[O_USAGE] = w[T_BEST_USAGE]
-            for i in range(3):
-                out[O_RES0 + i] = w[T_BEST_RES0 + i]
-            if best_cost <= 0.5 * tol * tol or status == ST_CONVERGED:
-                out[O_REASON] = R_CONVERGED
-            elif status == ST_STATIONARY:
-                out[O_REASON] = R_SATURATED
-            elif status == ST_SINGULAR:
-                out[O_REASON] = R_SINGULAR
-            else:
-                out[O_REASON] = R_ITERATION_LIMIT
-        out[O_ITER] = w[T_ITER]
-        out[O_VIOLATIONS] = w[T_VIOLATIONS]
-    width_force = q[Q_HI0] - q[Q_LO0]
-    width_steer = q[Q_HI1] - q[Q_LO1]
-    on_force = (out[O_FORCE] <= q[Q_LO0] + BOUND_SHARE * width_force
-                or out[O_FORCE] >= q[Q_HI0] - BOUND_SHARE * width_force)
-    on_steer = (out[O_STEER] <= q[Q_LO1] + BOUND_SHARE * width_steer
-                or out[O_STEER] >= q[Q_HI1] - BOUND_SHARE * width_steer)
-    out[O_ON_FORCE_BOUND] = 1.0 if on_force else 0.0
-    out[O_ON_STEER_BOUND] = 1.0 if on_steer else 0.0
-    if out[O_REASON] == R_SATURATED and (on_force or on_steer):
-        out[O_REASON] = R_UNREACHABLE
-    # Feasibility checks (b) and (c) of sec. 5.2 (the thesis' box, whatever box was used).
-    grip = p[pv.P_MU] * p[pv.P_MASS] * p[pv.P_GRAVITY]
-    out[O_FORCE_OK] = 1.0 if abs(out[O_FORCE]) <= grip * (1.0 + 1e-12) else 0.0
-    out[O_STEER_OK] = 1.0 if abs(out[O_STEER]) <= p[pv.P_STEER_MAX] * (1.0 + 1e-12) else 0.0
-    return int(out[O_REASON])
-
-
-@njit(cache=True)
-def solve_state_cold(p, state, settings, a_x, a_y, yaw_accel, out):
-    """:func:`solve_state` from the tire-law guess (no warm start): three fewer
-    arguments to type-check on every call from Python."""
-    return solve_state(p, state, settings, a_x, a_y, yaw_accel, 0.0, 0.0, 0.0, out)
+_ndarray = np.ndarray
+_empty = np.empty
+_P_SHAPE = (pv.N_PARAMS,)
+_INF = math.inf
+_NO_ROWS = np.empty((0, 3))
+_NO_STARTS = np.empty((0, 2))
 
 
 def _method_code(method) -> int:
@@ -373,26 +85,23 @@ def _method_code(method) -> int:
     return code
 
 
-_SETTINGS_CACHE: dict = {}
-_LAST_SETTINGS: list = [None]
-
-
-def _settings(key) -> tuple:
-    """Validated ``(module, settings vector, state shape)`` for an option tuple.
-
-    ``key`` = (model, method, max_iter, tol, weights, scale, jacobian,
-    accel_limits, min_speed) as passed to :func:`solve` (weights and scale
-    already tuples or None).  Cached when the options are hashable.
-    """
+def _positive_finite(name: str, value) -> float:
     try:
-        entry = _SETTINGS_CACHE[key]
-        _LAST_SETTINGS[0] = (key, entry)
-        return entry
-    except KeyError:
-        cacheable = True
-    except TypeError:  # unhashable options
-        cacheable = False
-    model, method, max_iter, tol, weights, scale, jacobian, accel_limits, min_speed = key
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not (number > 0.0 and math.isfinite(number)):
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return number
+
+
+def _prepare(model, method, max_iter, tol, weights, scale, jacobian, accel_limits,
+             min_speed) -> tuple:
+    """Validate the options once: ``(module, settings vector, state shape, tol)``.
+
+    Raises ``ValueError`` naming the bad option.  The settings vector (layout
+    ``C_*`` of :mod:`.kernel`) is read-only.
+    """
     module = _MODULES.get(model) if isinstance(model, (str, ModuleType)) else None
     if module is None:
         module = resolve_model(model)  # ValueError naming the choices
@@ -401,12 +110,7 @@ def _settings(key) -> tuple:
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
         raise ValueError(f"max_iter must be a non-negative integer, got {max_iter!r}")
     settings[C_MAX_ITER] = int(max_iter)
-    try:
-        tol_value = float(tol)
-    except (TypeError, ValueError):
-        tol_value = math.nan
-    if not (tol_value > 0.0 and math.isfinite(tol_value)):
-        raise ValueError(f"tol must be a positive finite number, got {tol!r}")
+    tol_value = _positive_finite("tol", tol)
     settings[C_TOL] = tol_value
     jac_mode = JACOBIAN_MODES.get(jacobian) if isinstance(jacobian, str) else None
     if jac_mode is None:
@@ -416,7 +120,10 @@ def _settings(key) -> tuple:
     settings[C_W0:C_W2 + 1] = weights_vector(weights)
     settings[C_S0] = settings[C_S1] = 0.0
     if scale is not None:
-        values = np.asarray(scale, dtype=float).ravel()
+        try:
+            values = np.asarray(scale, dtype=float).ravel()
+        except (TypeError, ValueError):
+            values = np.full(1, math.nan)
         if values.shape != (2,) or not np.all(np.isfinite(values)) or not np.all(values > 0):
             raise ValueError(f"scale must be two positive numbers (force N, steer rad), "
                              f"got {scale!r}")
@@ -429,15 +136,273 @@ def _settings(key) -> tuple:
     if not (speed >= 0.0 and math.isfinite(speed)):
         raise ValueError(f"min_speed must be a finite number >= 0, got {min_speed!r}")
     settings[C_MIN_SPEED] = speed
-    settings[C_MODEL] = _MODEL_CODES[module]
+    settings[C_MODEL] = MODEL_CODES[module]
     settings.flags.writeable = False
-    entry = (module, settings, (len(module.STATE),), tol_value)
-    if cacheable:
-        if len(_SETTINGS_CACHE) > 256:
-            _SETTINGS_CACHE.clear()
-        _SETTINGS_CACHE[key] = entry
-        _LAST_SETTINGS[0] = (key, entry)
-    return entry
+    return module, settings, (len(module.STATE),), tol_value
+
+
+_prepare_hashable = lru_cache(maxsize=64, typed=True)(_prepare)
+""":func:`_prepare` memoised for hashable options (what :func:`solve` passes); a pure
+function of its arguments, so the cache changes no result, only the cost."""
+
+
+def _weights_triple(weights) -> tuple[float, float, float]:
+    """Per-call weights: a tuple of three floats passes a few comparisons; anything else
+    goes through :func:`~forceinv.inverse.target.weights_vector`."""
+    if type(weights) is tuple and len(weights) == 3:
+        w0, w1, w2 = weights
+        if (type(w0) is float and type(w1) is float and type(w2) is float
+                and 0.0 <= w0 < _INF and 0.0 <= w1 < _INF and 0.0 <= w2 < _INF
+                and (w0 > 0.0 or w1 > 0.0 or w2 > 0.0)):
+            return w0, w1, w2
+    return weights_vector(weights)
+
+
+def _start_values(u0) -> tuple[float, float]:
+    """``u0`` as two floats (ValueError unless it is two numbers)."""
+    if type(u0) is _ndarray and u0.shape == (2,):
+        force0, steer0 = u0.tolist()
+    else:
+        try:
+            start = np.asarray(u0, dtype=float).ravel()
+        except (TypeError, ValueError):
+            start = np.empty(0)
+        if start.shape != (2,):
+            raise ValueError(f"u0 must be 2 values [drive_force, steer], got {u0!r}")
+        force0, steer0 = start.tolist()
+    return float(force0), float(steer0)
+
+
+class Solver:
+    """A prepared inverse solver: find ``u = [F_in, delta]`` whose accelerations match a
+    demand, for one model, parameter set, update rule and option set (sec. 5).
+
+    The options are validated and the parameters packed once, here; every
+    :meth:`solve` then costs a few type checks and one compiled call.  Each
+    solve minimises the weighted eq. (80) residual
+    ``0.5 sum_i w_i rho_i(u)^2``, ``rho = y_hat(u) - y*``, over the input box
+    with the chosen rule of Table 7, in the scaled variables ``z = S^-1 u``.
+
+    Parameters
+    ----------
+    model : module or str
+        :mod:`forceinv.vehicle.dynamic`, :mod:`~forceinv.vehicle.enhanced` or
+        :mod:`~forceinv.vehicle.kinematic_body` (or its name).  ``steer`` is the
+        road-wheel angle; any steering lag is bypassed, as in the thesis.
+    params : VehicleParams or numpy.ndarray
+        The vehicle parameters (packed with ``config``) or an already packed
+        vector (copied).
+    method : str, default "lm_scaled"
+        One of :data:`~forceinv.inverse.methods.METHODS` (Table 7).
+    max_iter : int, default 50
+        The most model evaluations after the start point.
+    tol : float, default 1e-6
+        Tolerance on the weighted residual norm [m/s^2].
+    weights : sequence of 3 floats or (3, 3) array, optional
+        diag(W) = (w_ax, w_ay, w_yaw), default (1, 1, 0.2) (sec. 5.2);
+        (1, 1, 0) frees the yaw channel.
+    config : ModelConfig, optional
+        Model options used to pack ``params`` (ignored for a packed vector).
+    scale : sequence of 2 floats, optional
+        S as (force [N], steer [rad]), default (m g, 0.3) (sec. 5.2).
+    jacobian : {"exact", "fd"}, default "exact"
+        Exact Jacobian or the finite differences of eq. (81).
+    accel_limits : bool, default False
+        Also clip the force range to [accel_min, accel_max] m.
+    min_speed : float, default 0.5
+        Decline (reason "low_speed") below this v_x [m/s].
+
+    Raises
+    ------
+    ValueError
+        An unknown model, method or jacobian, or a bad option (the message
+        names it).  ``forceinv.errors`` will subclass ``ValueError``.
+    """
+
+    __slots__ = ("_module", "_p", "_settings", "_state_shape", "_tol", "_method")
+
+    def __init__(self, model, params, method: str = "lm_scaled", *,
+                 max_iter: int = DEFAULT_MAX_ITER, tol: float = DEFAULT_TOL, weights=None,
+                 config=None, scale=None, jacobian: str = "exact", accel_limits: bool = False,
+                 min_speed: float = MIN_SPEED):
+        prepared = _prepare(model, method, max_iter, tol, weights, scale, jacobian,
+                            accel_limits, min_speed)
+        p = packed_params(prepared[0], params, config)
+        self._set(prepared, p.copy() if p is params else p, method)
+
+    def _set(self, prepared: tuple, p: np.ndarray, method: str) -> None:
+        self._module, self._settings, self._state_shape, self._tol = prepared
+        self._p = p
+        self._method = method
+
+    @classmethod
+    def _from_prepared(cls, prepared: tuple, p: np.ndarray, method: str) -> Solver:
+        """A Solver around already validated options and packed parameters (no copy)."""
+        solver = object.__new__(cls)
+        solver._set(prepared, p, method)
+        return solver
+
+    @property
+    def model(self) -> ModuleType:
+        return self._module
+
+    @property
+    def method(self) -> str:
+        return self._method
+
+    @property
+    def params(self) -> np.ndarray:
+        """The packed parameter vector (a copy)."""
+        return self._p.copy()
+
+    @property
+    def max_iter(self) -> int:
+        return int(self._settings[C_MAX_ITER])
+
+    @property
+    def tol(self) -> float:
+        return self._tol
+
+    @property
+    def weights(self) -> tuple[float, float, float]:
+        """The prepared diag(W)."""
+        return tuple(self._settings[C_W0:C_W2 + 1].tolist())
+
+    def __repr__(self) -> str:
+        name = self._module.__name__.rsplit(".", 1)[-1]
+        return (f"Solver(model={name!r}, method={self._method!r}, max_iter={self.max_iter}, "
+                f"tol={self._tol:g}, weights={self.weights})")
+
+    def solve(self, state, target, warm_start=None, weights=None) -> InverseResult:
+        """Solve one demand: the inputs whose accelerations match ``target`` at ``state``.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The model's state vector (float64 of the model's length is the
+            fast path; anything else is converted and checked).
+        target : Target or sequence of 3 floats
+            ``[a_x, a_y, yaw_accel]``: body-frame CG accelerations [m/s^2]
+            and the yaw acceleration [rad/s^2] (eq. 80).
+        warm_start : sequence of 2 floats, optional
+            Start point ``[F_in, delta]`` (e.g. the previous solution),
+            projected into the box; None starts from the tire-law guess.
+        weights : sequence of 3 floats, optional
+            diag(W) for this call only, in place of the prepared weights
+            (a tuple of three floats is the fast path).
+
+        Returns
+        -------
+        InverseResult
+            ``u``, residual, iterations, reason and feasibility flags (its
+            fields are read from the kernel output on access).
+
+        Raises
+        ------
+        ValueError
+            A malformed or non-finite state, target, warm start or weights.
+        """
+        if not (type(state) is _ndarray and state.dtype is _F64
+                and state.shape == self._state_shape):
+            state = state_vector(self._module, state)
+        if type(target) is Target:
+            a_x, a_y, yaw_accel = target.a_x, target.a_y, target.yaw_accel
+        else:
+            a_x, a_y, yaw_accel = target_values(target)
+        out = _empty(N_OUT)
+        if weights is None:
+            if warm_start is None:
+                code = solve_state_cold(self._p, state, self._settings, a_x, a_y, yaw_accel,
+                                        out)
+            else:
+                force0, steer0 = _start_values(warm_start)
+                code = solve_state(self._p, state, self._settings, a_x, a_y, yaw_accel, force0,
+                                   steer0, 1.0, out)
+        else:
+            w0, w1, w2 = _weights_triple(weights)
+            if warm_start is None:
+                force0 = steer0 = start = 0.0
+            else:
+                force0, steer0 = _start_values(warm_start)
+                start = 1.0
+            code = solve_state_weighted(self._p, state, self._settings, a_x, a_y, yaw_accel,
+                                        w0, w1, w2, force0, steer0, start, out)
+        if code < 0:
+            raise ValueError(f"state, target and u0 must be finite; got state={state.tolist()}, "
+                             f"target={(a_x, a_y, yaw_accel)}, u0={warm_start!r}")
+        return wrap_result(out, self._tol, self._method)
+
+    def solve_batch(self, states, targets, warm_starts=None, weights=None) -> BatchResult:
+        """Solve many demands in one compiled loop (no Python per demand).
+
+        Each row is solved exactly as :meth:`solve` would solve it.
+
+        Parameters
+        ----------
+        states : numpy.ndarray
+            One state (shared by every demand) or one per demand, (n, n_state).
+        targets : array_like or sequence of Target
+            (n, 3) rows ``[a_x, a_y, yaw_accel]`` (eq. 80).
+        warm_starts : array_like, optional
+            One start ``[F_in, delta]`` for every demand, or (n, 2); None
+            starts each from its tire-law guess.
+        weights : array_like, optional
+            One diag(W) triple for every demand, or (n, 3); None uses the
+            prepared weights.
+
+        Returns
+        -------
+        BatchResult
+            Arrays over the demands (``u`` (n, 2), ``residual_norm``,
+            ``iterations``, ``reason_codes``/``reasons``, ``converged``,
+            ``feasible``, ``friction_usage``, ...).
+
+        Raises
+        ------
+        ValueError
+            Malformed shapes, bad weights, or a non-finite state, target or
+            start (the message names the first such demand).
+        """
+        target_rows = _rows("targets", _target_matrix(targets), 3)
+        n = target_rows.shape[0]
+        state_rows = _rows("states", states, self._state_shape[0], n)
+        start_rows = _NO_STARTS if warm_starts is None else _rows("warm_starts", warm_starts, 2,
+                                                                   n)
+        if weights is None:
+            weight_rows = _NO_ROWS
+        else:
+            weight_rows = _rows("weights", weights, 3, n)
+            if (not np.all(np.isfinite(weight_rows)) or np.any(weight_rows < 0.0)
+                    or not np.all(np.any(weight_rows > 0.0, axis=1))):
+                raise ValueError("weights must be finite, >= 0 and not all zero in every row")
+        out = np.empty((n, N_OUT))
+        bad = solve_batch_kernel(self._p, state_rows, self._settings, target_rows, start_rows,
+                                 weight_rows, out)
+        if bad >= 0:
+            raise ValueError(f"state, target and warm start must be finite; demand {bad} is "
+                             f"not (target {target_rows[bad].tolist()})")
+        return BatchResult._wrap(out, self._tol, self._method)
+
+
+def _target_matrix(targets):
+    if isinstance(targets, (list, tuple)) and targets and type(targets[0]) is Target:
+        return [target.as_array() for target in targets]
+    return targets
+
+
+def _rows(name: str, values, width: int, n: int | None = None) -> np.ndarray:
+    """``values`` as a C-contiguous float64 (rows, width) matrix: one row (shared) or n."""
+    try:
+        matrix = np.ascontiguousarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers, got {values!r}") from None
+    if matrix.ndim == 1 and matrix.shape[0] == width:
+        matrix = matrix.reshape(1, width)
+    if matrix.ndim != 2 or matrix.shape[1] != width or (
+            n is not None and matrix.shape[0] not in (1, n)):
+        expected = f"({width},) or ({'n' if n is None else n}, {width})"
+        raise ValueError(f"{name} must have shape {expected}, got {matrix.shape}")
+    return matrix
 
 
 def solve(model, params, state, target, method: str = "lm_scaled", u0=None,
@@ -446,91 +411,74 @@ def solve(model, params, state, target, method: str = "lm_scaled", u0=None,
           min_speed: float = MIN_SPEED) -> InverseResult:
     """Find ``u = [F_in, delta]`` whose accelerations match ``target`` at ``state``.
 
-    ``model``: :mod:`forceinv.vehicle.dynamic`, :mod:`~forceinv.vehicle.enhanced`
-    or :mod:`~forceinv.vehicle.kinematic_body` (module or name; ``steer`` is
-    the road-wheel angle, any steering lag is bypassed, as in the thesis).  ``params``: VehicleParams (packed with ``config`` and
-    cached) or an already packed vector (fastest).  ``state``: the model's
-    state vector.  ``target``: a :class:`~forceinv.inverse.target.Target` or
-    ``[a_x, a_y, yaw_accel]`` (body-frame CG accelerations, eq. 80).
-    ``method``: one of :data:`~forceinv.inverse.methods.METHODS`.
-    ``u0``: warm start (e.g. the previous solution); None starts from the
-    tire-law guess of :mod:`forceinv.inverse.guess`.  ``max_iter``: the most
-    model evaluations after the start point.  ``tol``: tolerance on the
-    weighted residual norm [m/s^2].  ``weights``: diag(W), default (1, 1, 0.2);
-    (1, 1, 0) frees the yaw channel.  ``scale``: S as (force [N], steer
-    [rad]), default (m g, 0.3).  ``jacobian``: "exact" or "fd" (eq. 81).
-    ``accel_limits``: also clip the force range to [accel_min, accel_max] m.
-    ``min_speed``: decline below this v_x [m/s].
+    The one-shot form of :class:`Solver` (same options, same result as
+    ``Solver(model, params, method, ...).solve(state, target, u0)``): the
+    weighted eq. (80) residual is minimised over the input box with the
+    chosen rule of Table 7.  Callers that solve repeatedly should hold a
+    :class:`Solver`, which validates the options once.
 
-    Bad input (unknown method or model, malformed or non-finite state,
-    target or u0, bad options) raises ``ValueError``.
+    Parameters
+    ----------
+    model : module or str
+        :mod:`forceinv.vehicle.dynamic`, :mod:`~forceinv.vehicle.enhanced` or
+        :mod:`~forceinv.vehicle.kinematic_body` (or its name).
+    params : VehicleParams or numpy.ndarray
+        Parameters (packed with ``config`` and cached) or a packed vector.
+    state : numpy.ndarray
+        The model's state vector.
+    target : Target or sequence of 3 floats
+        ``[a_x, a_y, yaw_accel]`` (body-frame CG accelerations, eq. 80).
+    method : str, default "lm_scaled"
+        One of :data:`~forceinv.inverse.methods.METHODS`.
+    u0 : sequence of 2 floats, optional
+        Warm start (e.g. the previous solution); None starts from the
+        tire-law guess of :mod:`forceinv.inverse.guess`.
+    max_iter : int, default 50
+        The most model evaluations after the start point.
+    tol : float, default 1e-6
+        Tolerance on the weighted residual norm [m/s^2].
+    weights : sequence of 3 floats or (3, 3) array, optional
+        diag(W), default (1, 1, 0.2); (1, 1, 0) frees the yaw channel.
+    config : ModelConfig, optional
+        Model options used to pack ``params``.
+    scale : sequence of 2 floats, optional
+        S as (force [N], steer [rad]), default (m g, 0.3).
+    jacobian : {"exact", "fd"}, default "exact"
+        Exact Jacobian or eq. (81) finite differences.
+    accel_limits : bool, default False
+        Also clip the force range to [accel_min, accel_max] m.
+    min_speed : float, default 0.5
+        Decline below this v_x [m/s].
 
-    Cost: with a packed parameter vector, a float64 state, a
-    :class:`~forceinv.inverse.target.Target` (or a list of three floats) and
-    the same options as the previous call, the Python side is a handful of
-    type checks, one cached-options comparison, the compiled call and a
-    result object that reads its fields from the kernel output on access.
+    Returns
+    -------
+    InverseResult
+        See the module docstring for ``reason``.
+
+    Raises
+    ------
+    ValueError
+        Unknown method or model, malformed or non-finite state, target or
+        u0, or a bad option.
     """
     if weights is not None and type(weights) is not tuple:
         weights = weights_vector(weights)  # arrays and lists -> a hashable tuple
     if scale is not None and type(scale) is not tuple:
-        scale = tuple(np.asarray(scale, dtype=float).ravel().tolist())
-    key = (model, method, max_iter, tol, weights, scale, jacobian, accel_limits, min_speed)
-    last = _LAST_SETTINGS[0]
-    if last is not None and last[0] == key:
-        module, settings, state_shape, tol_value = last[1]
-    else:
-        module, settings, state_shape, tol_value = _settings(key)
+        try:
+            scale = tuple(np.asarray(scale, dtype=float).ravel().tolist())
+        except (TypeError, ValueError):
+            pass  # _prepare names it
+    try:
+        prepared = _prepare_hashable(model, method, max_iter, tol, weights, scale, jacobian,
+                                     accel_limits, min_speed)
+    except TypeError:  # unhashable options: validate without the cache
+        prepared = _prepare(model, method, max_iter, tol, weights, scale, jacobian,
+                            accel_limits, min_speed)
     if type(params) is _ndarray and params.dtype is _F64 and params.shape == _P_SHAPE:
         p = params
     else:
-        p = packed_params(module, params, config)
-    if not (type(state) is _ndarray and state.dtype is _F64 and state.shape == state_shape):
-        state = state_vector(module, state)
-    if type(target) is Target:
-        a_x, a_y, yaw_accel = target.a_x, target.a_y, target.yaw_accel
-    else:
-        a_x, a_y, yaw_accel = target_values(target)
-    out = _empty(N_OUT)
-    if u0 is None:
-        code = solve_state_cold(p, state, settings, a_x, a_y, yaw_accel, out)
-    else:
-        force0, steer0 = _start_values(u0)
-        code = solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, 1.0, out)
-    if code < 0:
-        raise ValueError(f"state, target and u0 must be finite; got state={state.tolist()}, "
-                         f"target={(a_x, a_y, yaw_accel)}, u0={u0!r}")
-    return _result(out, tol_value, method)
-
-
-def _start_values(u0) -> tuple[float, float]:
-    """``u0`` as two floats (ValueError unless it is two numbers)."""
-    if type(u0) is _ndarray and u0.shape == (2,):
-        force0, steer0 = u0.tolist()
-    else:
-        start = np.asarray(u0, dtype=float).ravel()
-        if start.shape != (2,):
-            raise ValueError(f"u0 must be 2 values [drive_force, steer], got {u0!r}")
-        force0, steer0 = start.tolist()
-    return float(force0), float(steer0)
-
-
-_ndarray = np.ndarray
-_empty = np.empty
-_P_SHAPE = (pv.N_PARAMS,)
-
-
-def _result(out: np.ndarray, tol: float, method: str) -> InverseResult:
-    """Wrap the kernel output (a fresh array owned by this call) without copying it."""
-    result = _new(InverseResult)
-    result._out = out
-    result._tol = tol
-    result._method = method
-    return result
-
-
-_new = object.__new__
-_ELLIPSE_LIMIT = 1.0 + ELLIPSE_TOLERANCE
+        p = packed_params(prepared[0], params, config)
+    return Solver._from_prepared(prepared, p, method).solve(state, target, warm_start=u0)
 
 
 def initial_input(model, params, state, target, weights=None, config=None, *,
@@ -544,9 +492,9 @@ def initial_input(model, params, state, target, weights=None, config=None, *,
     v_x, v_y, yaw_rate, transfer = operating_point(module, state, p)
     q = build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, w2, 0.0,
                       0.0, DEFAULT_TOL, 0.0, bool(accel_limits), False,
-                      float(_MODEL_CODES[module]))
+                      float(MODEL_CODES[module]))
     return np.array(initial_guess(p, q))
 
 
-__all__ = ["DEFAULT_MAX_ITER", "DEFAULT_TOL", "InverseResult", "REASONS",
-           "initial_input", "solve", "solve_state", "solve_state_cold"]
+__all__ = ["DEFAULT_MAX_ITER", "DEFAULT_TOL", "BatchResult", "InverseResult", "REASONS",
+           "Solver", "initial_input", "solve", "solve_state", "solve_state_cold"]

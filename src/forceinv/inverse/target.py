@@ -103,7 +103,8 @@ def target_values(target) -> tuple[float, float, float]:
     """``(a_x, a_y, yaw_accel)`` from a :class:`Target` or a length-3 sequence."""
     if isinstance(target, Target):
         return target.a_x, target.a_y, target.yaw_accel
-    if type(target) in (list, tuple) and len(target) == 3 and all(isinstance(v, float) for v in target):
+    if (type(target) in (list, tuple) and len(target) == 3
+            and all(isinstance(v, float) for v in target)):
         # plain floats (what controllers pass every step): no array round trip
         if not (math.isfinite(target[0]) and math.isfinite(target[1]) and math.isfinite(target[2])):
             raise ValueError(f"target must be finite, got {list(target)}")
