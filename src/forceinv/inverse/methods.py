@@ -61,6 +61,12 @@ longer gain (the best residual norm falls by less than 0.1 % over the last
 friction circle, where the drive-force limit makes the cost non-smooth and
 iterates would otherwise crawl along the kink for dozens of iterations.
 
+The rules share their start-up (:func:`_begin`: evaluate the start point,
+stop at once if it is singular or already converged), the projection of a
+trial point (:func:`_project`, :func:`_step_to`) and the acceptance of a
+descent step with its convergence and stall checks (:func:`_descend`), so
+each rule's body is its own update.
+
 Each rule returns a status: converged (weighted residual norm <= tol),
 stationary (no further decrease possible: projected gradient ~ 0, a stalled
 step, stagnation or a failed line search), iteration limit or singular.
@@ -314,6 +320,51 @@ def _start(p, q, w):
     return cost
 
 
+RUNNING = -1
+"""Status of a rule that goes on iterating (the ST_* codes end it)."""
+
+
+@njit(cache=True, inline="always")
+def _begin(p, q, w):
+    """Start-up shared by every rule: evaluate the start point ``w[W_Z]``.
+
+    Returns ``(cost, goal, status)``: ``goal`` = 0.5 tol^2 (the cost at the
+    tolerance), ``status`` ST_SINGULAR (no finite model value at the start),
+    ST_CONVERGED (the start already meets tol) or RUNNING.
+    """
+    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
+    cost = _start(p, q, w)
+    if cost == math.inf:
+        return cost, goal, ST_SINGULAR
+    if cost <= goal:
+        return cost, goal, ST_CONVERGED
+    return cost, goal, RUNNING
+
+
+@njit(cache=True, inline="always")
+def _descend(p, w, t0, t1, cost_t, cost, goal):
+    """Accept a trial that lowered the cost from ``cost`` to ``cost_t`` (shared by the
+    monotone rules): ST_CONVERGED at the goal, ST_STATIONARY when the step stalled
+    (gain <= STALL share of the cost), else RUNNING."""
+    _accept(p, w, t0, t1, cost_t)
+    if cost_t <= goal:
+        return ST_CONVERGED
+    if cost - cost_t <= STALL * cost:
+        return ST_STATIONARY
+    return RUNNING
+
+
+@njit(cache=True, inline="always")
+def _project(w, x0, x1):
+    """The point (x0, x1) projected onto the box in z (the operator P)."""
+    return (_clip(x0, w[W_BOX], w[W_BOX + 2]), _clip(x1, w[W_BOX + 1], w[W_BOX + 3]))
+
+
+@njit(cache=True, inline="always")
+def _step_to(w, d0, d1):
+    """The trial point P(z + d)."""
+    return _project(w, w[W_Z] + d0, w[W_Z + 1] + d1)
+
 
 @njit(cache=True)
 def _copy_jacobian(w):
@@ -329,14 +380,9 @@ def levenberg_marquardt(p, q, w, max_iter, tau, limit, window):
     Steps are capped at ``limit`` per coordinate; ``window`` > 0 enables the
     stagnation stop over that many accepted steps.
     """
-    box = w[W_BOX:W_BOX + 4]
-    z = w[W_Z:W_Z + 2]
-    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
-    cost = _start(p, q, w)
-    if cost == math.inf:
-        return ST_SINGULAR
-    if cost <= goal:
-        return ST_CONVERGED
+    cost, goal, status = _begin(p, q, w)
+    if status != RUNNING:
+        return status
     g0, g1, h00, h01, h11 = _normal(w, W_JAC, W_RES, q)
     damping = tau * max(h00, h11)
     nu = 2.0
@@ -348,10 +394,9 @@ def levenberg_marquardt(p, q, w, max_iter, tau, limit, window):
         free0, free1 = _free(w, g0, g1)
         d0, d1, ok = _solve_free(h00, h01, h11, g0, g1, damping, free0, free1)
         d0, d1 = _cap(d0, d1, limit)
-        t0 = _clip(z[0] + d0, box[0], box[2])
-        t1 = _clip(z[1] + d1, box[1], box[3])
-        s0 = t0 - z[0]
-        s1 = t1 - z[1]
+        t0, t1 = _step_to(w, d0, d1)
+        s0 = t0 - w[W_Z]
+        s1 = t1 - w[W_Z + 1]
         predicted = -(g0 * s0 + g1 * s1) - 0.5 * (h00 * s0 * s0 + 2.0 * h01 * s0 * s1
                                                   + h11 * s1 * s1)
         if not ok or not predicted > 0.0:
@@ -365,17 +410,13 @@ def levenberg_marquardt(p, q, w, max_iter, tau, limit, window):
         cost_t = _trial(p, q, w, t0, t1)
         gain = (cost - cost_t) / predicted
         if gain > 1e-4:
-            decrease = cost - cost_t
-            _accept(p, w, t0, t1, cost_t)
-            old = cost
+            status = _descend(p, w, t0, t1, cost_t, cost, goal)
+            if status != RUNNING:
+                return status
             cost = cost_t
-            if cost <= goal:
-                return ST_CONVERGED
             g0, g1, h00, h01, h11 = _normal(w, W_JAC, W_RES, q)
             damping *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
             nu = 2.0
-            if decrease <= STALL * old:
-                return ST_STATIONARY
         else:
             # Rejected: raise the damping so that the next step is at most a quarter of
             # this one (|d| <= |g| / damping for H >= 0), and at least by Nielsen's factor.
@@ -433,14 +474,9 @@ def lm_with_fold_restart(p, q, w, max_iter):
 @njit(cache=True)
 def gauss_newton(p, q, w, max_iter):
     """Projected Gauss-Newton with Armijo backtracking (newton)."""
-    box = w[W_BOX:W_BOX + 4]
-    z = w[W_Z:W_Z + 2]
-    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
-    cost = _start(p, q, w)
-    if cost == math.inf:
-        return ST_SINGULAR
-    if cost <= goal:
-        return ST_CONVERGED
+    cost, goal, status = _begin(p, q, w)
+    if status != RUNNING:
+        return status
     while w[T_ITER] < max_iter:
         if _stagnated(w, STAGNATION_WINDOW):
             return ST_STATIONARY
@@ -457,20 +493,15 @@ def gauss_newton(p, q, w, max_iter):
         for _ in range(LINE_SEARCH_STEPS):
             if w[T_ITER] >= max_iter:
                 return ST_LIMIT
-            t0 = _clip(z[0] + step * d0, box[0], box[2])
-            t1 = _clip(z[1] + step * d1, box[1], box[3])
-            slope = g0 * (t0 - z[0]) + g1 * (t1 - z[1])
+            t0, t1 = _step_to(w, step * d0, step * d1)
+            slope = g0 * (t0 - w[W_Z]) + g1 * (t1 - w[W_Z + 1])
             cost_t = _trial(p, q, w, t0, t1)
             if cost_t < cost and cost_t <= cost + 1e-4 * slope:
-                decrease = cost - cost_t
-                _accept(p, w, t0, t1, cost_t)
-                old = cost
+                status = _descend(p, w, t0, t1, cost_t, cost, goal)
+                if status != RUNNING:
+                    return status
                 cost = cost_t
                 accepted = True
-                if cost <= goal:
-                    return ST_CONVERGED
-                if decrease <= STALL * old:
-                    return ST_STATIONARY
                 break
             step *= 0.5
         if not accepted:
@@ -481,14 +512,9 @@ def gauss_newton(p, q, w, max_iter):
 @njit(cache=True)
 def damped_newton_plain(p, q, w, max_iter):
     """Damped least squares with fixed damping and full steps (newton_plain)."""
-    box = w[W_BOX:W_BOX + 4]
-    z = w[W_Z:W_Z + 2]
-    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
-    cost = _start(p, q, w)
-    if cost == math.inf:
-        return ST_SINGULAR
-    if cost <= goal:
-        return ST_CONVERGED
+    cost, goal, status = _begin(p, q, w)
+    if status != RUNNING:
+        return status
     g0, g1, h00, h01, h11 = _normal(w, W_JAC, W_RES, q)
     damping = NEWTON_PLAIN_DAMPING * (h00 + h11)
     while w[T_ITER] < max_iter:
@@ -499,9 +525,10 @@ def damped_newton_plain(p, q, w, max_iter):
         d0, d1, ok = _solve_free(h00, h01, h11, g0, g1, damping, free0, free1)
         if not ok:
             return ST_SINGULAR
-        t0 = _clip(z[0] + d0, box[0], box[2])
-        t1 = _clip(z[1] + d1, box[1], box[3])
-        if abs(t0 - z[0]) + abs(t1 - z[1]) <= MIN_STEP_SHARE * (1e-300 + abs(z[0]) + abs(z[1])):
+        t0, t1 = _step_to(w, d0, d1)
+        z0 = w[W_Z]
+        z1 = w[W_Z + 1]
+        if abs(t0 - z0) + abs(t1 - z1) <= MIN_STEP_SHARE * (1e-300 + abs(z0) + abs(z1)):
             return ST_STATIONARY
         cost_t = _trial(p, q, w, t0, t1)
         if cost_t == math.inf:
@@ -516,14 +543,9 @@ def damped_newton_plain(p, q, w, max_iter):
 @njit(cache=True)
 def quasi_newton(p, q, w, max_iter, rank_one):
     """Gauss-Newton on an approximate Jacobian B: Good Broyden (rank_one) or chord (secant)."""
-    box = w[W_BOX:W_BOX + 4]
-    z = w[W_Z:W_Z + 2]
-    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
-    cost = _start(p, q, w)
-    if cost == math.inf:
-        return ST_SINGULAR
-    if cost <= goal:
-        return ST_CONVERGED
+    cost, goal, status = _begin(p, q, w)
+    if status != RUNNING:
+        return status
     _copy_jacobian(w)
     fresh = True
     step = 1.0
@@ -542,10 +564,9 @@ def quasi_newton(p, q, w, max_iter, rank_one):
             fresh = True
             continue
         d0, d1 = _cap(d0, d1, MAX_STEP)
-        t0 = _clip(z[0] + step * d0, box[0], box[2])
-        t1 = _clip(z[1] + step * d1, box[1], box[3])
-        s0 = t0 - z[0]
-        s1 = t1 - z[1]
+        t0, t1 = _step_to(w, step * d0, step * d1)
+        s0 = t0 - w[W_Z]
+        s1 = t1 - w[W_Z + 1]
         was_fresh = fresh
         cost_t = _trial(p, q, w, t0, t1)
         if rank_one and cost_t < math.inf:
@@ -559,15 +580,11 @@ def quasi_newton(p, q, w, max_iter, rank_one):
                     w[b0 + 1] += miss * s1 / ss
                 fresh = False
         if cost_t < cost:
-            decrease = cost - cost_t
-            _accept(p, w, t0, t1, cost_t)
-            old = cost
+            status = _descend(p, w, t0, t1, cost_t, cost, goal)
+            if status != RUNNING:
+                return status
             cost = cost_t
-            if cost <= goal:
-                return ST_CONVERGED
             step = min(1.0, 2.0 * step)
-            if decrease <= STALL * old:
-                return ST_STATIONARY
         else:
             # A failed step: first retry with the exact Jacobian, then shorten the step.
             _copy_jacobian(w)
@@ -582,14 +599,10 @@ def quasi_newton(p, q, w, max_iter, rank_one):
 @njit(cache=True)
 def first_order(p, q, w, max_iter, rule):
     """Gradient rules: heavy-ball momentum, Nesterov, Adam, RMSProp (see module docstring)."""
-    box = w[W_BOX:W_BOX + 4]
+    cost, goal, status = _begin(p, q, w)
+    if status != RUNNING:
+        return status
     z = w[W_Z:W_Z + 2]
-    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
-    cost = _start(p, q, w)
-    if cost == math.inf:
-        return ST_SINGULAR
-    if cost <= goal:
-        return ST_CONVERGED
     velocity0 = velocity1 = 0.0        # momentum velocity / Adam first moment
     second0 = second1 = 0.0            # Adam / RMSProp second moment
     previous0 = z[0]                   # Nesterov: previous gradient-step point
@@ -620,15 +633,14 @@ def first_order(p, q, w, max_iter, rule):
                 return ST_STATIONARY
             eta = rate / curvature
             if rule == MOMENTUM:
-                t0 = _clip(z[0] + MOMENTUM_BETA * velocity0 - eta * g0, box[0], box[2])
-                t1 = _clip(z[1] + MOMENTUM_BETA * velocity1 - eta * g1, box[1], box[3])
+                t0, t1 = _project(w, z[0] + MOMENTUM_BETA * velocity0 - eta * g0,
+                                  z[1] + MOMENTUM_BETA * velocity1 - eta * g1)
                 next0 = next1 = 0.0
             else:
-                next0 = _clip(z[0] - eta * g0, box[0], box[2])
-                next1 = _clip(z[1] - eta * g1, box[1], box[3])
+                next0, next1 = _project(w, z[0] - eta * g0, z[1] - eta * g1)
                 beta = count / (count + 3.0)
-                t0 = _clip(next0 + beta * (next0 - previous0), box[0], box[2])
-                t1 = _clip(next1 + beta * (next1 - previous1), box[1], box[3])
+                t0, t1 = _project(w, next0 + beta * (next0 - previous0),
+                                  next1 + beta * (next1 - previous1))
         elif rule == ADAM:
             count += 1
             velocity0 = ADAM_BETA1 * velocity0 + (1.0 - ADAM_BETA1) * g0
@@ -642,14 +654,14 @@ def first_order(p, q, w, max_iter, rule):
             # Bias correction; the second moment starts at g^2 (no 1 - beta2^t division).
             m0 = velocity0 / (1.0 - ADAM_BETA1 ** count)
             m1 = velocity1 / (1.0 - ADAM_BETA1 ** count)
-            t0 = _clip(z[0] - rate * m0 / (math.sqrt(second0) + 1e-300), box[0], box[2])
-            t1 = _clip(z[1] - rate * m1 / (math.sqrt(second1) + 1e-300), box[1], box[3])
+            t0, t1 = _project(w, z[0] - rate * m0 / (math.sqrt(second0) + 1e-300),
+                              z[1] - rate * m1 / (math.sqrt(second1) + 1e-300))
             next0 = next1 = 0.0
         else:  # RMSPROP
             second0 = RMSPROP_RHO * second0 + (1.0 - RMSPROP_RHO) * g0 * g0
             second1 = RMSPROP_RHO * second1 + (1.0 - RMSPROP_RHO) * g1 * g1
-            t0 = _clip(z[0] - rate * g0 / (math.sqrt(second0) + 1e-300), box[0], box[2])
-            t1 = _clip(z[1] - rate * g1 / (math.sqrt(second1) + 1e-300), box[1], box[3])
+            t0, t1 = _project(w, z[0] - rate * g0 / (math.sqrt(second0) + 1e-300),
+                              z[1] - rate * g1 / (math.sqrt(second1) + 1e-300))
             next0 = next1 = 0.0
         if t0 == z[0] and t1 == z[1]:
             rate *= 0.5
@@ -660,14 +672,10 @@ def first_order(p, q, w, max_iter, rule):
         old1 = z[1]
         cost_t = _trial(p, q, w, t0, t1)
         if cost_t < cost:
-            decrease = cost - cost_t
-            _accept(p, w, t0, t1, cost_t)
-            old = cost
+            status = _descend(p, w, t0, t1, cost_t, cost, goal)
+            if status != RUNNING:
+                return status
             cost = cost_t
-            if cost <= goal:
-                return ST_CONVERGED
-            if decrease <= STALL * old:
-                return ST_STATIONARY
             if rule == MOMENTUM:
                 velocity0 = t0 - old0
                 velocity1 = t1 - old1
