@@ -32,12 +32,21 @@ Metrics per method (``summary.json`` -> ``methods``):
   residual is within 0.1 % (+ 1e-6) of the best residual known for the demand
   (reference or any method), i.e. it also found the best compromise.
 
+* ``time_us_median_prepared``: the same timing through a prepared
+  :class:`~forceinv.inverse.Solver` (``Solver.solve``), and
+  ``time_us_per_demand_batch``: one ``Solver.solve_batch`` over every demand
+  (fastest of ``--repeat``), divided by the number of demands.
+
 ``scipy_reference`` compares ``scipy.optimize.least_squares`` (trf, same
 start, same bounds, exact Jacobian) with the reference method: solution
 agreement on achievable demands (inputs within 1e-6 in scaled units),
 residual agreement everywhere (within 1e-6), the share of unachievable
 demands where the reference method's compromise is no worse than scipy's
 (within 0.1 %), and the speed ratio of the median times.
+
+Layout: :func:`compute` measures and returns a :class:`SolversBench`;
+:mod:`.solvers_report` writes it (CSV, JSON, figures, printed tables);
+:mod:`.solvers_reference` holds the achievability reference.
 
 Errors: bad options raise ``ValueError`` with a clear message from
 :func:`run` (the CLI turns it into ``forceinv: error: ...`` and exit code 2;
@@ -47,20 +56,21 @@ Errors: bad options raise ``ValueError`` with a clear message from
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import math
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
-from forceinv.inverse import METHODS, Target, initial_input, solve
+from forceinv.bench.solvers_reference import (LOCAL_MINIMA, _least_squares, _Problem,
+                                              reference_minimum)
+from forceinv.bench.solvers_report import (print_report, write_figures, write_metrics_csv,
+                                           write_summary)
+from forceinv.inverse import METHODS, Solver, Target, initial_input, solve
 from forceinv.inverse.target import input_box, input_scale, resolve_model
 from forceinv.params import load_preset
-from forceinv.vehicle import planar
 
 MODEL_CHOICES = ("dynamic", "enhanced")
 THESIS_TABLE5 = {"method": "Levenberg-Marquardt Scaled", "feasible_rate_percent": 39.44,
@@ -70,7 +80,6 @@ SUMMARY_KEYS = ("solved_rate", "flagged_rate", "iters_mean", "iters_median", "re
                 "residual_mean", "time_us_median", "time_us_p95")
 AGREE_TOL = 1e-6
 OPTIMAL_SHARE = 1e-3
-LOCAL_MINIMA = 6
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -163,142 +172,6 @@ def _validate(args) -> dict:
 
 
 # ----------------------------------------------------------------------------------------
-# Achievability reference (independent of the solvers under test)
-
-
-@njit(cache=True)
-def _grid_accelerations(response, state, p, forces, steers, out):
-    """out[i * n_steer + j] = y_hat(forces[i], steers[j]) (first three response rows)."""
-    n_steer = steers.shape[0]
-    for i in range(forces.shape[0]):
-        for j in range(n_steer):
-            r = response(state, forces[i], steers[j], p)
-            k = i * n_steer + j
-            out[k, 0] = r[0]
-            out[k, 1] = r[1]
-            out[k, 2] = r[2]
-
-
-@njit(cache=True)
-def _local_minima(grid, n_force, n_steer, targets, weights, keep, best_value, best_index):
-    """Per target, the ``keep`` best local minima of the weighted residual over the grid.
-
-    A node is a local minimum when no 4-neighbour is smaller; every basin of
-    the residual contains one (up to the grid resolution), so polishing them
-    all is a multi-start global search.  Unused slots hold (inf, -1).
-    """
-    distance = np.empty(n_force * n_steer)
-    for t in range(targets.shape[0]):
-        for g in range(grid.shape[0]):
-            d0 = grid[g, 0] - targets[t, 0]
-            d1 = grid[g, 1] - targets[t, 1]
-            d2 = grid[g, 2] - targets[t, 2]
-            distance[g] = math.sqrt(weights[0] * d0 * d0 + weights[1] * d1 * d1
-                                    + weights[2] * d2 * d2)
-        for k in range(keep):
-            best_value[t, k] = np.inf
-            best_index[t, k] = -1
-        for i in range(n_force):
-            for j in range(n_steer):
-                g = i * n_steer + j
-                value = distance[g]
-                if ((i > 0 and distance[g - n_steer] < value)
-                        or (i < n_force - 1 and distance[g + n_steer] < value)
-                        or (j > 0 and distance[g - 1] < value)
-                        or (j < n_steer - 1 and distance[g + 1] < value)):
-                    continue
-                if value >= best_value[t, keep - 1]:
-                    continue
-                k = keep - 1
-                while k > 0 and best_value[t, k - 1] > value:
-                    best_value[t, k] = best_value[t, k - 1]
-                    best_index[t, k] = best_index[t, k - 1]
-                    k -= 1
-                best_value[t, k] = value
-                best_index[t, k] = g
-
-
-class _Problem:
-    """The weighted, scaled least-squares residual of one demand, for scipy."""
-
-    def __init__(self, model, p, state, y_star, weights, scale):
-        self.model = model
-        self.p = p
-        self.state = state
-        self.y_star = np.asarray(y_star, float)
-        self.root_w = np.sqrt(np.asarray(weights, float))
-        self.scale = np.asarray(scale, float)
-
-    def _response(self, z):
-        u = z * self.scale
-        return self.model.response_packed(self.state, float(u[0]), float(u[1]), self.p)
-
-    def fun(self, z):
-        r = self._response(z)
-        return self.root_w * (r[:3] - self.y_star)
-
-    def jac(self, z):
-        r = self._response(z)
-        j = np.array([[r[planar.R_DVX_DF], r[planar.R_DVX_DSTEER]],
-                      [r[planar.R_DVY_DF], r[planar.R_DVY_DSTEER]],
-                      [r[planar.R_DR_DF], r[planar.R_DR_DSTEER]]])
-        return self.root_w[:, None] * j * self.scale[None, :]
-
-
-def _least_squares(problem, z0, lower, upper):
-    from scipy.optimize import least_squares
-
-    z0 = np.clip(z0, lower, upper)
-    fit = least_squares(problem.fun, z0, jac=problem.jac, bounds=(lower, upper), method="trf",
-                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200)
-    return fit.x, float(np.sqrt(np.sum(fit.fun ** 2)))
-
-
-def reference_minimum(model, p, state, y_stars, weights, grid_size):
-    """Reference minimum weighted residual per demand (grid + polished multi-start)."""
-    lower, upper = input_box(model, p)
-    scale = input_scale(model, p)
-    forces = np.linspace(lower[0], upper[0], grid_size)
-    steers = np.linspace(lower[1], upper[1], grid_size)
-    grid = np.empty((grid_size * grid_size, 3))
-    _grid_accelerations(model.response_packed, state, p, forces, steers, grid)
-    force_of = np.repeat(forces, grid_size)
-    steer_of = np.tile(steers, grid_size)
-    w = np.asarray(weights, float)
-    # Largest residual change between neighbouring nodes: a bound on the grid's resolution.
-    cube = grid.reshape(grid_size, grid_size, 3)
-    root_w = np.sqrt(w)
-    step_f = np.sqrt(np.sum((np.diff(cube, axis=0) * root_w) ** 2, axis=2)).max()
-    step_s = np.sqrt(np.sum((np.diff(cube, axis=1) * root_w) ** 2, axis=2)).max()
-    resolution = float(step_f + step_s)
-    best_value = np.empty((len(y_stars), LOCAL_MINIMA))
-    best_index = np.empty((len(y_stars), LOCAL_MINIMA), dtype=np.int64)
-    _local_minima(grid, grid_size, grid_size, np.ascontiguousarray(y_stars), w, LOCAL_MINIMA,
-                  best_value, best_index)
-    minimum = best_value[:, 0].copy()
-    arg = np.empty((len(y_stars), 2))
-    lower_z, upper_z = lower / scale, upper / scale
-    polished = 0
-    for t, y_star in enumerate(y_stars):
-        g = best_index[t, 0]
-        arg[t] = force_of[g], steer_of[g]
-        if minimum[t] > 2.0 * resolution + 1e-6:
-            continue  # no point of the box can come within tol of this demand
-        problem = _Problem(model, p, state, y_star, w, scale)
-        for k in range(LOCAL_MINIMA):
-            if best_index[t, k] < 0 or best_value[t, k] > best_value[t, 0] + 2.0 * resolution:
-                continue
-            g = best_index[t, k]
-            z, value = _least_squares(problem, np.array([force_of[g], steer_of[g]]) / scale,
-                                      lower_z, upper_z)
-            polished += 1
-            if value < minimum[t]:
-                minimum[t] = value
-                arg[t] = z * scale
-    return minimum, arg, {"grid": grid_size, "resolution": resolution, "n_polished": polished}
-
-
-# ----------------------------------------------------------------------------------------
 
 
 def _state(model, speed, lateral_velocity, yaw_rate):
@@ -357,92 +230,6 @@ def _method_summary(rows, achievable, best_known) -> dict:
     }
 
 
-def _fmt(value, spec, scale=1.0):
-    if value is None:
-        width = spec.split(".")[0]
-        return format("-", ">" + width) if width else "-"
-    return format(value * scale, spec)
-
-
-def _table(summary: dict) -> str:
-    header = (f"{'method':<13} {'solved%':>8} {'flagged%':>9} {'it_mean':>8} {'it_med':>7} "
-              f"{'res_med':>9} {'res_mean':>9} {'t_med_us':>9} {'t_p95_us':>9} {'cpu_us':>7}")
-    lines = [header, "-" * len(header)]
-    for name, m in summary["methods"].items():
-        lines.append(f"{name:<13} {_fmt(m['solved_rate'], '8.2f', 100)} "
-                     f"{_fmt(m['flagged_rate'], '9.2f', 100)} {_fmt(m['iters_mean'], '8.2f')} "
-                     f"{_fmt(m['iters_median'], '7.1f')} {_fmt(m['residual_median'], '9.2e')} "
-                     f"{_fmt(m['residual_mean'], '9.2e')} {_fmt(m['time_us_median'], '9.2f')} "
-                     f"{_fmt(m['time_us_p95'], '9.2f')} {_fmt(m.get('cpu_us_mean'), '7.2f')}")
-    return "\n".join(lines)
-
-
-def _figures(out: Path, demand_g, reference, results, achievable, command: str) -> list[str]:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    written = []
-    floor = 1e-14
-    bins = np.linspace(0.0, max(float(demand_g.max()), 1e-9), 21)
-    centers = 0.5 * (bins[1:] + bins[:-1])
-    which = np.clip(np.digitize(demand_g, bins) - 1, 0, len(centers) - 1)
-
-    fig = Figure(figsize=(8, 5))
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    for name, rows in results.items():
-        residual = np.maximum([r["residual"] for r in rows], floor)
-        envelope = [residual[which == b].max() if np.any(which == b) else np.nan
-                    for b in range(len(centers))]
-        median = [np.median(residual[which == b]) if np.any(which == b) else np.nan
-                  for b in range(len(centers))]
-        line, = ax.semilogy(centers, envelope, label=name)
-        ax.semilogy(centers, median, linestyle=":", color=line.get_color())
-    ref = np.maximum(reference, floor)
-    ax.semilogy(centers, [np.median(ref[which == b]) if np.any(which == b) else np.nan
-                          for b in range(len(centers))], "k--", linewidth=2,
-                label="reference minimum (median)")
-    ax.axvline(1.0, color="grey", linewidth=0.8)
-    ax.set_xlabel("demanded |a| / (mu g)")
-    ax.set_ylabel("final weighted residual [m/s^2] (solid: max, dotted: median)")
-    ax.set_title("Residual envelope vs demanded acceleration", fontsize=10)
-    ax.legend(fontsize=7, ncol=2)
-    fig.text(0.01, 0.005, command, fontsize=6)
-    fig.tight_layout(rect=(0, 0.02, 1, 1))
-    path = out / "residual_envelope.png"
-    fig.savefig(path, dpi=120)
-    written.append(path.name)
-
-    fig = Figure(figsize=(8, 5))
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 2, 1)
-    names = list(results)
-    data = [np.array([r["iterations"] for r in results[n]])[achievable] for n in names]
-    ax.boxplot([d if d.size else [0] for d in data], showfliers=True)
-    ax.set_xticks(range(1, len(names) + 1), names, rotation=60, fontsize=7)
-    ax.set_yscale("symlog", linthresh=10)
-    ax.set_ylim(bottom=0)
-    ax.set_ylabel("iterations (achievable demands)")
-    ax2 = fig.add_subplot(1, 2, 2)
-    solved = [np.mean(np.array([r["converged"] for r in results[n]])[achievable])
-              if achievable.any() else 0.0 for n in names]
-    flagged = [np.mean(~np.array([r["converged"] for r in results[n]])[~achievable])
-               if (~achievable).any() else 0.0 for n in names]
-    x = np.arange(len(names))
-    ax2.bar(x - 0.2, np.array(solved) * 100, width=0.4, label="solved (achievable)")
-    ax2.bar(x + 0.2, np.array(flagged) * 100, width=0.4, label="flagged (unachievable)")
-    ax2.set_xticks(x, names, rotation=60, fontsize=7)
-    ax2.set_ylabel("%")
-    ax2.legend(fontsize=7)
-    fig.suptitle("Iteration distribution and feasibility", fontsize=10)
-    fig.text(0.01, 0.005, command, fontsize=6)
-    fig.tight_layout(rect=(0, 0.02, 1, 0.97))
-    path = out / "iterations.png"
-    fig.savefig(path, dpi=120)
-    written.append(path.name)
-    return written
-
-
 def _scipy_reference(model, p, state, targets, y_stars, weights, achievable, reference_rows,
                      reference_name, tol, repeat) -> dict:
     lower, upper = input_box(model, p)
@@ -495,8 +282,92 @@ def _scipy_reference(model, p, state, targets, y_stars, weights, achievable, ref
     }
 
 
-def run(args) -> int:
-    """Run the benchmark; returns 0.  Bad options raise ``ValueError``."""
+@dataclass
+class SolversBench:
+    """What :func:`compute` measured; the writers of :mod:`.solvers_report` take it as is.
+
+    ``results`` maps each method to one row (dict) per demand; ``scipy_rows``
+    holds the scipy comparison's rows (empty with ``--no-scipy``);
+    ``summary`` is the content of ``summary.json`` (less ``figures``).
+    """
+
+    command: str
+    out: Path
+    grid: int
+    a_x: np.ndarray
+    a_y: np.ndarray
+    yaw_accel: float
+    demand_mu_g: np.ndarray
+    reference: np.ndarray
+    achievable: np.ndarray
+    reference_seconds: float
+    reference_name: str
+    results: dict[str, list[dict]]
+    summary: dict
+    scipy_rows: list[dict] = field(default_factory=list)
+
+
+def _time_one_shot(model, p, state, targets, reference, name, max_iter, tol, weights, repeat):
+    """One row per demand: the one-shot ``solve()`` from Python plus reading ``u`` and
+    ``converged`` (the fastest of ``repeat`` calls), and this thread's mean CPU time."""
+    solve(model, p, state, targets[0], method=name, max_iter=max_iter, tol=tol,
+          weights=weights)  # compile / warm caches outside the timing
+    rows = []
+    for k, target in enumerate(targets):
+        elapsed = math.inf
+        for _ in range(repeat):
+            start = time.perf_counter_ns()
+            res = solve(model, p, state, target, method=name, max_iter=max_iter, tol=tol,
+                        weights=weights)
+            _ = res.u, res.converged  # what every caller reads, inside the timing
+            elapsed = min(elapsed, (time.perf_counter_ns() - start) / 1e3)
+        rows.append({"index": k, "method": name, "converged": res.converged,
+                     "reason": res.reason, "residual": res.residual_norm,
+                     "iterations": res.iterations, "time_us": elapsed,
+                     "u": (float(res.u[0]), float(res.u[1])),
+                     "friction_usage": res.friction_usage,
+                     "friction_ellipse_ok": res.friction_ellipse_ok,
+                     "reference_residual": float(reference[k])})
+    # Mean CPU time of this thread per solve, over one more pass (unaffected by
+    # preemption, unlike the wall times above).
+    started_cpu = time.thread_time_ns()
+    for target in targets:
+        solve(model, p, state, target, method=name, max_iter=max_iter, tol=tol,
+              weights=weights)
+    return rows, (time.thread_time_ns() - started_cpu) / 1e3 / len(targets)
+
+
+def _time_prepared(model, p, state, targets, name, max_iter, tol, weights, repeat) -> dict:
+    """The prepared :class:`~forceinv.inverse.Solver`: median over the demands of one
+    ``Solver.solve`` (+ reading ``u`` and ``converged``, fastest of ``repeat``), and one
+    ``solve_batch`` over every demand (fastest of ``repeat``) per demand."""
+    solver = Solver(model, p, name, max_iter=max_iter, tol=tol, weights=weights)
+    matrix = np.array([target.as_array() for target in targets])
+    solver.solve(state, targets[0])
+    solver.solve_batch(state, matrix[:1])
+    times = []
+    for target in targets:
+        elapsed = math.inf
+        for _ in range(repeat):
+            start = time.perf_counter_ns()
+            res = solver.solve(state, target)
+            _ = res.u, res.converged
+            elapsed = min(elapsed, (time.perf_counter_ns() - start) / 1e3)
+        times.append(elapsed)
+    batch = math.inf
+    for _ in range(repeat):
+        start = time.perf_counter_ns()
+        solver.solve_batch(state, matrix)
+        batch = min(batch, (time.perf_counter_ns() - start) / 1e3)
+    return {"time_us_median_prepared": float(np.median(times)),
+            "time_us_per_demand_batch": batch / len(targets)}
+
+
+def compute(args) -> SolversBench:
+    """Run the benchmark's measurements (no file is written).
+
+    Raises ``ValueError`` for bad options.
+    """
     options = _validate(args)
     params = load_preset(args.preset)  # ValueError for an unknown preset
     model = resolve_model(args.model)
@@ -513,8 +384,6 @@ def run(args) -> int:
     targets = [Target(float(x), float(y), yaw_accel) for x, y in zip(a_x, a_y)]
     v_x, v_y, r = options["speed"], options["lateral_velocity"], options["yaw_rate"]
     y_stars = np.column_stack([a_x + r * v_y, a_y - r * v_x, np.full(len(a_x), yaw_accel)])
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     command = "forceinv bench solvers " + " ".join(
         f"--{k.replace('_', '-')} {v}" for k, v in (
             ("preset", args.preset), ("model", args.model), ("speed", v_x), ("n", args.n),
@@ -529,39 +398,18 @@ def run(args) -> int:
 
     results: dict[str, list[dict]] = {}
     cpu_us: dict[str, float] = {}
+    prepared: dict[str, dict] = {}
     for name in methods:
-        solve(model, p, state, targets[0], method=name, max_iter=max_iter, tol=tol,
-              weights=weights)  # compile / warm caches outside the timing
-        rows = []
-        for k, target in enumerate(targets):
-            elapsed = math.inf
-            for _ in range(repeat):
-                start = time.perf_counter_ns()
-                res = solve(model, p, state, target, method=name, max_iter=max_iter, tol=tol,
-                            weights=weights)
-                _ = res.u, res.converged  # what every caller reads, inside the timing
-                elapsed = min(elapsed, (time.perf_counter_ns() - start) / 1e3)
-            rows.append({"index": k, "method": name, "converged": res.converged,
-                         "reason": res.reason, "residual": res.residual_norm,
-                         "iterations": res.iterations, "time_us": elapsed,
-                         "u": (float(res.u[0]), float(res.u[1])),
-                         "friction_usage": res.friction_usage,
-                         "friction_ellipse_ok": res.friction_ellipse_ok,
-                         "reference_residual": float(reference[k])})
-        # Mean CPU time of this thread per solve, over one more pass (unaffected by
-        # preemption, unlike the wall times above).
-        started_cpu = time.thread_time_ns()
-        for target in targets:
-            solve(model, p, state, target, method=name, max_iter=max_iter, tol=tol,
-                  weights=weights)
-        cpu_us[name] = (time.thread_time_ns() - started_cpu) / 1e3 / len(targets)
-        results[name] = rows
+        results[name], cpu_us[name] = _time_one_shot(model, p, state, targets, reference, name,
+                                                     max_iter, tol, weights, repeat)
+        prepared[name] = _time_prepared(model, p, state, targets, name, max_iter, tol, weights,
+                                        repeat)
 
     best_known = reference.copy()
     for rows in results.values():
         best_known = np.minimum(best_known, [row["residual"] for row in rows])
     summary = {"methods": {name: {**_method_summary(rows, achievable, best_known),
-                                  "cpu_us_mean": cpu_us[name]}
+                                  "cpu_us_mean": cpu_us[name], **prepared[name]}
                            for name, rows in results.items()},
                "n_achievable": int(achievable.sum()),
                "n_unachievable": int((~achievable).sum())}
@@ -606,68 +454,27 @@ def run(args) -> int:
         "command": command,
         "thesis_table5_lm_scaled": THESIS_TABLE5,
     }
+    return SolversBench(command=command, out=Path(args.out), grid=int(args.grid), a_x=a_x,
+                        a_y=a_y, yaw_accel=yaw_accel, demand_mu_g=np.hypot(a_x, a_y) / mu_g,
+                        reference=reference, achievable=achievable,
+                        reference_seconds=reference_seconds, reference_name=reference_name,
+                        results=results, summary=summary, scipy_rows=scipy_rows)
 
-    fields = ["index", "a_x", "a_y", "yaw_accel", "demand_mu_g", "achievable",
-              "reference_residual", "method", "reason", "converged", "flagged", "residual",
-              "iterations", "time_us", "drive_force", "steer", "friction_usage",
-              "friction_ellipse_ok"]
-    demand_g = np.hypot(a_x, a_y) / mu_g
-    with open(out / "metrics.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=fields)
-        writer.writeheader()
-        for rows in list(results.values()) + [scipy_rows]:
-            for row in rows:
-                k = row["index"]
-                writer.writerow({
-                    "index": k, "a_x": f"{a_x[k]:.6g}", "a_y": f"{a_y[k]:.6g}",
-                    "yaw_accel": yaw_accel, "demand_mu_g": f"{demand_g[k]:.6g}",
-                    "achievable": bool(achievable[k]),
-                    "reference_residual": f"{reference[k]:.6g}", "method": row["method"],
-                    "reason": row["reason"], "converged": row["converged"],
-                    "flagged": not row["converged"], "residual": f"{row['residual']:.6g}",
-                    "iterations": row["iterations"], "time_us": f"{row['time_us']:.3f}",
-                    "drive_force": f"{row['u'][0]:.9g}", "steer": f"{row['u'][1]:.9g}",
-                    "friction_usage": (f"{row['friction_usage']:.6g}"
-                                       if row["friction_usage"] != "" else ""),
-                    "friction_ellipse_ok": row["friction_ellipse_ok"]})
+
+def run(args) -> int:
+    """Run the benchmark and write its outputs; returns 0.  Bad options raise ``ValueError``."""
+    bench = compute(args)
+    out = bench.out
+    out.mkdir(parents=True, exist_ok=True)
+    write_metrics_csv(out / "metrics.csv", bench)
     figures = []
     if not args.no_figures:
-        figures = _figures(out, demand_g, reference, results, achievable, command)
-    summary["figures"] = figures
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
-
-    print(f"{command}\n{summary['n_achievable']} achievable / {summary['n_unachievable']} "
-          f"unachievable demands (reference: grid {args.grid}^2 + polish, "
-          f"{reference_seconds:.1f} s)")
-    print(_table(summary))
-    if summary["n_achievable"] == 0:
-        print("no demand is achievable within --tol at this state (with a weighted yaw "
-              "channel the three equations rarely have an exact solution); pass the thesis' "
-              "feasibility threshold rho_max as --tol to count near-solutions as achievable")
-    if "scipy_reference" in summary:
-        ref = summary["scipy_reference"]
-        print(f"scipy least_squares vs {reference_name}: solved "
-              f"{_fmt(ref['solved_rate'], '.2f', 100)} %, same solution "
-              f"{_fmt(ref['solution_agreement_rate'], '.2f', 100)} % (max |dF| "
-              f"{_fmt(ref['max_abs_force_diff_N'], '.2e')} N, max |d delta| "
-              f"{_fmt(ref['max_abs_steer_diff_rad'], '.2e')} rad), same residual "
-              f"{_fmt(ref['residual_agreement_rate'], '.2f', 100)} % (unachievable: no worse "
-              f"than scipy {_fmt(ref['unachievable_no_worse_rate'], '.2f', 100)} %), median "
-              f"{_fmt(ref['time_us_median'], '.1f')} us = "
-              f"{_fmt(ref['speed_ratio'], '.0f')} x slower")
-    print(f"wrote {out / 'metrics.csv'}, {out / 'summary.json'}"
-          + "".join(f", {out / f}" for f in figures))
+        figures = write_figures(out, bench.demand_mu_g, bench.reference, bench.results,
+                                bench.achievable, bench.command)
+    bench.summary["figures"] = figures
+    write_summary(out / "summary.json", bench.summary)
+    print_report(bench, figures)
     return 0
-
-
-def _json_default(value):
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
 def main(argv=None) -> int:
@@ -680,6 +487,10 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"forceinv: error: {exc}", file=sys.stderr)
         return 2
+
+
+__all__ = ["LOCAL_MINIMA", "MODEL_CHOICES", "SUMMARY_KEYS", "THESIS_TABLE5", "SolversBench",
+           "add_arguments", "compute", "main", "reference_minimum", "run"]
 
 
 if __name__ == "__main__":
