@@ -8,8 +8,9 @@ Demands are drawn inside 0.8 mu g (mostly achievable) and beyond it, from the
 straight-running state at 7 m/s, yaw channel free (W = diag(1, 1, 0)).  Each
 solve is timed as the fastest of ``--repeat`` calls (wall clock and CPU time
 of this thread) to filter out interference from other processes.  Reported:
-median and p95 per solve in microseconds, mean iterations, and the compiled
-kernel alone (no Python wrapper) for lm_scaled.
+median and p95 per solve in microseconds, mean iterations, the median of a
+prepared ``Solver.solve`` and ``Solver.solve_batch`` per demand, and the
+compiled kernel alone (no Python wrapper) for lm_scaled.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import time
 
 import numpy as np
 
-from forceinv.inverse import METHODS, Target, solve
+from forceinv.inverse import METHODS, Solver, Target, solve
 from forceinv.params import load_preset
 from forceinv.vehicle import get_model
 
@@ -45,9 +46,6 @@ def main() -> None:
     parser.add_argument("--methods", default=",".join(METHODS))
     args = parser.parse_args()
 
-    import importlib
-
-    solve_module = importlib.import_module("forceinv.inverse.solver")
     params = load_preset(args.preset)
     model = get_model(args.model)
     p = model.pack(params)
@@ -65,32 +63,41 @@ def main() -> None:
     print(f"model {args.model}, preset {args.preset}, v_x 7 m/s, n {args.n} per group, "
           f"fastest of {args.repeat}")
     print(f"{'method':<13} {'group':<16} {'wall_med_us':>11} {'wall_p95_us':>11} "
-          f"{'cpu_med_us':>10} {'iters_mean':>10} {'converged%':>10}")
+          f"{'cpu_med_us':>10} {'iters_mean':>10} {'converged%':>10} {'solver_us':>10} "
+          f"{'batch_us':>9}")
     for name in args.methods.split(","):
         solve(model, p, state, groups["inside 0.8 mu g"][0], method=name, weights=weights)
+        prepared = Solver(model, p, name, weights=weights)
         for label, targets in groups.items():
-            walls, cpus, iterations, converged = [], [], [], []
+            walls, cpus, iterations, converged, prepared_walls = [], [], [], [], []
+            matrix = np.array([target.as_array() for target in targets])
+            prepared.solve_batch(state, matrix[:1])
+            batch, _ = _time(lambda: prepared.solve_batch(state, matrix), args.repeat)
             for target in targets:
                 result = solve(model, p, state, target, method=name, weights=weights)
                 wall, cpu = _time(lambda: solve(model, p, state, target, method=name,
                                                 weights=weights), args.repeat)
                 walls.append(wall)
                 cpus.append(cpu)
+                prepared_walls.append(_time(lambda: prepared.solve(state, target),
+                                            args.repeat)[0])
                 iterations.append(result.iterations)
                 converged.append(result.converged)
             print(f"{name:<13} {label:<16} {np.median(walls):11.2f} "
                   f"{np.percentile(walls, 95):11.2f} {np.median(cpus):10.2f} "
-                  f"{np.mean(iterations):10.2f} {100 * np.mean(converged):10.1f}")
+                  f"{np.mean(iterations):10.2f} {100 * np.mean(converged):10.1f} "
+                  f"{np.median(prepared_walls):10.2f} {batch / len(targets):9.3f}")
     # The compiled kernel alone (what a compiled controller pays per solve).
-    settings = solve_module._settings((model, "lm_scaled", solve_module.DEFAULT_MAX_ITER,
-                                       solve_module.DEFAULT_TOL, weights, None, "exact", False,
-                                       0.5))
-    out = np.empty(solve_module.N_OUT)
+    from forceinv.inverse.kernel import solve_state_cold
+    from forceinv.inverse.result import N_OUT
+
+    solver = Solver(model, p, weights=weights)
+    out = np.empty(N_OUT)
     walls = []
     for target in groups["inside 0.8 mu g"]:
-        wall, _ = _time(lambda: solve_module.solve_state(
-            p, state, settings, target.a_x, target.a_y, target.yaw_accel, 0.0, 0.0, False, out),
-            args.repeat)
+        wall, _ = _time(lambda: solve_state_cold(p, state, solver._settings, target.a_x,
+                                                 target.a_y, target.yaw_accel, out),
+                        args.repeat)
         walls.append(wall)
     print(f"lm_scaled compiled kernel only (inside 0.8 mu g): median {np.median(walls):.2f} us")
 

@@ -284,3 +284,61 @@ def test_bad_input_gives_a_clear_error(kwargs, match, p_dynamic):
     state, target = call.pop("state"), call.pop("target")
     with pytest.raises(ValueError, match=match):
         solve(dynamic, p_dynamic, state, target, **call)
+
+
+def _bench_demands(n, seed, radius):
+    """The demand disc of ``forceinv bench solvers`` (uniform over radius x mu g)."""
+    rng = np.random.default_rng(seed)
+    magnitude = radius * SEDAN.mu * 9.81 * np.sqrt(rng.uniform(0.0, 1.0, n))
+    angle = rng.uniform(-math.pi, math.pi, n)
+    return magnitude * np.cos(angle), magnitude * np.sin(angle)
+
+
+def test_lm_scaled_solves_the_demand_behind_the_force_kink(p_enhanced):
+    """``bench solvers --n 600 --seed 11``, demand 473 (a_x -4.84, a_y -5.65 m/s^2, achievable:
+    scipy and newton reach residual 1e-11 at F_in = -13153 N, delta = -0.260 rad).  LM used to
+    crawl along the friction-circle kink of the braking force and stop "saturated" at
+    delta = -0.30 rad with residual 0.34; the restart across the front tire's peak after any
+    stationary stop above tol reaches the solution."""
+    a_x, a_y = _bench_demands(600, 11, 1.25)
+    state = enhanced_state(7.0)
+    target = Target(float(a_x[473]), float(a_y[473]), 0.0)
+    assert target.a_x == pytest.approx(-4.8358, abs=1e-3)
+    result = solve(enhanced, p_enhanced, state, target, max_iter=200, weights=FREE_YAW)
+    assert result.converged, result
+    assert result.u[0] == pytest.approx(-13152.95, abs=0.1)
+    assert result.u[1] == pytest.approx(-0.260091, abs=1e-5)
+
+
+def test_lm_scaled_compromise_is_no_worse_than_scipy(p_enhanced):
+    """On unachievable demands (beyond the friction limit) the best compromise of lm_scaled
+    is within 0.1 % of scipy's bounded trust-region least squares from the same start, on a
+    fixed sample of the bench's demand disc (the two may end in different local minima:
+    the test asserts the share, as the bench reports it)."""
+    from scipy.optimize import least_squares
+
+    from forceinv.inverse import input_box, input_scale
+
+    a_x, a_y = _bench_demands(120, 7, 1.25)
+    state = enhanced_state(7.0)
+    low, high = input_box(enhanced, p_enhanced)
+    scale = input_scale(enhanced, p_enhanced)
+    no_worse = compared = 0
+    for x, y in zip(a_x, a_y):
+        target = Target(float(x), float(y), 0.0)
+        result = solve(enhanced, p_enhanced, state, target, max_iter=200, weights=FREE_YAW)
+        if result.converged:
+            continue
+
+        def fun(z, target=target):
+            return residual(enhanced, p_enhanced, state, target, z * scale)[:2]
+
+        u0 = initial_input(enhanced, p_enhanced, state, target, weights=FREE_YAW)
+        fit = least_squares(fun, np.clip(u0 / scale, low / scale, high / scale),
+                            bounds=(low / scale, high / scale), xtol=1e-12, ftol=1e-12,
+                            gtol=1e-12, max_nfev=200)
+        scipy_norm = float(np.linalg.norm(fit.fun))
+        compared += 1
+        no_worse += result.residual_norm <= scipy_norm * (1.0 + 1e-3) + 1e-6
+    assert compared >= 40
+    assert no_worse >= 0.97 * compared, (no_worse, compared)

@@ -29,7 +29,8 @@ also gives the exact Jacobian) is one *iteration*; rejected trials count.
                   variables, lambda_0 = 1e-6 max diag(H), Nielsen's
                   gain-ratio update, a rejected step shrinks the next one
                   at least 4x, plus one restart across the front tire's
-                  peak after a near miss (:func:`lm_with_fold_restart`).
+                  peak when it stops stationary above tol
+                  (:func:`lm_with_fold_restart`).
                   The default (Table 6 LM Scaled).
 ``nesterov``      Nesterov accelerated gradient, ``beta_k = k/(k+3)``,
                   ``eta = 1 / lambda_max(H)`` at the look-ahead point, with
@@ -57,7 +58,7 @@ Two more forceinv additions, for demands the car cannot meet: the scaled
 Newton-type rules cap a step at ``MAX_STEP`` per scaled coordinate, and all
 rules but the plain ones stop as *stationary* when their accepted steps no
 longer gain (the best residual norm falls by less than 0.1 % over the last
-3 accepted steps, 10 for the first-order rules).  Such minima sit on the
+2 accepted steps; 4 for lm_scaled, 10 for the first-order rules).  Such minima sit on the
 friction circle, where the drive-force limit makes the cost non-smooth and
 iterates would otherwise crawl along the kink for dozens of iterations.
 
@@ -123,6 +124,9 @@ SINGULAR_RCOND = 1e-13
 
 STAGNATION_WINDOW = 2
 """Accepted steps over which the best residual norm must fall by STAGNATION_SHARE ..."""
+STAGNATION_WINDOW_LM = 4
+"""... the same for lm_scaled (its damped steps gain less per step along a kink, and a
+stop there is followed by the restart of :func:`lm_with_fold_restart`) ..."""
 STAGNATION_WINDOW_FIRST_ORDER = 10
 """... the same for the first-order rules (slower by nature) ..."""
 STAGNATION_SHARE = 1e-3
@@ -132,9 +136,6 @@ MAX_STEP = 0.2
 """Largest step of the scaled Newton-type rules per coordinate, in z = S^-1 u units
 (0.2 m g, 0.06 rad): the tire model is only locally linear."""
 
-FOLD_RESTART_RESIDUAL = 0.2
-"""lm_scaled restarts once, across the front tire's peak, when it stops stationary with a
-weighted residual below this [m/s^2]: a near miss next to the fold of the force map."""
 
 LM_TAU_SCALED = 1e-6
 LM_TAU_PLAIN = 1e-3
@@ -432,19 +433,18 @@ def lm_with_fold_restart(p, q, w, max_iter):
     """lm_scaled: projected LM, plus one restart on the far side of the front tire's peak.
 
     Near the boundary of what the car can do, the force map folds over the tire
-    peak: a demand can be met only past the peak slip while the start (the
-    tire-law guess, pre-peak) leads LM into a local minimum at the friction
-    limit.  When LM stops stationary with a small residual (a near miss,
-    <= FOLD_RESTART_RESIDUAL), it restarts once from the steer mirrored about
-    the front peak slip (Fiala estimate atan(3 mu F_zf / C_f)) and keeps the
-    better of the two results; both runs share the ``max_iter`` budget.
+    peak: a demand can be met (or best approached) only past the peak slip
+    while the start (the tire-law guess, pre-peak) leads LM into a local
+    minimum at the friction limit, or onto a kink of the cost (an axle at its
+    friction circle) that LM's linear model cannot see past and along which it
+    crawls until the stagnation stop.  Whenever LM stops stationary above tol,
+    it restarts once from the steer mirrored about the front peak slip (Fiala
+    estimate atan(3 mu F_zf / C_f)) and keeps the better of the two results;
+    both runs share the ``max_iter`` budget.  Demands LM meets are unaffected.
     """
     status = levenberg_marquardt(p, q, w, max_iter, LM_TAU_SCALED, MAX_STEP,
-                                 STAGNATION_WINDOW)
-    best = w[T_BEST_COST]
-    if (status != ST_STATIONARY or not best < math.inf
-            or best > 0.5 * FOLD_RESTART_RESIDUAL * FOLD_RESTART_RESIDUAL
-            or w[T_ITER] >= max_iter):
+                                 STAGNATION_WINDOW_LM)
+    if status != ST_STATIONARY or not w[T_BEST_COST] < math.inf or w[T_ITER] >= max_iter:
         return status
     keep = np.empty(N_WORK - W_TRACK)
     for i in range(N_WORK - W_TRACK):
@@ -461,7 +461,7 @@ def lm_with_fold_restart(p, q, w, max_iter):
     w[W_Z + 1] = _clip(mirrored / s1, w[W_BOX + 1], w[W_BOX + 3])
     used = keep[T_ITER - W_TRACK]
     second = levenberg_marquardt(p, q, w, max_iter - used, LM_TAU_SCALED, MAX_STEP,
-                                 STAGNATION_WINDOW)
+                                 STAGNATION_WINDOW_LM)
     w[T_ITER] += used
     w[T_VIOLATIONS] += keep[T_VIOLATIONS - W_TRACK]
     if w[T_BEST_COST] < keep[T_BEST_COST - W_TRACK]:
