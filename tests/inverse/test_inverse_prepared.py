@@ -152,3 +152,29 @@ def test_batch_accepts_targets_as_objects(p_dynamic):
     batch = solver.solve_batch(dynamic_state(8.0), targets)
     assert batch.converged.all() and batch.reasons.tolist() == ["converged", "converged"]
     assert batch.feasible.all() and batch.residual_norm.max() <= 1e-6
+
+
+def test_any_array_layout_gives_the_same_result(p_enhanced):
+    """The compiled entry point is taken for exact types only; strided, read-only or
+    listed inputs go through numba's dispatcher (or are converted) and agree bit for bit."""
+    solver = Solver(enhanced, p_enhanced, weights=FREE_YAW)
+    x = enhanced_state(12.0, 0.2, 0.1, roll=0.02)
+    target = Target(1.0, 4.0, 0.0)
+    reference = solver.solve(x, target)
+    strided = np.repeat(x, 2)[::2]
+    frozen = x.copy()
+    frozen.flags.writeable = False
+    for state in (strided, frozen, x.tolist()):
+        _same(solver.solve(state, target), reference)
+        _same(solver.solve(state, target, warm_start=(10.0, 0.0)),
+              solver.solve(x, target, warm_start=(10.0, 0.0)))
+    p_frozen = p_enhanced.copy()
+    p_frozen.flags.writeable = False
+    _same(solve(enhanced, p_frozen, x, target, weights=FREE_YAW), reference)
+
+
+def test_public_surface():
+    import forceinv.inverse as inverse
+
+    assert {"Solver", "BatchResult", "InverseResult", "solve"} <= set(inverse.__all__)
+    assert all(hasattr(inverse, name) for name in inverse.__all__)

@@ -29,8 +29,8 @@ also gives the exact Jacobian) is one *iteration*; rejected trials count.
                   variables, lambda_0 = 1e-6 max diag(H), Nielsen's
                   gain-ratio update, a rejected step shrinks the next one
                   at least 4x, plus one restart across the front tire's
-                  peak when it stops stationary above tol
-                  (:func:`lm_with_fold_restart`).
+                  peak when it stops stationary above tol inside the
+                  force bounds (:func:`lm_with_fold_restart`).
                   The default (Table 6 LM Scaled).
 ``nesterov``      Nesterov accelerated gradient, ``beta_k = k/(k+3)``,
                   ``eta = 1 / lambda_max(H)`` at the look-ahead point, with
@@ -136,6 +136,9 @@ MAX_STEP = 0.2
 """Largest step of the scaled Newton-type rules per coordinate, in z = S^-1 u units
 (0.2 m g, 0.06 rad): the tire model is only locally linear."""
 
+
+BOX_SHARE = 1e-9
+"""A coordinate within this share of the box width from a bound counts as on it."""
 
 LM_TAU_SCALED = 1e-6
 LM_TAU_PLAIN = 1e-3
@@ -437,8 +440,10 @@ def lm_with_fold_restart(p, q, w, max_iter):
     while the start (the tire-law guess, pre-peak) leads LM into a local
     minimum at the friction limit, or onto a kink of the cost (an axle at its
     friction circle) that LM's linear model cannot see past and along which it
-    crawls until the stagnation stop.  Whenever LM stops stationary above tol,
-    it restarts once from the steer mirrored about the front peak slip (Fiala
+    crawls until the stagnation stop.  Whenever LM stops stationary above tol
+    with its best drive force inside the box (a best point on the force bound
+    is held by the box, not by the fold: the demand needs more drive force), it
+    restarts once from the steer mirrored about the front peak slip (Fiala
     estimate atan(3 mu F_zf / C_f)) and keeps the better of the two results;
     both runs share the ``max_iter`` budget.  Demands LM meets are unaffected.
     """
@@ -446,6 +451,10 @@ def lm_with_fold_restart(p, q, w, max_iter):
                                  STAGNATION_WINDOW_LM)
     if status != ST_STATIONARY or not w[T_BEST_COST] < math.inf or w[T_ITER] >= max_iter:
         return status
+    force_width = w[W_BOX + 2] - w[W_BOX]
+    if (w[T_BEST_Z0] <= w[W_BOX] + BOX_SHARE * force_width
+            or w[T_BEST_Z0] >= w[W_BOX + 2] - BOX_SHARE * force_width):
+        return status  # held by the drive-force bound, not by the fold
     keep = np.empty(N_WORK - W_TRACK)
     for i in range(N_WORK - W_TRACK):
         keep[i] = w[W_TRACK + i]

@@ -48,6 +48,7 @@ from functools import lru_cache
 from types import ModuleType
 
 import numpy as np
+from numba import typeof
 
 from forceinv.inverse.guess import initial_guess
 from forceinv.inverse.jacobian import JACOBIAN_MODES
@@ -158,6 +159,37 @@ def _weights_triple(weights) -> tuple[float, float, float]:
     return weights_vector(weights)
 
 
+_ENTRY_POINTS: dict = {}
+"""Compiled entry points of the kernels (see :func:`_entry_point`), filled on first use."""
+
+
+def _entry_point(kernel, args):
+    """Call ``kernel(*args)``; remember its compiled entry point for these argument types.
+
+    The entry point is the machine-code wrapper numba's dispatcher calls after
+    resolving the argument types; calling it directly skips that resolution
+    (a sizeable share of a microsecond-scale solve).  It is used only for calls
+    whose types are known to match: float64 C-contiguous aligned writable
+    vectors for ``p``, ``state`` and ``out``, the read-only settings vector and
+    floats; anything else goes through the dispatcher.
+    """
+    code = kernel(*args)
+    try:
+        signature = tuple(typeof(value) for value in args)
+        _ENTRY_POINTS[kernel] = kernel.overloads[signature].entry_point
+    except (AttributeError, KeyError):  # pragma: no cover - numba internals changed
+        _ENTRY_POINTS[kernel] = kernel
+    return code
+
+
+def _call(kernel, args: tuple, exact_types: bool):
+    """``kernel(*args)``, through its compiled entry point when the types are exact."""
+    if exact_types:
+        entry = _ENTRY_POINTS.get(kernel)
+        return entry(*args) if entry is not None else _entry_point(kernel, args)
+    return kernel(*args)
+
+
 def _start_values(u0) -> tuple[float, float]:
     """``u0`` as two floats (ValueError unless it is two numbers)."""
     if type(u0) is _ndarray and u0.shape == (2,):
@@ -219,7 +251,7 @@ class Solver:
         names it).  ``forceinv.errors`` will subclass ``ValueError``.
     """
 
-    __slots__ = ("_module", "_p", "_settings", "_state_shape", "_tol", "_method")
+    __slots__ = ("_module", "_p", "_settings", "_state_shape", "_tol", "_method", "_exact_types")
 
     def __init__(self, model, params, method: str = "lm_scaled", *,
                  max_iter: int = DEFAULT_MAX_ITER, tol: float = DEFAULT_TOL, weights=None,
@@ -234,6 +266,7 @@ class Solver:
         self._module, self._settings, self._state_shape, self._tol = prepared
         self._p = p
         self._method = method
+        self._exact_types = bool(p.flags.carray)  # the compiled entry points take it as is
 
     @classmethod
     def _from_prepared(cls, prepared: tuple, p: np.ndarray, method: str) -> Solver:
@@ -312,12 +345,20 @@ class Solver:
         out = _empty(N_OUT)
         if weights is None:
             if warm_start is None:
-                code = solve_state_cold(self._p, state, self._settings, a_x, a_y, yaw_accel,
-                                        out)
+                entry = _ENTRY_POINTS.get(solve_state_cold)
+                if entry is not None and self._exact_types and state.flags.carray:
+                    code = entry(self._p, state, self._settings, a_x, a_y, yaw_accel, out)
+                elif entry is None and self._exact_types and state.flags.carray:
+                    code = _entry_point(solve_state_cold, (self._p, state, self._settings,
+                                                           a_x, a_y, yaw_accel, out))
+                else:
+                    code = solve_state_cold(self._p, state, self._settings, a_x, a_y,
+                                            yaw_accel, out)
             else:
                 force0, steer0 = _start_values(warm_start)
-                code = solve_state(self._p, state, self._settings, a_x, a_y, yaw_accel, force0,
-                                   steer0, 1.0, out)
+                code = _call(solve_state, (self._p, state, self._settings, a_x, a_y, yaw_accel,
+                                           force0, steer0, 1.0, out),
+                             self._exact_types and state.flags.carray)
         else:
             w0, w1, w2 = _weights_triple(weights)
             if warm_start is None:
@@ -325,8 +366,10 @@ class Solver:
             else:
                 force0, steer0 = _start_values(warm_start)
                 start = 1.0
-            code = solve_state_weighted(self._p, state, self._settings, a_x, a_y, yaw_accel,
-                                        w0, w1, w2, force0, steer0, start, out)
+            code = _call(solve_state_weighted, (self._p, state, self._settings, a_x, a_y,
+                                                yaw_accel, w0, w1, w2, force0, steer0, start,
+                                                out),
+                         self._exact_types and state.flags.carray)
         if code < 0:
             raise ValueError(f"state, target and u0 must be finite; got state={state.tolist()}, "
                              f"target={(a_x, a_y, yaw_accel)}, u0={warm_start!r}")
