@@ -32,10 +32,12 @@ Metrics per method (``summary.json`` -> ``methods``):
   residual is within 0.1 % (+ 1e-6) of the best residual known for the demand
   (reference or any method), i.e. it also found the best compromise.
 
-* ``time_us_median_prepared``: the same timing through a prepared
+* ``time_us_median_prepared`` (``_achievable``: achievable demands only) and
+  ``time_us_mean_prepared``: the same timing through a prepared
   :class:`~forceinv.inverse.Solver` (``Solver.solve``), and
   ``time_us_per_demand_batch``: one ``Solver.solve_batch`` over every demand
-  (fastest of ``--repeat``), divided by the number of demands.
+  (fastest of ``--repeat``), divided by the number of demands (a mean: compare it with
+  ``time_us_mean_prepared``).
 
 ``scipy_reference`` compares ``scipy.optimize.least_squares`` (trf, same
 start, same bounds, exact Jacobian) with the reference method: solution
@@ -337,7 +339,8 @@ def _time_one_shot(model, p, state, targets, reference, name, max_iter, tol, wei
     return rows, (time.thread_time_ns() - started_cpu) / 1e3 / len(targets)
 
 
-def _time_prepared(model, p, state, targets, name, max_iter, tol, weights, repeat) -> dict:
+def _time_prepared(model, p, state, targets, achievable, name, max_iter, tol, weights,
+                   repeat) -> dict:
     """The prepared :class:`~forceinv.inverse.Solver`: median over the demands of one
     ``Solver.solve`` (+ reading ``u`` and ``converged``, fastest of ``repeat``), and one
     ``solve_batch`` over every demand (fastest of ``repeat``) per demand."""
@@ -360,6 +363,9 @@ def _time_prepared(model, p, state, targets, name, max_iter, tol, weights, repea
         solver.solve_batch(state, matrix)
         batch = min(batch, (time.perf_counter_ns() - start) / 1e3)
     return {"time_us_median_prepared": float(np.median(times)),
+            "time_us_median_prepared_achievable": _stat(np.array(times)[achievable],
+                                                        np.median),
+            "time_us_mean_prepared": float(np.mean(times)),
             "time_us_per_demand_batch": batch / len(targets)}
 
 
@@ -402,8 +408,8 @@ def compute(args) -> SolversBench:
     for name in methods:
         results[name], cpu_us[name] = _time_one_shot(model, p, state, targets, reference, name,
                                                      max_iter, tol, weights, repeat)
-        prepared[name] = _time_prepared(model, p, state, targets, name, max_iter, tol, weights,
-                                        repeat)
+        prepared[name] = _time_prepared(model, p, state, targets, achievable, name, max_iter,
+                                        tol, weights, repeat)
 
     best_known = reference.copy()
     for rows in results.values():

@@ -106,17 +106,19 @@ def write_figures(out: Path, demand_g, reference, results, achievable,
     return written
 
 def prepared_table(summary: dict) -> str:
-    """The prepared-Solver timings: one ``Solver.solve`` from Python, and ``solve_batch``
-    per demand, next to the one-shot ``solve()`` median."""
-    header = (f"{'method':<13} {'solve()_us':>10} {'Solver_us':>10} {'ratio':>6} "
-              f"{'batch_us/demand':>15}")
+    """The prepared-Solver timings [us]: one ``Solver.solve`` from Python (median and mean
+    over the demands) and ``solve_batch`` per demand (a mean), next to the one-shot
+    ``solve()`` median."""
+    header = (f"{'method':<13} {'solve()_med':>11} {'Solver_med':>10} {'ratio':>6} "
+              f"{'Solver_mean':>11} {'batch_mean':>10}")
     lines = [header, "-" * len(header)]
     for name, m in summary["methods"].items():
         one_shot = m.get("time_us_median")
         prepared = m.get("time_us_median_prepared")
         ratio = one_shot / prepared if one_shot and prepared else None
-        lines.append(f"{name:<13} {_fmt(one_shot, '10.2f')} {_fmt(prepared, '10.2f')} "
-                     f"{_fmt(ratio, '6.2f')} {_fmt(m.get('time_us_per_demand_batch'), '15.3f')}")
+        lines.append(f"{name:<13} {_fmt(one_shot, '11.2f')} {_fmt(prepared, '10.2f')} "
+                     f"{_fmt(ratio, '6.2f')} {_fmt(m.get('time_us_mean_prepared'), '11.2f')} "
+                     f"{_fmt(m.get('time_us_per_demand_batch'), '10.3f')}")
     return "\n".join(lines)
 
 
@@ -170,8 +172,9 @@ def print_report(bench, figures: list[str]) -> None:
               f"than scipy {_fmt(ref['unachievable_no_worse_rate'], '.2f', 100)} %), median "
               f"{_fmt(ref['time_us_median'], '.1f')} us = "
               f"{_fmt(ref['speed_ratio'], '.0f')} x slower")
-    print("prepared inverse.Solver (median of one Solver.solve from Python, reading u and "
-          "converged) and Solver.solve_batch (all demands in one call, per demand):")
+    print("prepared inverse.Solver [us]: one Solver.solve from Python reading u and converged "
+          "(median, mean over the demands); Solver.solve_batch (all demands in one call) per "
+          "demand:")
     print(prepared_table(summary))
     print(f"wrote {out / 'metrics.csv'}, {out / 'summary.json'}"
           + "".join(f", {out / f}" for f in figures))

@@ -44,7 +44,6 @@ the returned point is the best one the method visited.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from types import ModuleType
 
 import numpy as np
@@ -142,9 +141,10 @@ def _prepare(model, method, max_iter, tol, weights, scale, jacobian, accel_limit
     return module, settings, (len(module.STATE),), tol_value
 
 
-_prepare_hashable = lru_cache(maxsize=64, typed=True)(_prepare)
-""":func:`_prepare` memoised for hashable options (what :func:`solve` passes); a pure
-function of its arguments, so the cache changes no result, only the cost."""
+_ONE_SHOT_SOLVERS: dict = {}
+"""Memo of :func:`solve`: prepared :class:`Solver` per option set (hashable options only,
+at most 64).  A hit is used only with the very parameter vector it was built around, so it
+changes no result, only the cost of validating the options again."""
 
 
 def _weights_triple(weights) -> tuple[float, float, float]:
@@ -511,17 +511,34 @@ def solve(model, params, state, target, method: str = "lm_scaled", u0=None,
             scale = tuple(np.asarray(scale, dtype=float).ravel().tolist())
         except (TypeError, ValueError):
             pass  # _prepare names it
+    # type(max_iter): 1 == 1.0 == True as keys, but only an int is a valid max_iter.
+    key = (model, method, max_iter, type(max_iter), tol, weights, scale, jacobian,
+           accel_limits, min_speed)
     try:
-        prepared = _prepare_hashable(model, method, max_iter, tol, weights, scale, jacobian,
-                                     accel_limits, min_speed)
-    except TypeError:  # unhashable options: validate without the cache
+        solver = _ONE_SHOT_SOLVERS.get(key)
+    except TypeError:  # unhashable options: no memo
+        key = solver = None
+    if solver is not None:
+        if type(params) is _ndarray and params.dtype is _F64 and params.shape == _P_SHAPE:
+            p = params
+        else:
+            p = packed_params(solver._module, params, config)
+        if p is solver._p:
+            return solver.solve(state, target, warm_start=u0)
+        prepared = (solver._module, solver._settings, solver._state_shape, solver._tol)
+    else:
         prepared = _prepare(model, method, max_iter, tol, weights, scale, jacobian,
                             accel_limits, min_speed)
-    if type(params) is _ndarray and params.dtype is _F64 and params.shape == _P_SHAPE:
-        p = params
-    else:
-        p = packed_params(prepared[0], params, config)
-    return Solver._from_prepared(prepared, p, method).solve(state, target, warm_start=u0)
+        if type(params) is _ndarray and params.dtype is _F64 and params.shape == _P_SHAPE:
+            p = params
+        else:
+            p = packed_params(prepared[0], params, config)
+    solver = Solver._from_prepared(prepared, p, method)
+    if key is not None:
+        if len(_ONE_SHOT_SOLVERS) >= 64:
+            _ONE_SHOT_SOLVERS.clear()
+        _ONE_SHOT_SOLVERS[key] = solver
+    return solver.solve(state, target, warm_start=u0)
 
 
 def initial_input(model, params, state, target, weights=None, config=None, *,
