@@ -70,3 +70,16 @@ def test_module_entry_point_exits_2_with_one_message(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("forceinv: error: --n must be a positive integer")
     assert "Traceback" not in err
+
+
+def test_compute_writes_nothing_and_times_the_prepared_solver(tmp_path):
+    out = tmp_path / "not_written"
+    args = _args(out, "--n", "20", "--grid", "41", "--methods", "lm_scaled", "--no-scipy",
+                 "--no-figures", "--repeat", "1")
+    bench = solvers.compute(args)
+    assert not out.exists()
+    assert len(bench.results["lm_scaled"]) == 20 and bench.scipy_rows == []
+    stats = bench.summary["methods"]["lm_scaled"]
+    for key in ("time_us_median_prepared", "time_us_mean_prepared",
+                "time_us_per_demand_batch"):
+        assert stats[key] > 0.0

@@ -39,6 +39,14 @@ Outcome (``InverseResult.reason``)
 Whatever the outcome, ``u`` lies in the box, nothing is NaN and at most
 ``max_iter`` iterations (model evaluations after the start point) are spent;
 the returned point is the best one the method visited.
+
+Errors
+------
+Bad settings (in :class:`Solver` or :func:`solve`) and malformed or
+non-finite states, targets, warm starts or weights raise ``ValueError`` with
+a message naming the field.  The planned ``forceinv.errors.ParameterError``
+and ``SolverError`` subclass ``ValueError``, so callers catching
+``ValueError`` keep working when these calls switch to them.
 """
 
 from __future__ import annotations
