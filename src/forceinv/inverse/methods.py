@@ -30,7 +30,8 @@ also gives the exact Jacobian) is one *iteration*; rejected trials count.
                   gain-ratio update, a rejected step shrinks the next one
                   at least 4x, plus one restart across the front tire's
                   peak when it stops stationary above tol inside the
-                  force bounds (:func:`lm_with_fold_restart`).
+                  force bounds, after compass probes at kinks
+                  (:func:`lm_with_fold_restart`).
                   The default (Table 6 LM Scaled).
 ``nesterov``      Nesterov accelerated gradient, ``beta_k = k/(k+3)``,
                   ``eta = 1 / lambda_max(H)`` at the look-ahead point, with
@@ -136,6 +137,10 @@ MAX_STEP = 0.2
 """Largest step of the scaled Newton-type rules per coordinate, in z = S^-1 u units
 (0.2 m g, 0.06 rad): the tire model is only locally linear."""
 
+
+COMPASS_ROUNDS = 3
+"""lm_scaled: compass probes (and LM resumed from a better probe) after a stagnation stop;
+0 turns them off."""
 
 BOX_SHARE = 1e-9
 """A coordinate within this share of the box width from a bound counts as on it."""
@@ -432,52 +437,91 @@ def levenberg_marquardt(p, q, w, max_iter, tau, limit, window):
 
 
 @njit(cache=True)
-def lm_with_fold_restart(p, q, w, max_iter):
-    """lm_scaled: projected LM, plus one restart on the far side of the front tire's peak.
+def _lm_from(p, q, w, max_iter, z0, z1, status):
+    """Run lm_scaled's LM again from (z0, z1) on the budget left; the tracker keeps the
+    better of the two runs (best point and its status), iterations and violations add up."""
+    keep = np.empty(N_WORK - W_TRACK)
+    for i in range(N_WORK - W_TRACK):
+        keep[i] = w[W_TRACK + i]
+    w[W_Z] = z0
+    w[W_Z + 1] = z1
+    used = keep[T_ITER - W_TRACK]
+    again = levenberg_marquardt(p, q, w, max_iter - used, LM_TAU_SCALED, MAX_STEP,
+                                STAGNATION_WINDOW_LM)
+    w[T_ITER] += used
+    w[T_VIOLATIONS] += keep[T_VIOLATIONS - W_TRACK]
+    if w[T_BEST_COST] < keep[T_BEST_COST - W_TRACK]:
+        return again
+    for k in range(T_BEST_COST, T_BEST_RES2 + 1):  # the earlier run's best point stands
+        w[k] = keep[k - W_TRACK]
+    return status
 
-    Near the boundary of what the car can do, the force map folds over the tire
-    peak: a demand can be met (or best approached) only past the peak slip
-    while the start (the tire-law guess, pre-peak) leads LM into a local
-    minimum at the friction limit, or onto a kink of the cost (an axle at its
-    friction circle) that LM's linear model cannot see past and along which it
-    crawls until the stagnation stop.  Whenever LM stops stationary above tol
-    with its best drive force inside the box (a best point on the force bound
-    is held by the box, not by the fold: the demand needs more drive force), it
-    restarts once from the steer mirrored about the front peak slip (Fiala
-    estimate atan(3 mu F_zf / C_f)) and keeps the better of the two results;
-    both runs share the ``max_iter`` budget.  Demands LM meets are unaffected.
+
+@njit(cache=True)
+def _compass_probe(p, q, w, max_iter):
+    """Probe a MAX_STEP step along each coordinate from the best point (a compass search
+    step); returns (found, z0, z1): the first probe that lowers the best cost."""
+    b0 = w[T_BEST_Z0]
+    b1 = w[T_BEST_Z1]
+    for k in range(4):
+        if w[T_ITER] >= max_iter:
+            break
+        d = MAX_STEP if k % 2 == 0 else -MAX_STEP
+        t0, t1 = _project(w, b0 + (d if k < 2 else 0.0), b1 + (d if k >= 2 else 0.0))
+        if t0 == b0 and t1 == b1:
+            continue
+        if _trial(p, q, w, t0, t1) < w[T_BEST_COST]:
+            return True, t0, t1
+    return False, b0, b1
+
+
+@njit(cache=True)
+def lm_with_fold_restart(p, q, w, max_iter):
+    """lm_scaled: projected LM with compass probes at kinks, plus one restart on the far
+    side of the front tire's peak.
+
+    Near the boundary of what the car can do the cost has kinks (an axle at its
+    friction circle: the exact Jacobian is one-sided there) that LM's linear
+    model cannot see past, so LM crawls along them until the stagnation stop.
+    After such a stop LM probes a MAX_STEP step along each coordinate from its
+    best point and resumes from the first probe that lowers the cost (at most
+    COMPASS_ROUNDS times).  And the force map folds over the tire peak: a
+    demand can be met (or best approached) only past the peak slip while the
+    start (the tire-law guess, pre-peak) leads LM into a local minimum at the
+    friction limit.  Whenever LM still stops stationary above tol with its
+    best drive force inside the box (a best point on the force bound is held
+    by the box, not by the fold), it restarts once from the steer mirrored
+    about the front peak slip (Fiala estimate atan(3 mu F_zf / C_f)) and keeps
+    the better result.  All runs share the ``max_iter`` budget; demands LM
+    meets are unaffected.
     """
     status = levenberg_marquardt(p, q, w, max_iter, LM_TAU_SCALED, MAX_STEP,
                                  STAGNATION_WINDOW_LM)
-    if status != ST_STATIONARY or not w[T_BEST_COST] < math.inf or w[T_ITER] >= max_iter:
+    if status != ST_STATIONARY or not w[T_BEST_COST] < math.inf:
+        return status
+    for _ in range(COMPASS_ROUNDS):
+        if status != ST_STATIONARY or w[T_ITER] >= max_iter:
+            break
+        found, z0, z1 = _compass_probe(p, q, w, max_iter)
+        if not found:
+            break
+        status = _lm_from(p, q, w, max_iter, z0, z1, status)
+    if status != ST_STATIONARY or w[T_ITER] >= max_iter:
         return status
     force_width = w[W_BOX + 2] - w[W_BOX]
     if (w[T_BEST_Z0] <= w[W_BOX] + BOX_SHARE * force_width
             or w[T_BEST_Z0] >= w[W_BOX + 2] - BOX_SHARE * force_width):
         return status  # held by the drive-force bound, not by the fold
-    keep = np.empty(N_WORK - W_TRACK)
-    for i in range(N_WORK - W_TRACK):
-        keep[i] = w[W_TRACK + i]
     # Mirror the front slip of the best point about the peak slip.
     s1 = q[Q_S1]
     flow = math.atan2(q[Q_VY] + p[pv.P_CG_TO_FRONT] * q[Q_R], q[Q_VX])
-    slip = keep[T_BEST_Z1 - W_TRACK] * s1 - flow
+    slip = w[T_BEST_Z1] * s1 - flow
     load = w[W_BUF + planar.R_FZ_FRONT]
     peak_slip = math.atan(3.0 * p[pv.P_MU] * max(load, 0.0) / p[pv.P_STIFFNESS_FRONT])
     sign = 1.0 if slip >= 0.0 else -1.0
     mirrored = flow + sign * (2.0 * peak_slip - abs(slip))
-    w[W_Z] = keep[T_BEST_Z0 - W_TRACK]
-    w[W_Z + 1] = _clip(mirrored / s1, w[W_BOX + 1], w[W_BOX + 3])
-    used = keep[T_ITER - W_TRACK]
-    second = levenberg_marquardt(p, q, w, max_iter - used, LM_TAU_SCALED, MAX_STEP,
-                                 STAGNATION_WINDOW_LM)
-    w[T_ITER] += used
-    w[T_VIOLATIONS] += keep[T_VIOLATIONS - W_TRACK]
-    if w[T_BEST_COST] < keep[T_BEST_COST - W_TRACK]:
-        return second
-    for k in range(T_BEST_COST, T_BEST_RES2 + 1):  # the first run's best point stands
-        w[k] = keep[k - W_TRACK]
-    return status
+    return _lm_from(p, q, w, max_iter, w[T_BEST_Z0],
+                    _clip(mirrored / s1, w[W_BOX + 1], w[W_BOX + 3]), status)
 
 
 @njit(cache=True)
