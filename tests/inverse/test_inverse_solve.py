@@ -298,8 +298,9 @@ def test_lm_scaled_solves_the_demand_behind_the_force_kink(p_enhanced):
     """``bench solvers --n 600 --seed 11``, demand 473 (a_x -4.84, a_y -5.65 m/s^2, achievable:
     scipy and newton reach residual 1e-11 at F_in = -13153 N, delta = -0.260 rad).  LM used to
     crawl along the friction-circle kink of the braking force and stop "saturated" at
-    delta = -0.30 rad with residual 0.34; the restart across the front tire's peak after any
-    stationary stop above tol reaches the solution."""
+    delta = -0.30 rad with residual 0.34; after a stationary stop above tol lm_scaled now
+    probes past the kink and restarts across the front tire's peak, and reaches the
+    solution."""
     a_x, a_y = _bench_demands(600, 11, 1.25)
     state = enhanced_state(7.0)
     target = Target(float(a_x[473]), float(a_y[473]), 0.0)
