@@ -29,7 +29,9 @@ also gives the exact Jacobian) is one *iteration*; rejected trials count.
                   variables, lambda_0 = 1e-6 max diag(H), Nielsen's
                   gain-ratio update, a rejected step shrinks the next one
                   at least 4x, plus one restart across the front tire's
-                  peak after a near miss (:func:`lm_with_fold_restart`).
+                  peak when it stops stationary above tol inside the
+                  force bounds, after compass probes at kinks
+                  (:func:`lm_with_fold_restart`).
                   The default (Table 6 LM Scaled).
 ``nesterov``      Nesterov accelerated gradient, ``beta_k = k/(k+3)``,
                   ``eta = 1 / lambda_max(H)`` at the look-ahead point, with
@@ -57,9 +59,15 @@ Two more forceinv additions, for demands the car cannot meet: the scaled
 Newton-type rules cap a step at ``MAX_STEP`` per scaled coordinate, and all
 rules but the plain ones stop as *stationary* when their accepted steps no
 longer gain (the best residual norm falls by less than 0.1 % over the last
-3 accepted steps, 10 for the first-order rules).  Such minima sit on the
+2 accepted steps; 4 for lm_scaled, 10 for the first-order rules).  Such minima sit on the
 friction circle, where the drive-force limit makes the cost non-smooth and
 iterates would otherwise crawl along the kink for dozens of iterations.
+
+The rules share their start-up (:func:`_begin`: evaluate the start point,
+stop at once if it is singular or already converged), the projection of a
+trial point (:func:`_project`, :func:`_step_to`) and the acceptance of a
+descent step with its convergence and stall checks (:func:`_descend`), so
+each rule's body is its own update.
 
 Each rule returns a status: converged (weighted residual norm <= tol),
 stationary (no further decrease possible: projected gradient ~ 0, a stalled
@@ -117,6 +125,9 @@ SINGULAR_RCOND = 1e-13
 
 STAGNATION_WINDOW = 2
 """Accepted steps over which the best residual norm must fall by STAGNATION_SHARE ..."""
+STAGNATION_WINDOW_LM = 4
+"""... the same for lm_scaled (its damped steps gain less per step along a kink, and a
+stop there is followed by the restart of :func:`lm_with_fold_restart`) ..."""
 STAGNATION_WINDOW_FIRST_ORDER = 10
 """... the same for the first-order rules (slower by nature) ..."""
 STAGNATION_SHARE = 1e-3
@@ -126,9 +137,13 @@ MAX_STEP = 0.2
 """Largest step of the scaled Newton-type rules per coordinate, in z = S^-1 u units
 (0.2 m g, 0.06 rad): the tire model is only locally linear."""
 
-FOLD_RESTART_RESIDUAL = 0.2
-"""lm_scaled restarts once, across the front tire's peak, when it stops stationary with a
-weighted residual below this [m/s^2]: a near miss next to the fold of the force map."""
+
+COMPASS_ROUNDS = 3
+"""lm_scaled: compass probes (and LM resumed from a better probe) after a stagnation stop;
+0 turns them off."""
+
+BOX_SHARE = 1e-9
+"""A coordinate within this share of the box width from a bound counts as on it."""
 
 LM_TAU_SCALED = 1e-6
 LM_TAU_PLAIN = 1e-3
@@ -314,6 +329,51 @@ def _start(p, q, w):
     return cost
 
 
+RUNNING = -1
+"""Status of a rule that goes on iterating (the ST_* codes end it)."""
+
+
+@njit(cache=True, inline="always")
+def _begin(p, q, w):
+    """Start-up shared by every rule: evaluate the start point ``w[W_Z]``.
+
+    Returns ``(cost, goal, status)``: ``goal`` = 0.5 tol^2 (the cost at the
+    tolerance), ``status`` ST_SINGULAR (no finite model value at the start),
+    ST_CONVERGED (the start already meets tol) or RUNNING.
+    """
+    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
+    cost = _start(p, q, w)
+    if cost == math.inf:
+        return cost, goal, ST_SINGULAR
+    if cost <= goal:
+        return cost, goal, ST_CONVERGED
+    return cost, goal, RUNNING
+
+
+@njit(cache=True, inline="always")
+def _descend(p, w, t0, t1, cost_t, cost, goal):
+    """Accept a trial that lowered the cost from ``cost`` to ``cost_t`` (shared by the
+    monotone rules): ST_CONVERGED at the goal, ST_STATIONARY when the step stalled
+    (gain <= STALL share of the cost), else RUNNING."""
+    _accept(p, w, t0, t1, cost_t)
+    if cost_t <= goal:
+        return ST_CONVERGED
+    if cost - cost_t <= STALL * cost:
+        return ST_STATIONARY
+    return RUNNING
+
+
+@njit(cache=True, inline="always")
+def _project(w, x0, x1):
+    """The point (x0, x1) projected onto the box in z (the operator P)."""
+    return (_clip(x0, w[W_BOX], w[W_BOX + 2]), _clip(x1, w[W_BOX + 1], w[W_BOX + 3]))
+
+
+@njit(cache=True, inline="always")
+def _step_to(w, d0, d1):
+    """The trial point P(z + d)."""
+    return _project(w, w[W_Z] + d0, w[W_Z + 1] + d1)
+
 
 @njit(cache=True)
 def _copy_jacobian(w):
@@ -329,14 +389,9 @@ def levenberg_marquardt(p, q, w, max_iter, tau, limit, window):
     Steps are capped at ``limit`` per coordinate; ``window`` > 0 enables the
     stagnation stop over that many accepted steps.
     """
-    box = w[W_BOX:W_BOX + 4]
-    z = w[W_Z:W_Z + 2]
-    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
-    cost = _start(p, q, w)
-    if cost == math.inf:
-        return ST_SINGULAR
-    if cost <= goal:
-        return ST_CONVERGED
+    cost, goal, status = _begin(p, q, w)
+    if status != RUNNING:
+        return status
     g0, g1, h00, h01, h11 = _normal(w, W_JAC, W_RES, q)
     damping = tau * max(h00, h11)
     nu = 2.0
@@ -348,10 +403,9 @@ def levenberg_marquardt(p, q, w, max_iter, tau, limit, window):
         free0, free1 = _free(w, g0, g1)
         d0, d1, ok = _solve_free(h00, h01, h11, g0, g1, damping, free0, free1)
         d0, d1 = _cap(d0, d1, limit)
-        t0 = _clip(z[0] + d0, box[0], box[2])
-        t1 = _clip(z[1] + d1, box[1], box[3])
-        s0 = t0 - z[0]
-        s1 = t1 - z[1]
+        t0, t1 = _step_to(w, d0, d1)
+        s0 = t0 - w[W_Z]
+        s1 = t1 - w[W_Z + 1]
         predicted = -(g0 * s0 + g1 * s1) - 0.5 * (h00 * s0 * s0 + 2.0 * h01 * s0 * s1
                                                   + h11 * s1 * s1)
         if not ok or not predicted > 0.0:
@@ -365,17 +419,13 @@ def levenberg_marquardt(p, q, w, max_iter, tau, limit, window):
         cost_t = _trial(p, q, w, t0, t1)
         gain = (cost - cost_t) / predicted
         if gain > 1e-4:
-            decrease = cost - cost_t
-            _accept(p, w, t0, t1, cost_t)
-            old = cost
+            status = _descend(p, w, t0, t1, cost_t, cost, goal)
+            if status != RUNNING:
+                return status
             cost = cost_t
-            if cost <= goal:
-                return ST_CONVERGED
             g0, g1, h00, h01, h11 = _normal(w, W_JAC, W_RES, q)
             damping *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
             nu = 2.0
-            if decrease <= STALL * old:
-                return ST_STATIONARY
         else:
             # Rejected: raise the damping so that the next step is at most a quarter of
             # this one (|d| <= |g| / damping for H >= 0), and at least by Nielsen's factor.
@@ -387,60 +437,99 @@ def levenberg_marquardt(p, q, w, max_iter, tau, limit, window):
 
 
 @njit(cache=True)
-def lm_with_fold_restart(p, q, w, max_iter):
-    """lm_scaled: projected LM, plus one restart on the far side of the front tire's peak.
-
-    Near the boundary of what the car can do, the force map folds over the tire
-    peak: a demand can be met only past the peak slip while the start (the
-    tire-law guess, pre-peak) leads LM into a local minimum at the friction
-    limit.  When LM stops stationary with a small residual (a near miss,
-    <= FOLD_RESTART_RESIDUAL), it restarts once from the steer mirrored about
-    the front peak slip (Fiala estimate atan(3 mu F_zf / C_f)) and keeps the
-    better of the two results; both runs share the ``max_iter`` budget.
-    """
-    status = levenberg_marquardt(p, q, w, max_iter, LM_TAU_SCALED, MAX_STEP,
-                                 STAGNATION_WINDOW)
-    best = w[T_BEST_COST]
-    if (status != ST_STATIONARY or not best < math.inf
-            or best > 0.5 * FOLD_RESTART_RESIDUAL * FOLD_RESTART_RESIDUAL
-            or w[T_ITER] >= max_iter):
-        return status
+def _lm_from(p, q, w, max_iter, z0, z1, status):
+    """Run lm_scaled's LM again from (z0, z1) on the budget left; the tracker keeps the
+    better of the two runs (best point and its status), iterations and violations add up."""
     keep = np.empty(N_WORK - W_TRACK)
     for i in range(N_WORK - W_TRACK):
         keep[i] = w[W_TRACK + i]
-    # Mirror the front slip of the best point about the peak slip.
-    s1 = q[Q_S1]
-    flow = math.atan2(q[Q_VY] + p[pv.P_CG_TO_FRONT] * q[Q_R], q[Q_VX])
-    slip = keep[T_BEST_Z1 - W_TRACK] * s1 - flow
-    load = w[W_BUF + planar.R_FZ_FRONT]
-    peak_slip = math.atan(3.0 * p[pv.P_MU] * max(load, 0.0) / p[pv.P_STIFFNESS_FRONT])
-    sign = 1.0 if slip >= 0.0 else -1.0
-    mirrored = flow + sign * (2.0 * peak_slip - abs(slip))
-    w[W_Z] = keep[T_BEST_Z0 - W_TRACK]
-    w[W_Z + 1] = _clip(mirrored / s1, w[W_BOX + 1], w[W_BOX + 3])
+    w[W_Z] = z0
+    w[W_Z + 1] = z1
     used = keep[T_ITER - W_TRACK]
-    second = levenberg_marquardt(p, q, w, max_iter - used, LM_TAU_SCALED, MAX_STEP,
-                                 STAGNATION_WINDOW)
+    again = levenberg_marquardt(p, q, w, max_iter - used, LM_TAU_SCALED, MAX_STEP,
+                                STAGNATION_WINDOW_LM)
     w[T_ITER] += used
     w[T_VIOLATIONS] += keep[T_VIOLATIONS - W_TRACK]
     if w[T_BEST_COST] < keep[T_BEST_COST - W_TRACK]:
-        return second
-    for k in range(T_BEST_COST, T_BEST_RES2 + 1):  # the first run's best point stands
+        return again
+    for k in range(T_BEST_COST, T_BEST_RES2 + 1):  # the earlier run's best point stands
         w[k] = keep[k - W_TRACK]
     return status
 
 
 @njit(cache=True)
+def _compass_probe(p, q, w, max_iter):
+    """Probe a MAX_STEP step along each coordinate from the best point (a compass search
+    step); returns (found, z0, z1): the first probe that lowers the best cost."""
+    b0 = w[T_BEST_Z0]
+    b1 = w[T_BEST_Z1]
+    for k in range(4):
+        if w[T_ITER] >= max_iter:
+            break
+        d = MAX_STEP if k % 2 == 0 else -MAX_STEP
+        t0, t1 = _project(w, b0 + (d if k < 2 else 0.0), b1 + (d if k >= 2 else 0.0))
+        if t0 == b0 and t1 == b1:
+            continue
+        if _trial(p, q, w, t0, t1) < w[T_BEST_COST]:
+            return True, t0, t1
+    return False, b0, b1
+
+
+@njit(cache=True)
+def lm_with_fold_restart(p, q, w, max_iter):
+    """lm_scaled: projected LM with compass probes at kinks, plus one restart on the far
+    side of the front tire's peak.
+
+    Near the boundary of what the car can do the cost has kinks (an axle at its
+    friction circle: the exact Jacobian is one-sided there) that LM's linear
+    model cannot see past, so LM crawls along them until the stagnation stop.
+    After such a stop LM probes a MAX_STEP step along each coordinate from its
+    best point and resumes from the first probe that lowers the cost (at most
+    COMPASS_ROUNDS times).  And the force map folds over the tire peak: a
+    demand can be met (or best approached) only past the peak slip while the
+    start (the tire-law guess, pre-peak) leads LM into a local minimum at the
+    friction limit.  Whenever LM still stops stationary above tol with its
+    best drive force inside the box (a best point on the force bound is held
+    by the box, not by the fold), it restarts once from the steer mirrored
+    about the front peak slip (Fiala estimate atan(3 mu F_zf / C_f)) and keeps
+    the better result.  All runs share the ``max_iter`` budget; demands LM
+    meets are unaffected.
+    """
+    status = levenberg_marquardt(p, q, w, max_iter, LM_TAU_SCALED, MAX_STEP,
+                                 STAGNATION_WINDOW_LM)
+    if status != ST_STATIONARY or not w[T_BEST_COST] < math.inf:
+        return status
+    for _ in range(COMPASS_ROUNDS):
+        if status != ST_STATIONARY or w[T_ITER] >= max_iter:
+            break
+        found, z0, z1 = _compass_probe(p, q, w, max_iter)
+        if not found:
+            break
+        status = _lm_from(p, q, w, max_iter, z0, z1, status)
+    if status != ST_STATIONARY or w[T_ITER] >= max_iter:
+        return status
+    force_width = w[W_BOX + 2] - w[W_BOX]
+    if (w[T_BEST_Z0] <= w[W_BOX] + BOX_SHARE * force_width
+            or w[T_BEST_Z0] >= w[W_BOX + 2] - BOX_SHARE * force_width):
+        return status  # held by the drive-force bound, not by the fold
+    # Mirror the front slip of the best point about the peak slip.
+    s1 = q[Q_S1]
+    flow = math.atan2(q[Q_VY] + p[pv.P_CG_TO_FRONT] * q[Q_R], q[Q_VX])
+    slip = w[T_BEST_Z1] * s1 - flow
+    load = w[W_BUF + planar.R_FZ_FRONT]
+    peak_slip = math.atan(3.0 * p[pv.P_MU] * max(load, 0.0) / p[pv.P_STIFFNESS_FRONT])
+    sign = 1.0 if slip >= 0.0 else -1.0
+    mirrored = flow + sign * (2.0 * peak_slip - abs(slip))
+    return _lm_from(p, q, w, max_iter, w[T_BEST_Z0],
+                    _clip(mirrored / s1, w[W_BOX + 1], w[W_BOX + 3]), status)
+
+
+@njit(cache=True)
 def gauss_newton(p, q, w, max_iter):
     """Projected Gauss-Newton with Armijo backtracking (newton)."""
-    box = w[W_BOX:W_BOX + 4]
-    z = w[W_Z:W_Z + 2]
-    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
-    cost = _start(p, q, w)
-    if cost == math.inf:
-        return ST_SINGULAR
-    if cost <= goal:
-        return ST_CONVERGED
+    cost, goal, status = _begin(p, q, w)
+    if status != RUNNING:
+        return status
     while w[T_ITER] < max_iter:
         if _stagnated(w, STAGNATION_WINDOW):
             return ST_STATIONARY
@@ -457,20 +546,15 @@ def gauss_newton(p, q, w, max_iter):
         for _ in range(LINE_SEARCH_STEPS):
             if w[T_ITER] >= max_iter:
                 return ST_LIMIT
-            t0 = _clip(z[0] + step * d0, box[0], box[2])
-            t1 = _clip(z[1] + step * d1, box[1], box[3])
-            slope = g0 * (t0 - z[0]) + g1 * (t1 - z[1])
+            t0, t1 = _step_to(w, step * d0, step * d1)
+            slope = g0 * (t0 - w[W_Z]) + g1 * (t1 - w[W_Z + 1])
             cost_t = _trial(p, q, w, t0, t1)
             if cost_t < cost and cost_t <= cost + 1e-4 * slope:
-                decrease = cost - cost_t
-                _accept(p, w, t0, t1, cost_t)
-                old = cost
+                status = _descend(p, w, t0, t1, cost_t, cost, goal)
+                if status != RUNNING:
+                    return status
                 cost = cost_t
                 accepted = True
-                if cost <= goal:
-                    return ST_CONVERGED
-                if decrease <= STALL * old:
-                    return ST_STATIONARY
                 break
             step *= 0.5
         if not accepted:
@@ -481,14 +565,9 @@ def gauss_newton(p, q, w, max_iter):
 @njit(cache=True)
 def damped_newton_plain(p, q, w, max_iter):
     """Damped least squares with fixed damping and full steps (newton_plain)."""
-    box = w[W_BOX:W_BOX + 4]
-    z = w[W_Z:W_Z + 2]
-    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
-    cost = _start(p, q, w)
-    if cost == math.inf:
-        return ST_SINGULAR
-    if cost <= goal:
-        return ST_CONVERGED
+    cost, goal, status = _begin(p, q, w)
+    if status != RUNNING:
+        return status
     g0, g1, h00, h01, h11 = _normal(w, W_JAC, W_RES, q)
     damping = NEWTON_PLAIN_DAMPING * (h00 + h11)
     while w[T_ITER] < max_iter:
@@ -499,9 +578,10 @@ def damped_newton_plain(p, q, w, max_iter):
         d0, d1, ok = _solve_free(h00, h01, h11, g0, g1, damping, free0, free1)
         if not ok:
             return ST_SINGULAR
-        t0 = _clip(z[0] + d0, box[0], box[2])
-        t1 = _clip(z[1] + d1, box[1], box[3])
-        if abs(t0 - z[0]) + abs(t1 - z[1]) <= MIN_STEP_SHARE * (1e-300 + abs(z[0]) + abs(z[1])):
+        t0, t1 = _step_to(w, d0, d1)
+        z0 = w[W_Z]
+        z1 = w[W_Z + 1]
+        if abs(t0 - z0) + abs(t1 - z1) <= MIN_STEP_SHARE * (1e-300 + abs(z0) + abs(z1)):
             return ST_STATIONARY
         cost_t = _trial(p, q, w, t0, t1)
         if cost_t == math.inf:
@@ -516,14 +596,9 @@ def damped_newton_plain(p, q, w, max_iter):
 @njit(cache=True)
 def quasi_newton(p, q, w, max_iter, rank_one):
     """Gauss-Newton on an approximate Jacobian B: Good Broyden (rank_one) or chord (secant)."""
-    box = w[W_BOX:W_BOX + 4]
-    z = w[W_Z:W_Z + 2]
-    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
-    cost = _start(p, q, w)
-    if cost == math.inf:
-        return ST_SINGULAR
-    if cost <= goal:
-        return ST_CONVERGED
+    cost, goal, status = _begin(p, q, w)
+    if status != RUNNING:
+        return status
     _copy_jacobian(w)
     fresh = True
     step = 1.0
@@ -542,10 +617,9 @@ def quasi_newton(p, q, w, max_iter, rank_one):
             fresh = True
             continue
         d0, d1 = _cap(d0, d1, MAX_STEP)
-        t0 = _clip(z[0] + step * d0, box[0], box[2])
-        t1 = _clip(z[1] + step * d1, box[1], box[3])
-        s0 = t0 - z[0]
-        s1 = t1 - z[1]
+        t0, t1 = _step_to(w, step * d0, step * d1)
+        s0 = t0 - w[W_Z]
+        s1 = t1 - w[W_Z + 1]
         was_fresh = fresh
         cost_t = _trial(p, q, w, t0, t1)
         if rank_one and cost_t < math.inf:
@@ -559,15 +633,11 @@ def quasi_newton(p, q, w, max_iter, rank_one):
                     w[b0 + 1] += miss * s1 / ss
                 fresh = False
         if cost_t < cost:
-            decrease = cost - cost_t
-            _accept(p, w, t0, t1, cost_t)
-            old = cost
+            status = _descend(p, w, t0, t1, cost_t, cost, goal)
+            if status != RUNNING:
+                return status
             cost = cost_t
-            if cost <= goal:
-                return ST_CONVERGED
             step = min(1.0, 2.0 * step)
-            if decrease <= STALL * old:
-                return ST_STATIONARY
         else:
             # A failed step: first retry with the exact Jacobian, then shorten the step.
             _copy_jacobian(w)
@@ -582,14 +652,10 @@ def quasi_newton(p, q, w, max_iter, rank_one):
 @njit(cache=True)
 def first_order(p, q, w, max_iter, rule):
     """Gradient rules: heavy-ball momentum, Nesterov, Adam, RMSProp (see module docstring)."""
-    box = w[W_BOX:W_BOX + 4]
+    cost, goal, status = _begin(p, q, w)
+    if status != RUNNING:
+        return status
     z = w[W_Z:W_Z + 2]
-    goal = 0.5 * q[Q_TOL] * q[Q_TOL]
-    cost = _start(p, q, w)
-    if cost == math.inf:
-        return ST_SINGULAR
-    if cost <= goal:
-        return ST_CONVERGED
     velocity0 = velocity1 = 0.0        # momentum velocity / Adam first moment
     second0 = second1 = 0.0            # Adam / RMSProp second moment
     previous0 = z[0]                   # Nesterov: previous gradient-step point
@@ -620,15 +686,14 @@ def first_order(p, q, w, max_iter, rule):
                 return ST_STATIONARY
             eta = rate / curvature
             if rule == MOMENTUM:
-                t0 = _clip(z[0] + MOMENTUM_BETA * velocity0 - eta * g0, box[0], box[2])
-                t1 = _clip(z[1] + MOMENTUM_BETA * velocity1 - eta * g1, box[1], box[3])
+                t0, t1 = _project(w, z[0] + MOMENTUM_BETA * velocity0 - eta * g0,
+                                  z[1] + MOMENTUM_BETA * velocity1 - eta * g1)
                 next0 = next1 = 0.0
             else:
-                next0 = _clip(z[0] - eta * g0, box[0], box[2])
-                next1 = _clip(z[1] - eta * g1, box[1], box[3])
+                next0, next1 = _project(w, z[0] - eta * g0, z[1] - eta * g1)
                 beta = count / (count + 3.0)
-                t0 = _clip(next0 + beta * (next0 - previous0), box[0], box[2])
-                t1 = _clip(next1 + beta * (next1 - previous1), box[1], box[3])
+                t0, t1 = _project(w, next0 + beta * (next0 - previous0),
+                                  next1 + beta * (next1 - previous1))
         elif rule == ADAM:
             count += 1
             velocity0 = ADAM_BETA1 * velocity0 + (1.0 - ADAM_BETA1) * g0
@@ -642,14 +707,14 @@ def first_order(p, q, w, max_iter, rule):
             # Bias correction; the second moment starts at g^2 (no 1 - beta2^t division).
             m0 = velocity0 / (1.0 - ADAM_BETA1 ** count)
             m1 = velocity1 / (1.0 - ADAM_BETA1 ** count)
-            t0 = _clip(z[0] - rate * m0 / (math.sqrt(second0) + 1e-300), box[0], box[2])
-            t1 = _clip(z[1] - rate * m1 / (math.sqrt(second1) + 1e-300), box[1], box[3])
+            t0, t1 = _project(w, z[0] - rate * m0 / (math.sqrt(second0) + 1e-300),
+                              z[1] - rate * m1 / (math.sqrt(second1) + 1e-300))
             next0 = next1 = 0.0
         else:  # RMSPROP
             second0 = RMSPROP_RHO * second0 + (1.0 - RMSPROP_RHO) * g0 * g0
             second1 = RMSPROP_RHO * second1 + (1.0 - RMSPROP_RHO) * g1 * g1
-            t0 = _clip(z[0] - rate * g0 / (math.sqrt(second0) + 1e-300), box[0], box[2])
-            t1 = _clip(z[1] - rate * g1 / (math.sqrt(second1) + 1e-300), box[1], box[3])
+            t0, t1 = _project(w, z[0] - rate * g0 / (math.sqrt(second0) + 1e-300),
+                              z[1] - rate * g1 / (math.sqrt(second1) + 1e-300))
             next0 = next1 = 0.0
         if t0 == z[0] and t1 == z[1]:
             rate *= 0.5
@@ -660,14 +725,10 @@ def first_order(p, q, w, max_iter, rule):
         old1 = z[1]
         cost_t = _trial(p, q, w, t0, t1)
         if cost_t < cost:
-            decrease = cost - cost_t
-            _accept(p, w, t0, t1, cost_t)
-            old = cost
+            status = _descend(p, w, t0, t1, cost_t, cost, goal)
+            if status != RUNNING:
+                return status
             cost = cost_t
-            if cost <= goal:
-                return ST_CONVERGED
-            if decrease <= STALL * old:
-                return ST_STATIONARY
             if rule == MOMENTUM:
                 velocity0 = t0 - old0
                 velocity1 = t1 - old1
