@@ -58,7 +58,7 @@ def main() -> None:
         r = radius * mu_g * np.sqrt(rng.uniform(0, 1, args.n))
         angle = rng.uniform(-math.pi, math.pi, args.n)
         groups[label] = [Target(float(x), float(y), 0.0)
-                         for x, y in zip(r * np.cos(angle), r * np.sin(angle))]
+                         for x, y in zip(r * np.cos(angle), r * np.sin(angle), strict=True)]
     weights = (1.0, 1.0, 0.0)
     print(f"model {args.model}, preset {args.preset}, v_x 7 m/s, n {args.n} per group, "
           f"fastest of {args.repeat}")

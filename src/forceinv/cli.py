@@ -10,12 +10,11 @@ other exception is a programming error and keeps its traceback.
 from __future__ import annotations
 
 import argparse
-import functools
 import math
 import sys
 
 from forceinv import params as parameters
-from forceinv.errors import ForceinvError, OptionError
+from forceinv.errors import ForceinvError
 
 
 def _cmd_params_list(args) -> int:
@@ -99,38 +98,19 @@ def _cmd_controllers(args) -> int:
     return 0
 
 
-def _value_errors_are_option_errors(run):
-    """Adapt a subcommand whose module still reports bad arguments as a bare ValueError.
-
-    ``bench models`` and ``bench solvers`` validate their arguments with
-    ``raise ValueError``; until they raise :class:`~forceinv.errors.OptionError`
-    their ValueErrors are reported as user errors (everything else keeps its
-    traceback).
-    """
-    @functools.wraps(run)
-    def wrapped(args):
-        try:
-            return run(args)
-        except ForceinvError:
-            raise
-        except ValueError as error:
-            raise OptionError(str(error)) from error
-    return wrapped
-
-
 def _bench_commands():
     """Benchmark subcommands: name -> (module with add_arguments(parser), its run(args))."""
     from forceinv.bench import model_speed
     from forceinv.bench.commands import SUITES
 
-    commands = {"models": (model_speed, _value_errors_are_option_errors(model_speed.run))}
+    commands = {"models": (model_speed, model_speed.run)}
     commands.update({name: (suite, suite.run) for name, suite in SUITES.items()})
     try:
         from forceinv.bench import solvers
     except ImportError:
         pass
     else:
-        commands["solvers"] = (solvers, _value_errors_are_option_errors(solvers.run))
+        commands["solvers"] = (solvers, solvers.run)
     return commands
 
 

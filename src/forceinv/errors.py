@@ -31,7 +31,8 @@ class PathError(ForceinvError, ValueError):
 
 
 class SolverError(ForceinvError, ValueError):
-    """Bad input to the inverse solver (non-finite state, target or warm start)."""
+    """Bad input to the inverse solver: an unknown method or option, a non-finite or
+    malformed state, target or warm start."""
 
 
 class ObservationError(ForceinvError, ValueError):

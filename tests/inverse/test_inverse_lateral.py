@@ -7,9 +7,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from forceinv.inverse import (
+    algebraic_steer,
+    steer_for_curvature,
+    steer_for_front_force,
+    steer_for_lateral_accel,
+)
 from forceinv.inverse.guess import fiala_slip, pacejka_slip
-from forceinv.inverse import (algebraic_steer, steer_for_curvature, steer_for_front_force,
-                              steer_for_lateral_accel)
 from forceinv.vehicle import dynamic, enhanced, kinematic_body, planar, tires
 
 from .conftest import ENHANCED_CONFIGS, SEDAN, dynamic_state, enhanced_state

@@ -7,8 +7,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from forceinv.inverse import (METHODS, REASONS, InverseResult, Target, forward_target,
-                              initial_input, input_box, residual, solve)
+from forceinv.inverse import (
+    METHODS,
+    REASONS,
+    InverseResult,
+    Target,
+    forward_target,
+    initial_input,
+    input_box,
+    residual,
+    solve,
+)
 from forceinv.vehicle import dynamic, enhanced, kinematic_body
 from forceinv.vehicle.parameter_vector import ModelConfig
 
@@ -99,7 +108,7 @@ def test_default_lm_converges_in_few_iterations_and_agrees_with_scipy(p_dynamic)
         assert result.converged and result.iterations <= 4
 
         def fun(z):
-            return residual(dynamic, p_dynamic, state, target, z * scale)[:2]
+            return residual(dynamic, p_dynamic, state, target, z * scale)[:2]  # noqa: B023
 
         u0 = initial_input(dynamic, p_dynamic, state, target, weights=FREE_YAW)
         fit = least_squares(fun, u0 / scale, bounds=(low / scale, high / scale), xtol=1e-14,
@@ -325,7 +334,7 @@ def test_lm_scaled_compromise_is_no_worse_than_scipy(p_enhanced):
     low, high = input_box(enhanced, p_enhanced)
     scale = input_scale(enhanced, p_enhanced)
     no_worse = compared = 0
-    for x, y in zip(a_x, a_y):
+    for x, y in zip(a_x, a_y, strict=True):
         target = Target(float(x), float(y), 0.0)
         result = solve(enhanced, p_enhanced, state, target, max_iter=200, weights=FREE_YAW)
         if result.converged:

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from forceinv import params as parameters
+from forceinv.errors import OptionError
 from forceinv.vehicle import MODELS, integrators
 
 
@@ -112,9 +113,9 @@ def run(args) -> int:
     names = [m.strip() for m in args.models.split(",") if m.strip()]
     unknown = [m for m in names if m not in MODELS]
     if unknown:
-        raise ValueError(f"unknown model(s) {', '.join(unknown)}; choose from {', '.join(MODELS)}")
+        raise OptionError(f"unknown model(s) {', '.join(unknown)}; choose from {', '.join(MODELS)}")
     if args.n <= 0 or args.repeats <= 0:
-        raise ValueError("--n and --repeats must be positive")
+        raise OptionError("--n and --repeats must be positive")
     rows = [measure(name, params, args.n, args.repeats) for name in names]
     print(
         f"model kernel speed ({params.name}; median of {args.repeats} runs, {args.n} states each)"

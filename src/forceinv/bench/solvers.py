@@ -66,10 +66,19 @@ from pathlib import Path
 
 import numpy as np
 
-from forceinv.bench.solvers_reference import (LOCAL_MINIMA, _least_squares, _Problem,
-                                              reference_minimum)
-from forceinv.bench.solvers_report import (print_report, write_figures, write_metrics_csv,
-                                           write_summary)
+from forceinv.bench.solvers_reference import (
+    LOCAL_MINIMA,
+    _least_squares,
+    _Problem,
+    reference_minimum,
+)
+from forceinv.bench.solvers_report import (
+    print_report,
+    write_figures,
+    write_metrics_csv,
+    write_summary,
+)
+from forceinv.errors import OptionError
 from forceinv.inverse import METHODS, Solver, Target, initial_input, solve
 from forceinv.inverse.target import input_box, input_scale, resolve_model
 from forceinv.params import load_preset
@@ -130,10 +139,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _parse_methods(text: str) -> list[str]:
     names = [name.strip() for name in str(text).split(",") if name.strip()]
     if not names:
-        raise ValueError("--methods is empty; choose from " + ", ".join(METHODS))
+        raise OptionError("--methods is empty; choose from " + ", ".join(METHODS))
     unknown = [name for name in names if name not in METHODS]
     if unknown:
-        raise ValueError(f"unknown method(s) {', '.join(unknown)}; choose from "
+        raise OptionError(f"unknown method(s) {', '.join(unknown)}; choose from "
                          f"{', '.join(METHODS)}")
     return list(dict.fromkeys(names))
 
@@ -143,23 +152,23 @@ def _validate(args) -> dict:
         try:
             value = float(value)
         except (TypeError, ValueError):
-            raise ValueError(f"--{name} must be a number, got {value!r}") from None
+            raise OptionError(f"--{name} must be a number, got {value!r}") from None
         if not math.isfinite(value) or not ok(value):
-            raise ValueError(f"--{name} {requirement}, got {value!r}")
+            raise OptionError(f"--{name} {requirement}, got {value!r}")
         return value
 
     if isinstance(args.n, bool) or not isinstance(args.n, (int, np.integer)) or args.n <= 0:
-        raise ValueError(f"--n must be a positive integer, got {args.n!r}")
+        raise OptionError(f"--n must be a positive integer, got {args.n!r}")
     if isinstance(args.max_iter, bool) or not isinstance(args.max_iter, (int, np.integer)) \
             or args.max_iter < 1:
-        raise ValueError(f"--max-iter must be a positive integer, got {args.max_iter!r}")
+        raise OptionError(f"--max-iter must be a positive integer, got {args.max_iter!r}")
     if isinstance(args.repeat, bool) or not isinstance(args.repeat, (int, np.integer)) \
             or args.repeat < 1:
-        raise ValueError(f"--repeat must be a positive integer, got {args.repeat!r}")
+        raise OptionError(f"--repeat must be a positive integer, got {args.repeat!r}")
     if not isinstance(args.grid, (int, np.integer)) or args.grid < 11:
-        raise ValueError(f"--grid must be an integer >= 11, got {args.grid!r}")
+        raise OptionError(f"--grid must be an integer >= 11, got {args.grid!r}")
     if args.model not in MODEL_CHOICES:
-        raise ValueError(f"unknown model {args.model!r}; choose one of {', '.join(MODEL_CHOICES)}")
+        raise OptionError(f"unknown model {args.model!r}; choose one of {', '.join(MODEL_CHOICES)}")
     return {
         "speed": number("speed", args.speed, lambda v: v >= 0.0, "must be >= 0 m/s"),
         "yaw_rate": number("yaw-rate", args.yaw_rate, lambda v: True, "must be finite"),
@@ -206,7 +215,6 @@ def _method_summary(rows, achievable, best_known) -> dict:
     iterations = np.array([r["iterations"] for r in rows], float)
     residual = np.array([r["residual"] for r in rows], float)
     times = np.array([r["time_us"] for r in rows], float)
-    reference = np.array([r["reference_residual"] for r in rows], float)
     unach = ~achievable
     reasons: dict[str, int] = {}
     for r in rows:
@@ -238,7 +246,7 @@ def _scipy_reference(model, p, state, targets, y_stars, weights, achievable, ref
     scale = input_scale(model, p)
     lower_z, upper_z = lower / scale, upper / scale
     times, solutions, residuals = [], [], []
-    for target, y_star in zip(targets, y_stars):
+    for target, y_star in zip(targets, y_stars, strict=True):
         u0 = initial_input(model, p, state, target, weights=weights)
         problem = _Problem(model, p, state, y_star, weights, scale)
         elapsed = math.inf
@@ -387,7 +395,7 @@ def compute(args) -> SolversBench:
     mu_g = params.mu * 9.81
     a_x, a_y = _demands(int(args.n), int(args.seed), options["radius"] * mu_g)
     yaw_accel = options["yaw_accel"]
-    targets = [Target(float(x), float(y), yaw_accel) for x, y in zip(a_x, a_y)]
+    targets = [Target(float(x), float(y), yaw_accel) for x, y in zip(a_x, a_y, strict=True)]
     v_x, v_y, r = options["speed"], options["lateral_velocity"], options["yaw_rate"]
     y_stars = np.column_stack([a_x + r * v_y, a_y - r * v_x, np.full(len(a_x), yaw_accel)])
     command = "forceinv bench solvers " + " ".join(

@@ -105,6 +105,9 @@ class InverseController(Controller):
         super().reset(path, params)
         self.internal = self.internal_choice.resolve(params)
         self.model, self.model_params = self.internal.module, self.internal.packed
+        self._solver = inverse.Solver(self.model, self.model_params, self.inverse.method,
+                                      max_iter=self.inverse.max_iter, tol=self.inverse.tol,
+                                      weights=self.weights, accel_limits=True)
         self.cg = PathTracker(path, params, "cg")
         self.fallback = make("stanley")
         self._in_fallback = False
@@ -166,23 +169,20 @@ class InverseController(Controller):
               weights=None):
         """Solve the internal model for the inputs giving (a_x, a_y, yaw_accel), warm-started.
 
-        The one place the family calls the inverse solver.
+        The one place the family calls the inverse solver: the prepared
+        :class:`~forceinv.inverse.Solver` of :meth:`reset` (the controller's
+        method, iteration budget, tolerance and weights, drive force within the
+        acceleration range); ``weights`` overrides the weights for this solve.
         """
         state = self.model_state(observation)
         target = [a_x, a_y, yaw_accel]
-        weights = weights or self.weights
-        method, max_iter, tol = self.inverse.method, self.inverse.max_iter, self.inverse.tol
-        result = inverse.solve(self.model, self.model_params, state, target,
-                               method=method, u0=self._u_previous, max_iter=max_iter,
-                               tol=tol, weights=weights, accel_limits=True)
+        result = self._solver.solve(state, target, warm_start=self._u_previous, weights=weights)
         if self._u_previous is not None and result.reason == "unreachable":
             # A warm start left past the front tire's peak (e.g. at full lock after a
             # curvature flip) can hold LM in a local minimum on the input box for good:
             # try the tire-law guess too and keep the better point.  Only then: the
             # weighted three-channel solves rarely converge and must not pay twice.
-            cold = inverse.solve(self.model, self.model_params, state, target,
-                                 method=method, max_iter=max_iter, tol=tol,
-                                 weights=weights, accel_limits=True)
+            cold = self._solver.solve(state, target, weights=weights)
             if cold.residual_norm < result.residual_norm:
                 result = cold
         self._u_previous = np.array(result.u) if result.reason != "low_speed" else None

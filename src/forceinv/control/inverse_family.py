@@ -216,13 +216,12 @@ class CurvatureFeedbackInverse(InverseController):
 
     def yaw_weight_at(self, v_x: float) -> float:
         """Weight of the yaw-damping channel: 0 up to ``schedule_speed``, rising linearly to
-        ``yaw_damping`` at twice that speed (in steps of 0.1, so the solver's option cache
-        stays small)."""
+        ``yaw_damping`` at twice that speed."""
         schedule_speed, yaw_damping = self.feedback.schedule_speed, self.feedback.yaw_damping
         if v_x <= schedule_speed or yaw_damping <= 0.0:
             return 0.0
         share = (v_x - schedule_speed) / schedule_speed
-        return round(min(share, 1.0) * yaw_damping, 1)
+        return min(share, 1.0) * yaw_damping
 
     def reset(self, path, params):
         super().reset(path, params)

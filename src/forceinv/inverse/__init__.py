@@ -13,13 +13,25 @@
 """
 
 from forceinv.inverse.jacobian import exact_jacobian, fd_jacobian, friction_ellipse
-from forceinv.inverse.lateral import (LateralResult, algebraic_steer, steer_for_curvature,
-                                      steer_for_front_force, steer_for_lateral_accel)
+from forceinv.inverse.lateral import (
+                                      LateralResult,
+                                      algebraic_steer,
+                                      steer_for_curvature,
+                                      steer_for_front_force,
+                                      steer_for_lateral_accel,
+)
 from forceinv.inverse.methods import METHODS
 from forceinv.inverse.result import REASONS, BatchResult, InverseResult
 from forceinv.inverse.solver import Solver, initial_input, solve
-from forceinv.inverse.target import (DEFAULT_WEIGHTS, MIN_SPEED, Target, forward_target,
-                                     input_box, input_scale, residual)
+from forceinv.inverse.target import (
+                                      DEFAULT_WEIGHTS,
+                                      MIN_SPEED,
+                                      Target,
+                                      forward_target,
+                                      input_box,
+                                      input_scale,
+                                      residual,
+)
 
 __all__ = ["DEFAULT_WEIGHTS", "METHODS", "MIN_SPEED", "REASONS", "BatchResult",
            "InverseResult", "LateralResult", "Solver", "Target", "algebraic_steer",

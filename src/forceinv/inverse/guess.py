@@ -32,8 +32,19 @@ import math
 
 from numba import njit
 
-from forceinv.inverse.jacobian import (MODEL_KINEMATIC_BODY, Q_HI0, Q_HI1, Q_LO0, Q_LO1,
-                                       Q_MODEL, Q_R, Q_VX, Q_VY, Q_Y0, Q_Y1)
+from forceinv.inverse.jacobian import (
+    MODEL_KINEMATIC_BODY,
+    Q_HI0,
+    Q_HI1,
+    Q_LO0,
+    Q_LO1,
+    Q_MODEL,
+    Q_R,
+    Q_VX,
+    Q_VY,
+    Q_Y0,
+    Q_Y1,
+)
 from forceinv.vehicle import parameter_vector as pv
 from forceinv.vehicle import planar
 from forceinv.vehicle.tires import PACEJKA, lateral_force

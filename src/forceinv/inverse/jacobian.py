@@ -23,6 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
+from forceinv.errors import SolverError
 from forceinv.inverse.target import packed_params, resolve_model, state_vector
 from forceinv.vehicle import kinematic_body, planar
 from forceinv.vehicle import parameter_vector as pv
@@ -154,7 +155,7 @@ def _setup(model, params, state, u, config):
     state = state_vector(model, state)
     u = np.asarray(u, dtype=float).ravel()
     if u.shape != (2,) or not np.all(np.isfinite(u)):
-        raise ValueError(f"inputs u must be 2 finite values [drive_force, steer], got {u!r}")
+        raise SolverError(f"inputs u must be 2 finite values [drive_force, steer], got {u!r}")
     return model, p, state, float(u[0]), float(u[1])
 
 

@@ -36,10 +36,16 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from forceinv.inverse.target import (MIN_SPEED, operating_point, packed_params, resolve_model,
-                                     state_vector)
-from forceinv.vehicle import parameter_vector as pv
+from forceinv.errors import SolverError
+from forceinv.inverse.target import (
+    MIN_SPEED,
+    operating_point,
+    packed_params,
+    resolve_model,
+    state_vector,
+)
 from forceinv.vehicle import kinematic_body, planar
+from forceinv.vehicle import parameter_vector as pv
 
 LATERAL_REASONS = ("converged", "saturated", "unreachable", "low_speed", "iteration_limit")
 _CONVERGED, _SATURATED, _UNREACHABLE, _LOW_SPEED, _LIMIT = range(5)
@@ -155,7 +161,7 @@ def front_force_steer(p, v_x, v_y, yaw_rate, transfer, drive_force, demand, tol,
 def _prepare(model, params, state, config):
     module = resolve_model(model)
     if module is kinematic_body:
-        raise ValueError("the kinematic_body model has no tire law to invert; use "
+        raise SolverError("the kinematic_body model has no tire law to invert; use "
                          "algebraic_steer (eq. 77) or solve()")
     p = packed_params(module, params, config)
     state = state_vector(module, state)
@@ -169,10 +175,10 @@ def steer_for_front_force(model, params, state, front_force: float, drive_force:
     module, p, state = _prepare(model, params, state, config)
     front_force = float(front_force)
     if not math.isfinite(front_force) or not math.isfinite(float(drive_force)):
-        raise ValueError(f"front_force and drive_force must be finite, got {front_force!r}, "
+        raise SolverError(f"front_force and drive_force must be finite, got {front_force!r}, "
                          f"{drive_force!r}")
     if not tol > 0:
-        raise ValueError(f"tol must be > 0, got {tol!r}")
+        raise SolverError(f"tol must be > 0, got {tol!r}")
     v_x, v_y, yaw_rate, transfer = operating_point(module, state, p)
     if v_x < min_speed:
         return LateralResult(0.0, 0.0, 0.0, front_force, 0, False, "low_speed")
@@ -196,7 +202,7 @@ def steer_for_lateral_accel(model, params, state, lateral_accel: float, drive_fo
     """Steer for a demanded lateral acceleration [m/s^2] via the front force ``m a_y b / L``."""
     module, p, state = _prepare(model, params, state, config)
     if not math.isfinite(float(lateral_accel)):
-        raise ValueError(f"lateral_accel must be finite, got {lateral_accel!r}")
+        raise SolverError(f"lateral_accel must be finite, got {lateral_accel!r}")
     return steer_for_front_force(module, p, state,
                                  front_force_for_lateral_accel(p, float(lateral_accel)),
                                  drive_force, tol=tol, max_iter=max_iter, min_speed=min_speed)
@@ -218,7 +224,7 @@ def steer_for_curvature(model, params, state, curvature: float, drive_force: flo
     module, p, state = _prepare(model, params, state, config)
     curvature = float(curvature)
     if not math.isfinite(curvature):
-        raise ValueError(f"curvature must be finite, got {curvature!r}")
+        raise SolverError(f"curvature must be finite, got {curvature!r}")
     v_x = float(state[module.V_X])
     if v_x < min_speed:
         steer_max = float(p[pv.P_STEER_MAX])

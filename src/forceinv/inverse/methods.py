@@ -81,8 +81,22 @@ import math
 import numpy as np
 from numba import njit
 
-from forceinv.inverse.jacobian import (ELLIPSE_TOLERANCE, Q_HI0, Q_HI1, Q_LO0, Q_LO1, Q_R, Q_S0,
-                                       Q_S1, Q_TOL, Q_VX, Q_VY, Q_W0, evaluate, friction_usage)
+from forceinv.inverse.jacobian import (
+    ELLIPSE_TOLERANCE,
+    Q_HI0,
+    Q_HI1,
+    Q_LO0,
+    Q_LO1,
+    Q_R,
+    Q_S0,
+    Q_S1,
+    Q_TOL,
+    Q_VX,
+    Q_VY,
+    Q_W0,
+    evaluate,
+    friction_usage,
+)
 from forceinv.vehicle import parameter_vector as pv
 from forceinv.vehicle import planar
 

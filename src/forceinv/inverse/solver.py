@@ -57,19 +57,42 @@ from types import ModuleType
 import numpy as np
 from numba import typeof
 
+from forceinv.errors import SolverError
 from forceinv.inverse.guess import initial_guess
 from forceinv.inverse.jacobian import JACOBIAN_MODES
-from forceinv.inverse.kernel import (C_ACCEL_LIMITS, C_JAC, C_MAX_ITER, C_METHOD,
-                                     C_MIN_SPEED, C_MODEL, C_S0, C_S1, C_TOL, C_W0, C_W2,
-                                     MODEL_CODES, N_SETTINGS, build_problem,
-                                     solve_batch_kernel, solve_state, solve_state_cold,
-                                     solve_state_weighted)
+from forceinv.inverse.kernel import (
+    C_ACCEL_LIMITS,
+    C_JAC,
+    C_MAX_ITER,
+    C_METHOD,
+    C_MIN_SPEED,
+    C_MODEL,
+    C_S0,
+    C_S1,
+    C_TOL,
+    C_W0,
+    C_W2,
+    MODEL_CODES,
+    N_SETTINGS,
+    build_problem,
+    solve_batch_kernel,
+    solve_state,
+    solve_state_cold,
+    solve_state_weighted,
+)
 from forceinv.inverse.methods import METHOD_CODES, METHODS
-from forceinv.inverse.result import (N_OUT, REASONS, BatchResult, InverseResult,
-                                     wrap_result)
-from forceinv.inverse.target import (_INVERTIBLE, MIN_SPEED, Target, operating_point,
-                                     packed_params, resolve_model, state_vector, target_values,
-                                     weights_vector)
+from forceinv.inverse.result import N_OUT, REASONS, BatchResult, InverseResult, wrap_result
+from forceinv.inverse.target import (
+    _INVERTIBLE,
+    MIN_SPEED,
+    Target,
+    operating_point,
+    packed_params,
+    resolve_model,
+    state_vector,
+    target_values,
+    weights_vector,
+)
 from forceinv.vehicle import parameter_vector as pv
 
 DEFAULT_MAX_ITER = 50
@@ -89,7 +112,7 @@ _NO_STARTS = np.empty((0, 2))
 def _method_code(method) -> int:
     code = METHOD_CODES.get(method) if isinstance(method, str) else None
     if code is None:
-        raise ValueError(f"unknown inverse method {method!r}; choose one of {', '.join(METHODS)}")
+        raise SolverError(f"unknown inverse method {method!r}; choose one of {', '.join(METHODS)}")
     return code
 
 
@@ -99,7 +122,7 @@ def _positive_finite(name: str, value) -> float:
     except (TypeError, ValueError):
         number = math.nan
     if not (number > 0.0 and math.isfinite(number)):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+        raise SolverError(f"{name} must be a positive finite number, got {value!r}")
     return number
 
 
@@ -116,13 +139,13 @@ def _prepare(model, method, max_iter, tol, weights, scale, jacobian, accel_limit
     settings = np.empty(N_SETTINGS)
     settings[C_METHOD] = _method_code(method)
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-        raise ValueError(f"max_iter must be a non-negative integer, got {max_iter!r}")
+        raise SolverError(f"max_iter must be a non-negative integer, got {max_iter!r}")
     settings[C_MAX_ITER] = int(max_iter)
     tol_value = _positive_finite("tol", tol)
     settings[C_TOL] = tol_value
     jac_mode = JACOBIAN_MODES.get(jacobian) if isinstance(jacobian, str) else None
     if jac_mode is None:
-        raise ValueError(f"unknown jacobian {jacobian!r}; choose one of "
+        raise SolverError(f"unknown jacobian {jacobian!r}; choose one of "
                          f"{', '.join(JACOBIAN_MODES)}")
     settings[C_JAC] = jac_mode
     settings[C_W0:C_W2 + 1] = weights_vector(weights)
@@ -133,7 +156,7 @@ def _prepare(model, method, max_iter, tol, weights, scale, jacobian, accel_limit
         except (TypeError, ValueError):
             values = np.full(1, math.nan)
         if values.shape != (2,) or not np.all(np.isfinite(values)) or not np.all(values > 0):
-            raise ValueError(f"scale must be two positive numbers (force N, steer rad), "
+            raise SolverError(f"scale must be two positive numbers (force N, steer rad), "
                              f"got {scale!r}")
         settings[C_S0], settings[C_S1] = values
     settings[C_ACCEL_LIMITS] = 1.0 if accel_limits else 0.0
@@ -142,7 +165,7 @@ def _prepare(model, method, max_iter, tol, weights, scale, jacobian, accel_limit
     except (TypeError, ValueError):
         speed = math.nan
     if not (speed >= 0.0 and math.isfinite(speed)):
-        raise ValueError(f"min_speed must be a finite number >= 0, got {min_speed!r}")
+        raise SolverError(f"min_speed must be a finite number >= 0, got {min_speed!r}")
     settings[C_MIN_SPEED] = speed
     settings[C_MODEL] = MODEL_CODES[module]
     settings.flags.writeable = False
@@ -208,7 +231,7 @@ def _start_values(u0) -> tuple[float, float]:
         except (TypeError, ValueError):
             start = np.empty(0)
         if start.shape != (2,):
-            raise ValueError(f"u0 must be 2 values [drive_force, steer], got {u0!r}")
+            raise SolverError(f"u0 must be 2 values [drive_force, steer], got {u0!r}")
         force0, steer0 = start.tolist()
     return float(force0), float(steer0)
 
@@ -379,7 +402,7 @@ class Solver:
                                                 out),
                          self._exact_types and state.flags.carray)
         if code < 0:
-            raise ValueError(f"state, target and u0 must be finite; got state={state.tolist()}, "
+            raise SolverError(f"state, target and u0 must be finite; got state={state.tolist()}, "
                              f"target={(a_x, a_y, yaw_accel)}, u0={warm_start!r}")
         return wrap_result(out, self._tol, self._method)
 
@@ -425,12 +448,12 @@ class Solver:
             weight_rows = _rows("weights", weights, 3, n)
             if (not np.all(np.isfinite(weight_rows)) or np.any(weight_rows < 0.0)
                     or not np.all(np.any(weight_rows > 0.0, axis=1))):
-                raise ValueError("weights must be finite, >= 0 and not all zero in every row")
+                raise SolverError("weights must be finite, >= 0 and not all zero in every row")
         out = np.empty((n, N_OUT))
         bad = solve_batch_kernel(self._p, state_rows, self._settings, target_rows, start_rows,
                                  weight_rows, out)
         if bad >= 0:
-            raise ValueError(f"state, target and warm start must be finite; demand {bad} is "
+            raise SolverError(f"state, target and warm start must be finite; demand {bad} is "
                              f"not (target {target_rows[bad].tolist()})")
         return BatchResult._wrap(out, self._tol, self._method)
 
@@ -446,13 +469,13 @@ def _rows(name: str, values, width: int, n: int | None = None) -> np.ndarray:
     try:
         matrix = np.ascontiguousarray(values, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numbers, got {values!r}") from None
+        raise SolverError(f"{name} must be numbers, got {values!r}") from None
     if matrix.ndim == 1 and matrix.shape[0] == width:
         matrix = matrix.reshape(1, width)
     if matrix.ndim != 2 or matrix.shape[1] != width or (
             n is not None and matrix.shape[0] not in (1, n)):
         expected = f"({width},) or ({'n' if n is None else n}, {width})"
-        raise ValueError(f"{name} must have shape {expected}, got {matrix.shape}")
+        raise SolverError(f"{name} must have shape {expected}, got {matrix.shape}")
     return matrix
 
 

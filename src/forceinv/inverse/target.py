@@ -50,6 +50,7 @@ from types import ModuleType
 import numpy as np
 from numba import njit
 
+from forceinv.errors import SolverError
 from forceinv.vehicle import dynamic, enhanced, kinematic_body, planar
 from forceinv.vehicle import parameter_vector as pv
 
@@ -83,19 +84,19 @@ class Target:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating,
                                                                  np.integer)):
-                raise ValueError(f"invalid target {name}={value!r}: must be a number")
+                raise SolverError(f"invalid target {name}={value!r}: must be a number")
             if not math.isfinite(value):
-                raise ValueError(f"invalid target {name}={value!r}: must be finite")
+                raise SolverError(f"invalid target {name}={value!r}: must be finite")
             object.__setattr__(self, name, float(value))  # one compiled signature
 
     def as_array(self) -> np.ndarray:
         return np.array([self.a_x, self.a_y, self.yaw_accel], dtype=float)
 
     @classmethod
-    def from_array(cls, values) -> "Target":
+    def from_array(cls, values) -> Target:
         values = np.asarray(values, dtype=float).ravel()
         if values.shape != (3,):
-            raise ValueError(f"a target needs 3 values [a_x, a_y, yaw_accel], got {values.shape}")
+            raise SolverError(f"a target needs 3 values [a_x, a_y, yaw_accel], got {values.shape}")
         return cls(float(values[0]), float(values[1]), float(values[2]))
 
 
@@ -107,18 +108,18 @@ def target_values(target) -> tuple[float, float, float]:
             and all(isinstance(v, float) for v in target)):
         # plain floats (what controllers pass every step): no array round trip
         if not (math.isfinite(target[0]) and math.isfinite(target[1]) and math.isfinite(target[2])):
-            raise ValueError(f"target must be finite, got {list(target)}")
+            raise SolverError(f"target must be finite, got {list(target)}")
         return target[0], target[1], target[2]
     try:
         values = np.asarray(target, dtype=float).ravel()
     except (TypeError, ValueError):
-        raise ValueError(f"target must be a Target or [a_x, a_y, yaw_accel], "
+        raise SolverError(f"target must be a Target or [a_x, a_y, yaw_accel], "
                          f"got {target!r}") from None
     if values.shape != (3,):
-        raise ValueError(f"target must have 3 values [a_x, a_y, yaw_accel], got "
+        raise SolverError(f"target must have 3 values [a_x, a_y, yaw_accel], got "
                          f"{values.shape[0]}")
     if not np.all(np.isfinite(values)):
-        raise ValueError(f"target must be finite, got {values.tolist()}")
+        raise SolverError(f"target must be finite, got {values.tolist()}")
     return float(values[0]), float(values[1]), float(values[2])
 
 
@@ -134,13 +135,13 @@ def resolve_model(model) -> ModuleType:
                 return module
         name = model.__name__.rsplit(".", 1)[-1]
     else:
-        raise ValueError(f"model must be a model module or name, got {type(model).__name__}")
+        raise SolverError(f"model must be a model module or name, got {type(model).__name__}")
     hint = ""
     if name in ("kinematic", "single_track"):
         hint = (f"; the {name} model has a different command layout and no tire forces "
                 "(for the kinematic bicycle use the algebraic inverse, "
                 "forceinv.inverse.lateral.algebraic_steer, eq. 77)")
-    raise ValueError(f"model {name!r} cannot be inverted: the inverse needs a model with "
+    raise SolverError(f"model {name!r} cannot be inverted: the inverse needs a model with "
                      f"response_packed (one of {', '.join(_INVERTIBLE)}){hint}")
 
 
@@ -155,7 +156,7 @@ def packed_params(model: ModuleType, params, config=None) -> np.ndarray:
         return params
     if isinstance(params, np.ndarray):
         if params.dtype != np.float64 or params.shape != (pv.N_PARAMS,):
-            raise ValueError(f"packed parameter vector must be float64 with shape "
+            raise SolverError(f"packed parameter vector must be float64 with shape "
                              f"({pv.N_PARAMS},), got {params.dtype} {params.shape}")
         return params
     key = (model.__name__, id(params), config)
@@ -174,10 +175,10 @@ def state_vector(model: ModuleType, state) -> np.ndarray:
     state = np.asarray(state, dtype=np.float64)
     n = len(model.STATE)
     if state.shape != (n,):
-        raise ValueError(f"state for the {model.__name__.rsplit('.', 1)[-1]} model must have "
+        raise SolverError(f"state for the {model.__name__.rsplit('.', 1)[-1]} model must have "
                          f"{n} entries {model.STATE}, got shape {state.shape}")
     if not np.all(np.isfinite(state)):
-        raise ValueError(f"state must be finite, got {state.tolist()}")
+        raise SolverError(f"state must be finite, got {state.tolist()}")
     return state
 
 
@@ -226,7 +227,7 @@ def input_scale(model, params, config=None) -> np.ndarray:
 def _check_u(u) -> tuple[float, float]:
     u = np.asarray(u, dtype=float).ravel()
     if u.shape != (2,) or not np.all(np.isfinite(u)):
-        raise ValueError(f"inputs u must be 2 finite values [drive_force, steer], got {u!r}")
+        raise SolverError(f"inputs u must be 2 finite values [drive_force, steer], got {u!r}")
     return float(u[0]), float(u[1])
 
 
@@ -269,12 +270,12 @@ def weights_vector(weights) -> tuple[float, float, float]:
     try:
         values = np.asarray(weights, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"weights must be 3 numbers, got {weights!r}") from None
+        raise SolverError(f"weights must be 3 numbers, got {weights!r}") from None
     if values.shape == (3, 3):
         values = np.diag(values).copy()
     values = values.ravel()
     if values.shape != (3,):
-        raise ValueError(f"weights must be 3 numbers (the diagonal of W), got {weights!r}")
+        raise SolverError(f"weights must be 3 numbers (the diagonal of W), got {weights!r}")
     if not np.all(np.isfinite(values)) or np.any(values < 0) or not np.any(values > 0):
-        raise ValueError(f"weights must be finite, >= 0 and not all zero, got {values.tolist()}")
+        raise SolverError(f"weights must be finite, >= 0 and not all zero, got {values.tolist()}")
     return float(values[0]), float(values[1]), float(values[2])
