@@ -192,7 +192,10 @@ def from_dict(data: dict, source: str = "<dict>") -> VehicleParams:
                              "expected [vehicle], [tire], name, description")
     vehicle = dict(data.get("vehicle", {}))
     tire = dict(data.get("tire", {}))
-    for table, known, label in ((vehicle, _VEHICLE_FIELDS, "vehicle"), (tire, _TIRE_FIELDS, "tire")):
+    for table, known, label in (
+        (vehicle, _VEHICLE_FIELDS, "vehicle"),
+        (tire, _TIRE_FIELDS, "tire"),
+    ):
         unknown = set(table) - known
         if unknown:
             raise ParameterError(f"{source}: unknown [{label}] key(s) {sorted(unknown)}")

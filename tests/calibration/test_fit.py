@@ -17,7 +17,8 @@ from forceinv.plants import ModelPlant
 
 SEDAN = params.load_preset("thesis_sedan")
 F1TENTH = params.load_preset("f1tenth")
-# The model plant is the enhanced model; rolling resistance is made non-zero so its recovery is tested.
+# The model plant is the enhanced model; rolling resistance is made non-zero so its
+# recovery is tested.
 TRUTH = {
     "thesis_sedan": SEDAN.replace(rolling_resistance=0.012),
     "f1tenth": F1TENTH.replace(rolling_resistance=0.02),

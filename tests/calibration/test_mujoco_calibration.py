@@ -44,7 +44,8 @@ def test_the_shipped_calibration_is_current_and_physical(name):
     expected = pipeline.fingerprint(preset, "mujoco", "contact", PLANT_MU)
     assert pipeline.stored_fingerprint(description) == expected, (
         f"{name}_mujoco.toml is stale (preset, MuJoCo model or recipe changed): regenerate it with "
-        f"forceinv calibrate --plant mujoco --preset {name} --out src/forceinv/presets/calibrated/{name}_mujoco.toml"
+        f"forceinv calibrate --plant mujoco --preset {name} "
+        f"--out src/forceinv/presets/calibrated/{name}_mujoco.toml"
     )
     assert "held-out" in description and "forceinv calibrate" in description
     # only the fitted fields differ from the preset

@@ -1,4 +1,7 @@
-"""calibration_store.calibrated_params: preset for the model plant, shipped file, cache, staleness."""
+"""calibration_store.calibrated_params.
+
+Preset for the model plant, shipped file, cache, staleness.
+"""
 
 import pytest
 

@@ -298,7 +298,9 @@ def test_converges_onto_the_circle_from_a_one_metre_offset(name):
 
 
 def test_faithful_kinematic_inverse_has_no_restoring_action():
-    """Sec. 6.1: the bare feedforward "generates no restoring force when the vehicle is displaced"."""
+    """Sec. 6.1: the bare feedforward "generates no restoring force when the vehicle is
+    displaced".
+    """
     trajectory, cg_rms, _, _ = _circle_run("kinematic_inverse", feedback=False)
     assert trajectory.completed
     assert cg_rms > 0.5

@@ -1,4 +1,7 @@
-"""Published model-based controllers: steady-state cornering, MAP (Becker et al. 2023), Kapania & Gerdes (2015)."""
+"""Published model-based controllers.
+
+Steady-state cornering, MAP (Becker et al. 2023), Kapania & Gerdes (2015).
+"""
 
 import math
 
@@ -114,8 +117,8 @@ def test_table_is_monotone_below_the_limit_and_saturates_near_mu_g(model):
 
 
 def test_table_marks_entries_without_a_steady_state():
-    # Linear tires never saturate, but the friction circle leaves a front tire beyond mu F_z no drive
-    # force: past a point nothing holds the speed, so there is no steady state.
+    # Linear tires never saturate, but the friction circle leaves a front tire beyond mu F_z
+    # no drive force: past a point nothing holds the speed, so there is no steady state.
     table = lateral_accel_table("enhanced", SEDAN, [25.0], np.linspace(0.0, 0.1, 11), config=LINEAR)
     assert table.reachable[0, 0] and not table.reachable[0, -1]
     unreachable = ~table.reachable[0]

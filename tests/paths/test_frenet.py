@@ -28,7 +28,9 @@ def offset_point(path, s, offset):
 
 
 def drive_along(path, distance, step=0.04, offset=0.0, start=0.0):
-    """Reset on the path at ``start``, then project points moving along it ``offset`` m to the left."""
+    """Reset on the path at ``start``, then project points moving along it ``offset`` m
+    to the left.
+    """
     projector = FrenetProjector(path)
     projector.reset(*offset_point(path, start, 0.0))
     return [
@@ -68,7 +70,9 @@ class TestFigure8Crossing:
         )
 
     def test_global_search_would_jump_at_the_crossing(self):
-        """The same points searched globally match the other loop: the window is what prevents it."""
+        """The same points searched globally match the other loop: the window is what
+        prevents it.
+        """
         path = figure8(radius=10.0)
         s_near_crossing = path.length / 2 - 1.0  # end of the left loop, 1 m before the origin
         x, y = offset_point(

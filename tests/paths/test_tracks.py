@@ -148,7 +148,9 @@ class TestF1tenthRaceline:
         assert path.length == pytest.approx(reference.s[quarter][-1], rel=1e-6)
 
     def test_real_file_excerpts_in_both_psi_conventions(self, tmp_path):
-        """First rows of f1tenth_racetracks Monza_raceline.csv (psi from +y) and its _newconv twin (psi from +x)."""
+        """First rows of f1tenth_racetracks Monza_raceline.csv (psi from +y) and its
+        _newconv twin (psi from +x).
+        """
         header = (
             "# 26815e17-1d5c-4ef3-9420-b0fa03b8fae9\n# 603fd3987364b09f9aacb70d1ed12c268e24dd56\n"
             "# s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2\n"

@@ -24,7 +24,8 @@ def path_from_curvature(
 
 
 def envelope_violation(path, speed, params, margin):
-    """Largest discrete excess over the friction circle and the friction ellipse (<= 0 means inside).
+    """Largest discrete excess over the friction circle and the friction ellipse
+    (<= 0 means inside).
 
     a_y = v^2 kappa at each sample, a_x = (v_{i+1}^2 - v_i^2) / (2 ds) on each
     segment, checked with the larger lateral demand of the segment's two ends.

@@ -90,7 +90,8 @@ def test_longitudinal_demand_is_periodic_on_closed_paths():
 
 
 def test_margin_flag_sits_between_feasible_and_infeasible(sedan):
-    # 15 m circle at 0.85 mu g: above the 90 % margin? no; at 0.95 mu g: above margin, inside budget.
+    # 15 m circle at 0.85 mu g: above the 90 % margin? no; at 0.95 mu g: above margin,
+    # inside budget.
     for share, over_margin in ((0.85, False), (0.95, True)):
         speed = math.sqrt(share * sedan.mu * GRAVITY * 15.0)
         report = friction_report(circle(speed=speed), sedan, margin=0.9)

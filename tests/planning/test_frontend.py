@@ -37,7 +37,8 @@ def test_default_mode_tracks_an_achievable_reference(sedan):
     # The report describes the ORIGINAL demand ...
     assert prepared.report.max_lateral_g == pytest.approx(8.5**2 / 5.0 / 9.81, rel=1e-3)
     assert not prepared.report.feasible
-    # ... the tracked reference fits steering and the 90 % friction margin, under the original speed.
+    # ... the tracked reference fits steering and the 90 % friction margin, under the
+    # original speed.
     assert np.max(np.abs(tracked.curvature)) <= curvature_limit(sedan)
     assert np.all(tracked.v_ref <= 8.5) and tracked.v_ref.max() == pytest.approx(8.5)
     assert envelope_violation(tracked, tracked.v_ref, sedan, 0.9) <= 1e-9
@@ -111,7 +112,9 @@ def test_bad_configuration_is_rejected(sedan):
 @pytest.mark.parametrize("name", ["ellipse", "circle", "figure8", "slalom"])
 @pytest.mark.parametrize("speed", [4.0, 5.5, 7.0, 8.5])
 def test_every_protocol_cell_becomes_achievable(sedan, name, speed):
-    """Thesis sec. 8.1 grid: after the front end, no cell exceeds the margin or the steering limit."""
+    """Thesis sec. 8.1 grid: after the front end, no cell exceeds the margin or the
+    steering limit.
+    """
     from forceinv.paths import make
 
     prepared = FrontEnd(sedan).prepare(make(name, speed=speed))

@@ -1,4 +1,7 @@
-"""Forward-backward speed profile: inside the friction envelope, under the cap, periodic when closed."""
+"""Forward-backward speed profile.
+
+Inside the friction envelope, under the cap, periodic when closed.
+"""
 
 import math
 
@@ -192,7 +195,8 @@ def test_minimum_lap_time_is_a_lower_bound_of_the_margin_profile(sedan):
 def test_monza_lap_time_bound(sedan, tracks_dir):
     monza = load_tumftm(tracks_dir / "Monza.csv")
     bound = minimum_lap_time(monza, sedan, v_cap=100.0)
-    # thesis_sedan: 2.5 m/s^2 drive, 0.9 g grip, drag-limited top speed ~89 m/s: about three minutes.
+    # thesis_sedan: 2.5 m/s^2 drive, 0.9 g grip, drag-limited top speed ~89 m/s: about
+    # three minutes.
     assert 150.0 < bound < 240.0
     profile = achievable_speed_profile(monza, sedan, v_max=100.0)
     assert envelope_violation(monza, profile, sedan, 0.9) <= TOLERANCE

@@ -120,7 +120,8 @@ def run(args) -> int:
         f"model kernel speed ({params.name}; median of {args.repeats} runs, {args.n} states each)"
     )
     print(
-        f"{'model':<14}{'compiled [ns/eval]':>20}{'batch [states/s]':>20}{'from Python [us/call]':>24}"
+        f"{'model':<14}{'compiled [ns/eval]':>20}"
+        f"{'batch [states/s]':>20}{'from Python [us/call]':>24}"
     )
     for row in rows:
         print(

@@ -5,9 +5,9 @@ so an interrupted sweep loses nothing; ``resume=True`` skips the runs whose
 ``run_id`` is already there.  When the sweep completes the file is rewritten
 in spec order, so a resumed sweep ends with the same ``metrics.csv`` as an
 uninterrupted one (all but the two wall-clock columns ``step_time_us_*``,
-which are measurements of the machine, not results of the run).  ``summary.json`` and ``table.md`` aggregate per
-controller / internal model / mode / assumed mu, counting diverged runs
-instead of averaging them.
+which are measurements of the machine, not results of the run).
+``summary.json`` and ``table.md`` aggregate per controller / internal model /
+mode / assumed mu, counting diverged runs instead of averaging them.
 """
 
 from __future__ import annotations
@@ -249,7 +249,9 @@ def _mean(values) -> float:
 
 
 def summarize(rows: list[dict]) -> list[dict]:
-    """One entry per (controller, internal model, mode, assumed mu): counts and non-diverged means."""
+    """One entry per (controller, internal model, mode, assumed mu): counts and
+    non-diverged means.
+    """
     groups: dict[tuple, list[dict]] = {}
     for row in rows:
         key = tuple(_format(row.get(k)) for k in GROUP_KEYS)

@@ -186,7 +186,9 @@ def _simulate_windows(kernel, states, commands, starts, n_steps, every, channels
     return out
 
 
-def simulate_windows(params: VehicleParams, windows: Windows, config: ModelConfig | None = None) -> np.ndarray:
+def simulate_windows(
+    params: VehicleParams, windows: Windows, config: ModelConfig | None = None
+) -> np.ndarray:
     """The enhanced model's channels over every window, shape of ``windows.targets``."""
     p = enhanced.pack(params, config)
     with np.errstate(all="ignore"):
@@ -381,7 +383,8 @@ class CalibrationResult:
             rows.append(("held-out", self.heldout_before, self.heldout_after))
         for label, before, after in rows:
             lines.append(
-                f"{label + ' normalised RMSE':<42}{before.normalized:>12.4f}{after.normalized:>12.4f}"
+                f"{label + ' normalised RMSE':<42}"
+                f"{before.normalized:>12.4f}{after.normalized:>12.4f}"
             )
             for name in CHANNELS:
                 lines.append(
@@ -395,7 +398,8 @@ class CalibrationResult:
                 )
             if before.diverged or after.diverged:
                 lines.append(
-                    f"{'  ' + label + ' diverged windows':<42}{before.diverged:>12d}{after.diverged:>12d}"
+                    f"{'  ' + label + ' diverged windows':<42}"
+                    f"{before.diverged:>12d}{after.diverged:>12d}"
                 )
         return "\n".join(lines)
 

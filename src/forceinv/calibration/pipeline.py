@@ -152,7 +152,8 @@ def description(result: CalibrationResult, preset_name: str, out: str = "FILE.to
     fitted = ", ".join(result.fitted)
     text = (
         f"Enhanced-model ({config.tire} tires) parameters calibrated against {result.plant} "
-        f"for preset {preset_name} [fingerprint {result.fingerprint}, recipe v{CALIBRATION_VERSION}]. "
+        f"for preset {preset_name} [fingerprint {result.fingerprint}, "
+        f"recipe v{CALIBRATION_VERSION}]. "
         f"Fitted by {'staged' if result.settings.get('staged', True) else 'joint'} bounded least "
         f"squares on {result.fit_horizon:.2f} s simulation windows: {fitted}; every other value "
         f"is the preset's. Prediction error over {result.eval_horizon:.2f} s windows, normalised "

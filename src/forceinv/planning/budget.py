@@ -52,7 +52,9 @@ def check_margin(margin: float, name: str = "margin") -> float:
 
 
 def demanded_speed(path: Path, speed=None) -> np.ndarray:
-    """The speed demand on ``path``'s samples: ``path.v_ref`` (None), a constant or a per-sample array."""
+    """The speed demand on ``path``'s samples: ``path.v_ref`` (None), a constant or a
+    per-sample array.
+    """
     if speed is None:
         return np.array(path.v_ref, dtype=np.float64)
     values = np.asarray(speed, dtype=np.float64)
@@ -60,7 +62,8 @@ def demanded_speed(path: Path, speed=None) -> np.ndarray:
         values = np.full(len(path), float(values))
     if values.shape != (len(path),):
         raise ValueError(
-            f"speed must be a scalar or one value per path sample ({len(path)}), got shape {values.shape}"
+            f"speed must be a scalar or one value per path sample ({len(path)}), "
+            f"got shape {values.shape}"
         )
     if not np.all(np.isfinite(values)) or np.any(values < 0.0):
         raise ValueError("speed must be finite and non-negative")
@@ -68,7 +71,9 @@ def demanded_speed(path: Path, speed=None) -> np.ndarray:
 
 
 def segment_lengths(path: Path) -> np.ndarray:
-    """Arc length of each segment: ``len(path)`` of them when closed (the last closes the loop), else ``len - 1``."""
+    """Arc length of each segment: ``len(path)`` of them when closed (the last closes
+    the loop), else ``len - 1``.
+    """
     ds = np.diff(path.s)
     if path.closed:
         ds = np.append(ds, path.length - (path.s[-1] - path.s[0]))
@@ -76,7 +81,9 @@ def segment_lengths(path: Path) -> np.ndarray:
 
 
 def longitudinal_demand(path: Path, speed: np.ndarray) -> np.ndarray:
-    """Per-sample ``a_x = d(v^2/2)/ds`` by central differences (periodic on a closed path, one-sided at open ends)."""
+    """Per-sample ``a_x = d(v^2/2)/ds`` by central differences (periodic on a closed
+    path, one-sided at open ends).
+    """
     half_v2 = 0.5 * np.asarray(speed, dtype=np.float64) ** 2
     if path.closed:
         ds = segment_lengths(path)  # ds[i] joins sample i to i+1 (mod n)
@@ -260,7 +267,8 @@ class FrictionReport:
             parts.append("within the friction budget")
         if np.any(self.exceeds_steering):
             parts.append(
-                f"its {self.min_radius:.1f} m tightest radius is below the {self.min_turn_radius:.1f} m kinematic "
+                f"its {self.min_radius:.1f} m tightest radius is below the "
+                f"{self.min_turn_radius:.1f} m kinematic "
                 f"minimum (steer limit {math.degrees(self.steer_max):.1f} deg) on "
                 f"{self.steering_infeasible_fraction:.0%} of the path"
             )
@@ -278,7 +286,8 @@ class FrictionReport:
 def friction_report(
     path: Path, params: VehicleParams, speed=None, margin: float = DEFAULT_MARGIN
 ) -> FrictionReport:
-    """Screen the demand of following ``path`` at ``speed`` against the friction budget and the steering limit.
+    """Screen the demand of following ``path`` at ``speed`` against the friction budget
+    and the steering limit.
 
     ``speed``: None (use ``path.v_ref``), a constant [m/s] or one value per
     sample. ``margin`` (0, 1]: the planning share of ``mu g`` used for the

@@ -140,7 +140,9 @@ def _read_only(array) -> np.ndarray:
 
 # ---------------------------------------------------------------------- integration
 def _integrate(kappa: np.ndarray, ds: np.ndarray, x0: float, y0: float, heading0: float):
-    """Heading by the trapezoid rule in curvature; position by exact chords of each segment's arc."""
+    """Heading by the trapezoid rule in curvature; position by exact chords of each
+    segment's arc.
+    """
     turn = 0.5 * (kappa[1:] + kappa[:-1]) * ds
     heading = heading0 + np.concatenate(([0.0], np.cumsum(turn)))
     mid = 0.5 * (heading[1:] + heading[:-1])
@@ -199,7 +201,8 @@ class _Window:
 def _solve_window(
     original: _Original, first: int, last: int, limit: float, free_end: bool, slide: bool
 ) -> _Window | None:
-    """Curvature on samples ``first..last`` within ``+-limit`` whose curve rejoins the original; None on failure.
+    """Curvature on samples ``first..last`` within ``+-limit`` whose curve rejoins the
+    original; None on failure.
 
     ``slide=False``: the curve must end exactly at the original pose of sample
     ``last`` (same arc length, three conditions). ``slide=True``: it may rejoin
@@ -232,7 +235,8 @@ def _solve_window(
         tangent = np.array([math.cos(join_heading), math.sin(join_heading)])
         normal = np.array([-tangent[1], tangent[0]])
         offset = np.array([x[-1] - px, y[-1] - py])
-        # d(end point)/d kappa_k = w_k z x (p_end - p_k): a curvature change turns the rest about p_k.
+        # d(end point)/d kappa_k = w_k z x (p_end - p_k): a curvature change turns the
+        # rest about p_k.
         lever = np.vstack((-(y[-1] - y), x[-1] - x)) * weights_ds
         along = tangent @ lever
         if slide:  # the join slides with the tangential part, turning the target heading with it
@@ -261,7 +265,9 @@ def _solve_window(
 
 # ---------------------------------------------------------------------- windows
 def _offending_runs(mask: np.ndarray, closed: bool) -> list[tuple[int, int]]:
-    """Index runs ``[start, end]`` (inclusive, unwrapped: end may exceed n - 1 on a closed path) where mask holds."""
+    """Index runs ``[start, end]`` (inclusive, unwrapped: end may exceed n - 1 on a
+    closed path) where mask holds.
+    """
     n = mask.size
     if mask.all():
         return [(0, n - 1)]
@@ -281,7 +287,9 @@ def _offending_runs(mask: np.ndarray, closed: bool) -> list[tuple[int, int]]:
 
 
 def _windows(runs, pad: int, n: int, closed: bool) -> list[tuple[int, int]] | None:
-    """Pad runs by ``pad`` samples and merge overlaps; None when a closed path's windows cover the whole lap."""
+    """Pad runs by ``pad`` samples and merge overlaps; None when a closed path's windows
+    cover the whole lap.
+    """
     windows = []
     for a, b in runs:
         a, b = a - pad, b + pad
@@ -311,7 +319,9 @@ def _windows(runs, pad: int, n: int, closed: bool) -> list[tuple[int, int]] | No
 
 
 def _lap_tables(path: Path):
-    """Sample tables indexable with unwrapped indices ``0 .. 2n`` (closed: second lap continues heading and s)."""
+    """Sample tables indexable with unwrapped indices ``0 .. 2n`` (closed: second lap
+    continues heading and s).
+    """
     n = len(path)
     ds = segment_lengths(path)
     if not path.closed:
@@ -410,13 +420,14 @@ def reshape_path(
     when no sample exceeds the limit. ``transition`` [m]: initial length on
     each side of an offending stretch over which the reshaped path rejoins the
     original (default: half the limit radius, ``0.5 / limit``; doubled until
-    the stretch can rejoin). The reshaped path is resampled at the original spacing, starts where the
-    original does (or at the image of that point when the start lies in a
-    reshaped stretch), keeps ``closed``, takes ``v_ref`` and the track widths
-    from the matching original point (widths shifted by the lateral
-    deviation), and gets the name suffix ``" (reshaped)"``. Raises ValueError
-    when the turning does not fit under the limit anywhere on the path (e.g. a
-    circle tighter than the minimum radius).
+    the stretch can rejoin). The reshaped path is resampled at the original
+    spacing, starts where the original does (or at the image of that point
+    when the start lies in a reshaped stretch), keeps ``closed``, takes
+    ``v_ref`` and the track widths from the matching original point (widths
+    shifted by the lateral deviation), and gets the name suffix
+    ``" (reshaped)"``. Raises ValueError when the turning does not fit under
+    the limit anywhere on the path (e.g. a circle tighter than the minimum
+    radius).
     """
     curvature_margin = check_margin(curvature_margin, "curvature_margin")
     kappa_max = curvature_limit(params)
@@ -446,7 +457,8 @@ def reshape_path(
             break
         if whole or (not path.closed and spans == [(0, n - 1)]):
             raise ValueError(
-                f"cannot reshape {path.name or 'path'}: its turning does not fit under the curvature limit "
+                f"cannot reshape {path.name or 'path'}: its turning does not fit under the "
+                f"curvature limit "
                 f"{limit:.4f} 1/m (radius {1 / limit:.2f} m) anywhere on the path"
             )
         pad *= 2
@@ -455,7 +467,8 @@ def reshape_path(
         # leave the original for good instead of rejoining it after the tight stretch.
         raise ValueError(
             f"cannot reshape {path.name or 'path'}: under the curvature limit {limit:.4f} 1/m "
-            f"(radius {1 / limit:.2f} m) the reshaped stretch does not rejoin the path before it ends"
+            f"(radius {1 / limit:.2f} m) the reshaped stretch does not rejoin the path "
+            f"before it ends"
         )
     return _assemble(path, original, solved, limit, kappa_max)
 

@@ -51,7 +51,9 @@ _BISECTION_STEPS = 60
 
 @njit(cache=True)
 def _longitudinal_limit(lateral, longitudinal_max, lateral_max, circle):
-    """Largest |a_x| the envelope allows next to lateral demand ``lateral`` (>= 0); -1 when ``lateral`` is too big."""
+    """Largest |a_x| the envelope allows next to lateral demand ``lateral`` (>= 0); -1
+    when ``lateral`` is too big.
+    """
     if lateral > lateral_max:
         return -1.0
     if circle:
@@ -64,7 +66,9 @@ def _longitudinal_limit(lateral, longitudinal_max, lateral_max, circle):
 
 @njit(cache=True)
 def _steady_ok(u, kappa, drive_max, lateral_max, resist_const, resist_quad, circle):
-    """Can the tires hold speed^2 ``u`` on curvature ``kappa`` against drag and rolling resistance?"""
+    """Can the tires hold speed^2 ``u`` on curvature ``kappa`` against drag and rolling
+    resistance?
+    """
     limit = _longitudinal_limit(u * kappa, drive_max, lateral_max, circle)
     return limit >= 0.0 and resist_const + resist_quad * u <= limit
 
@@ -82,7 +86,9 @@ def _accelerate_ok(
 
 @njit(cache=True)
 def _brake_ok(w, u, kappa_from, kappa_to, ds, brake_max, lateral_max, circle):
-    """Segment from speed^2 ``w`` down to ``u`` (<= w): braking demand inside the envelope (resistance ignored)?"""
+    """Segment from speed^2 ``w`` down to ``u`` (<= w): braking demand inside the
+    envelope (resistance ignored)?
+    """
     lateral = max(w * kappa_from, u * kappa_to)
     limit = _longitudinal_limit(lateral, brake_max, lateral_max, circle)
     return limit >= 0.0 and (w - u) / (2.0 * ds) <= limit
@@ -276,7 +282,9 @@ def achievable_speed_profile(
 
 
 def segment_accelerations(path: Path, speed) -> np.ndarray:
-    """Per-segment ``a_x = (v_{i+1}^2 - v_i^2) / (2 ds)``; a closed path's last segment closes the loop."""
+    """Per-segment ``a_x = (v_{i+1}^2 - v_i^2) / (2 ds)``; a closed path's last segment
+    closes the loop.
+    """
     v = demanded_speed(path, speed)
     ahead = np.roll(v, -1) if path.closed else v[1:]
     start = v if path.closed else v[:-1]
@@ -284,7 +292,8 @@ def segment_accelerations(path: Path, speed) -> np.ndarray:
 
 
 def traverse_time(path: Path, speed, finish_speed: float | None = None) -> float:
-    """Time [s] to traverse the path (one lap when closed) at per-sample ``speed``, constant accel. per segment.
+    """Time [s] to traverse the path (one lap when closed) at per-sample ``speed``,
+    constant accel. per segment.
 
     ``finish_speed`` is the speed at the end of a closed lap when it differs
     from the speed at its start (a standing start).

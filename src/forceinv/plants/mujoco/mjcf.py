@@ -84,7 +84,8 @@ from forceinv.errors import OptionError
 from forceinv.params import GRAVITY, VehicleParams
 
 CORNERS = ("fl", "fr", "rl", "rr")
-"""Corner order used everywhere in the MuJoCo plant (front-left, front-right, rear-left, rear-right)."""
+"""Corner order used everywhere in the MuJoCo plant (front-left, front-right,
+rear-left, rear-right)."""
 FRONT = ("fl", "fr")
 
 TIMESTEP = 0.004
@@ -382,13 +383,15 @@ def build_mjcf(
     add(f"<mujoco model={quoteattr('forceinv_' + params.name)}>")
     add('  <compiler angle="radian" autolimits="true"/>')
     add(
-        f'  <option timestep="{_f(timestep)}" gravity="0 0 {_f(-GRAVITY)}" integrator="implicitfast"'
+        f'  <option timestep="{_f(timestep)}" gravity="0 0 {_f(-GRAVITY)}"'
+        ' integrator="implicitfast"'
         ' cone="elliptic" solver="Newton" iterations="50" tolerance="1e-10"/>'
     )
     add('  <visual><global offwidth="1280" offheight="720"/></visual>')
     add("  <asset>")
     add(
-        '    <texture name="grid" type="2d" builtin="checker" rgb1="0.3 0.32 0.34" rgb2="0.25 0.27 0.29"'
+        '    <texture name="grid" type="2d" builtin="checker"'
+        ' rgb1="0.3 0.32 0.34" rgb2="0.25 0.27 0.29"'
         ' width="512" height="512"/>'
     )
     add('    <material name="ground" texture="grid" texrepeat="1 1" texuniform="true"/>')
@@ -436,7 +439,8 @@ def build_mjcf(
             f'{_v((g.wheel_diametral_inertia, g.wheel_spin_inertia, g.wheel_diametral_inertia))}"/>'
         )
         add(
-            f'        <geom name="{tire_name(corner)}" type="ellipsoid" size="{_v((R, 0.5 * w, R))}"'
+            f'        <geom name="{tire_name(corner)}" type="ellipsoid"'
+            f' size="{_v((R, 0.5 * w, R))}"'
             ' rgba="0.1 0.1 0.1 1" contype="0" conaffinity="0" mass="0"/>'
         )
         add("      </body>")
@@ -445,7 +449,8 @@ def build_mjcf(
     add("  <contact>")
     for corner in CORNERS:
         add(
-            f'    <pair name="{pair_name(corner)}" geom1="{tire_name(corner)}" geom2="ground" condim="6"'
+            f'    <pair name="{pair_name(corner)}" geom1="{tire_name(corner)}"'
+            ' geom2="ground" condim="6"'
             f' friction="{_v((mu, mu, torsion, rolling, rolling))}"'
             f' solref="{solref}" solimp="{solimp}"/>'
         )
@@ -454,7 +459,8 @@ def build_mjcf(
     for corner in FRONT:
         add(
             f'    <general name="steer_servo_{corner}" joint="{joint_name("steer", corner)}"'
-            f' gaintype="fixed" gainprm="{_f(kp)}" biastype="affine" biasprm="0 {_f(-kp)} {_f(-kv)}"/>'
+            f' gaintype="fixed" gainprm="{_f(kp)}"'
+            f' biastype="affine" biasprm="0 {_f(-kp)} {_f(-kv)}"/>'
         )
     for corner in CORNERS:
         add(f'    <motor name="drive_{corner}" joint="{joint_name("spin", corner)}" gear="1"/>')
@@ -469,7 +475,8 @@ def build_mjcf(
         add(f'    <jointpos name="steer_{corner}_angle" joint="{joint_name("steer", corner)}"/>')
     for corner in CORNERS:
         add(
-            f'    <jointpos name="suspension_{corner}_pos" joint="{joint_name("suspension", corner)}"/>'
+            f'    <jointpos name="suspension_{corner}_pos"'
+            f' joint="{joint_name("suspension", corner)}"/>'
         )
         add(f'    <jointvel name="spin_{corner}_rate" joint="{joint_name("spin", corner)}"/>')
     add("  </sensor>")

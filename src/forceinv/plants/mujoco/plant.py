@@ -232,7 +232,8 @@ class MujocoPlant:
         # Static penetration of the soft normal contact: f = -pos / ((1-d) diagApprox tc^2).
         self.static_penetration = (self.static_loads * (1 - d) * self._contact_weight
                                    * g.contact_timeconst ** 2)
-        # Re-preload the springs so that equilibrium is at slide = -penetration (chassis at ride height).
+        # Re-preload the springs so that equilibrium is at slide = -penetration (chassis at
+        # ride height).
         for i in range(4):
             sprung = self.static_loads[i] - g.wheel_mass * GRAVITY
             m.qpos_spring[self._suspension_qpos[i]] = (
