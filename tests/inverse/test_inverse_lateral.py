@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from forceinv.inverse import (
@@ -111,6 +111,7 @@ def test_lateral_inverse_input_checks(p_dynamic):
 
 @given(st.floats(0.0, 0.2), st.floats(1000.0, 12000.0), st.floats(0.0, 1.0), st.floats(1.2, 2.2),
        st.floats(0.0, 0.5))
+@example(0.1875, 1000.0, 1.0, 1.5, 0.5)  # flat curve (E = 1) near its asymptote (hypothesis)
 def test_pacejka_slip_inverts_the_rising_branch(slip, load, curvature, shape, exponent):
     stiffness, mu, nominal = 80000.0, 0.9, 7000.0
     peak_slip = pacejka_slip(mu * load, load, stiffness, mu, nominal, shape, curvature, exponent)

@@ -69,8 +69,9 @@ def fiala_slip(force, stiffness, peak):
     return slip if force >= 0.0 else -slip
 
 
-PACEJKA_NEWTON_STEPS = 4
-"""Newton steps of the Magic Formula inverse (it converges monotonically from below)."""
+PACEJKA_NEWTON_STEPS = 8
+"""Most Newton steps of the Magic Formula inverse (it converges monotonically from below and
+stops once converged; near the peak of a flat curve, E close to 1, it needs more than four)."""
 
 
 @njit(cache=True)
