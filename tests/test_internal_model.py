@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from forceinv import control, params
-from forceinv.bench import calibration_store as store
 from forceinv.bench.experiment import ResolvedRun, RunSpec, resolve
+from forceinv.calibration import store
 from forceinv.control.inverse_settings import (
     CurvatureFeedbackSettings,
     InverseSettings,

@@ -14,7 +14,7 @@ chosen by name from :data:`INTERNAL_MODELS`, a table with one
   :class:`~forceinv.vehicle.parameter_vector.ModelConfig` (default: every
   layer on, Pacejka tires: the model the default ModelPlant integrates);
 * ``"enhanced_calibrated"``: the enhanced model with the parameters
-  calibrated for the plant (:func:`forceinv.bench.calibration_store.calibrated_params`):
+  calibrated for the plant (:func:`forceinv.calibration.store.calibrated_params`):
   the preset itself on the model plant, the shipped (or cached) calibration
   on MuJoCo.  A calibration that does not exist yet is an error naming
   ``forceinv calibrate``; resolving an internal model never runs one.
@@ -74,7 +74,7 @@ def _calibrated_params(params: VehicleParams, plant: str) -> VehicleParams:
     """The enhanced model's parameters calibrated for ``plant`` (never runs a calibration)."""
     # The store lives in bench/ (it knows the plants and the shipped files); imported here,
     # lazily, so that this module stays below control/ and bench/.
-    from forceinv.bench import calibration_store
+    from forceinv.calibration import store as calibration_store
 
     return calibration_store.calibrated_params(params, plant, calibrate=False)
 

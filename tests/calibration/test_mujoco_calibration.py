@@ -11,7 +11,6 @@ import tomllib
 import pytest
 
 from forceinv import params
-from forceinv.bench.calibration_store import shipped_path
 from forceinv.calibration import fit as fitting
 from forceinv.calibration import pipeline
 from forceinv.calibration.manoeuvres import (
@@ -22,6 +21,7 @@ from forceinv.calibration.manoeuvres import (
     run_all,
     run_manoeuvre,
 )
+from forceinv.calibration.store import shipped_path
 from forceinv.params import GRAVITY
 from forceinv.plants import ModelPlant
 from forceinv.plants.mujoco import MujocoPlant

@@ -1,4 +1,4 @@
-"""calibration_store.calibrated_params.
+"""forceinv.calibration.store.calibrated_params.
 
 Preset for the model plant, shipped file, cache, staleness.
 """
@@ -6,8 +6,7 @@ Preset for the model plant, shipped file, cache, staleness.
 import pytest
 
 from forceinv import params
-from forceinv.bench import calibration_store as store
-from forceinv.calibration import pipeline
+from forceinv.calibration import pipeline, store
 
 SEDAN = params.load_preset("thesis_sedan")
 

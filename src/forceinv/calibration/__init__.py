@@ -7,7 +7,7 @@ identification manoeuvres on any plant (:mod:`.manoeuvres`), fits the
 enhanced model's cornering stiffnesses, mu, steering lag, drag coefficient
 and rolling resistance by bounded least squares on short simulation windows
 (:mod:`.fit`), and writes the result as a parameter file (:mod:`.command`,
-``forceinv calibrate``); :func:`forceinv.bench.calibration_store.calibrated_params`
+``forceinv calibrate``); :func:`forceinv.calibration.store.calibrated_params`
 serves the shipped or cached result to the benchmark's
 ``enhanced_calibrated`` internal model.
 
