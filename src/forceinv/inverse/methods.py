@@ -152,6 +152,11 @@ MAX_STEP = 0.2
 (0.2 m g, 0.06 rad): the tire model is only locally linear."""
 
 
+FOLD_RESTART_RESIDUAL = 0.2
+"""lm_scaled restarts across the front tire's peak only when it stops stationary with a
+weighted residual below this [m/s^2]: a near miss next to the fold of the force map (a
+farther demand is a compromise, and the far side of the peak is no better place for it)."""
+
 COMPASS_ROUNDS = 3
 """lm_scaled: compass probes (and LM resumed from a better probe) after a stagnation stop;
 0 turns them off."""
@@ -502,9 +507,10 @@ def lm_with_fold_restart(p, q, w, max_iter):
     COMPASS_ROUNDS times).  And the force map folds over the tire peak: a
     demand can be met (or best approached) only past the peak slip while the
     start (the tire-law guess, pre-peak) leads LM into a local minimum at the
-    friction limit.  Whenever LM still stops stationary above tol with its
-    best drive force inside the box (a best point on the force bound is held
-    by the box, not by the fold), it restarts once from the steer mirrored
+    friction limit.  When LM still stops stationary above tol but close to the
+    demand (weighted residual <= FOLD_RESTART_RESIDUAL: a near miss by the
+    fold) with its best drive force inside the box (a best point on the force
+    bound is held by the box, not by the fold), it restarts once from the steer mirrored
     about the front peak slip (Fiala estimate atan(3 mu F_zf / C_f)) and keeps
     the better result.  All runs share the ``max_iter`` budget; demands LM
     meets are unaffected.
@@ -520,7 +526,8 @@ def lm_with_fold_restart(p, q, w, max_iter):
         if not found:
             break
         status = _lm_from(p, q, w, max_iter, z0, z1, status)
-    if status != ST_STATIONARY or w[T_ITER] >= max_iter:
+    if (status != ST_STATIONARY or w[T_ITER] >= max_iter
+            or w[T_BEST_COST] > 0.5 * FOLD_RESTART_RESIDUAL * FOLD_RESTART_RESIDUAL):
         return status
     force_width = w[W_BOX + 2] - w[W_BOX]
     if (w[T_BEST_Z0] <= w[W_BOX] + BOX_SHARE * force_width
