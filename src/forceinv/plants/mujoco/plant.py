@@ -161,7 +161,7 @@ class MujocoPlant:
 
         Raises
         ------
-        ValueError
+        OptionError
             When ``dt``, ``substeps``, ``tire``, ``mu`` or a patch is invalid.
         """
         if not (dt > 0 and math.isfinite(dt)):
@@ -324,7 +324,7 @@ class MujocoPlant:
 
         Raises
         ------
-        ValueError
+        ObservationError
             When ``initial`` has a non-finite field.
         """
         if not initial.is_finite():
@@ -393,10 +393,12 @@ class MujocoPlant:
 
         Raises
         ------
-        RuntimeError
+        ContractError
             When called before :meth:`reset`.
-        ValueError
-            When ``dt`` is not a multiple of the timestep or ``command`` is non-finite.
+        OptionError
+            When ``dt`` is not a multiple of the timestep.
+        CommandError
+            When ``command`` has a non-finite field.
         """
         if not self._ready:
             raise ContractError("call reset(initial_observation) before step()")
