@@ -24,9 +24,10 @@ from collections.abc import Callable
 from forceinv.errors import OptionError
 from forceinv.interfaces import Command, Controller, Observation
 from forceinv.params import VehicleParams
+from forceinv.vehicle.resistance import aero_drag_force
 
 __all__ = ["CONTROLLER_MODULES", "Command", "Controller", "Observation", "SpeedPI",
-           "accepted_options", "aero_drag", "check_number", "controller_class", "make", "names",
+           "accepted_options", "check_number", "controller_class", "make", "names",
            "register"]
 
 
@@ -114,14 +115,10 @@ class SpeedPI:
         ``accel_ref`` and the aero drag as feedforward, and its diagnostics."""
         accel = self.accel(observation.time, observation.v_x, speed_ref, params,
                            feedforward_accel=accel_ref)
-        force = params.mass * accel + aero_drag(params, observation.v_x)
+        force = params.mass * accel + aero_drag_force(observation.v_x, params)
         return force, {"speed_ref": speed_ref, "speed_error": speed_ref - observation.v_x,
                        "accel_command": accel}
 
-
-def aero_drag(params: VehicleParams, v_x: float) -> float:
-    """Aero drag [N] a controller expects at v_x (feedforward for speed loops)."""
-    return params.drag_factor * v_x * abs(v_x)
 
 
 CONTROLLER_MODULES: dict[str, str] = {

@@ -115,8 +115,7 @@ from forceinv.control.receding_horizon import (
     RecedingHorizonController,
     unwrap_to,
 )
-from forceinv.control.settings import Settings, settings_from_options
-from forceinv.internal_model import CONTROLLER_OPTIONS
+from forceinv.control.settings import Settings
 from forceinv.params import VehicleParams
 from forceinv.vehicle.parameter_vector import ModelConfig
 
@@ -191,12 +190,9 @@ class MPC(RecedingHorizonController):
     def __init__(self, weights: Weights | None = None, settings: MpcSettings | None = None,
                  internal_model: str = "dynamic", internal_params: VehicleParams | None = None,
                  internal_config: ModelConfig | None = DEFAULT_CONFIG, **options):
-        chosen = settings_from_options(self.settings_groups,
-                                       {"weights": weights, "settings": settings, **options},
-                                       self.name, CONTROLLER_OPTIONS)
-        weights, settings = chosen["weights"], chosen["settings"]
-        self._setup_common(internal_model, internal_params, internal_config, weights, settings,
-                           settings.dt_mpc)
+        settings = self._setup_common({"weights": weights, "settings": settings, **options},
+                                      internal_model, internal_params, internal_config,
+                                      "dt_mpc")
         self.horizon = settings.horizon
         self.dt_mpc = settings.dt_mpc
         self.solver_name = settings.solver

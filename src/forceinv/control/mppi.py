@@ -67,8 +67,7 @@ from numba import njit, prange
 from forceinv.control.base import Observation, register
 from forceinv.control.mpc_settings import MppiSettings, Weights
 from forceinv.control.receding_horizon import DEFAULT_CONFIG, RATE_MARGIN, RecedingHorizonController
-from forceinv.control.settings import Settings, settings_from_options
-from forceinv.internal_model import CONTROLLER_OPTIONS
+from forceinv.control.settings import Settings
 from forceinv.params import VehicleParams
 from forceinv.vehicle import kinematic_body
 from forceinv.vehicle.parameter_vector import ModelConfig
@@ -231,12 +230,9 @@ class MPPI(RecedingHorizonController):
     def __init__(self, weights: Weights | None = None, settings: MppiSettings | None = None,
                  internal_model: str = "dynamic", internal_params: VehicleParams | None = None,
                  internal_config: ModelConfig | None = DEFAULT_CONFIG, **options):
-        chosen = settings_from_options(self.settings_groups,
-                                       {"weights": weights, "settings": settings, **options},
-                                       self.name, CONTROLLER_OPTIONS)
-        weights, settings = chosen["weights"], chosen["settings"]
-        self._setup_common(internal_model, internal_params, internal_config, weights, settings,
-                           settings.dt_mppi)
+        settings = self._setup_common({"weights": weights, "settings": settings, **options},
+                                      internal_model, internal_params, internal_config,
+                                      "dt_mppi")
         self.samples = settings.samples
         self.horizon = settings.horizon
         self.dt_mppi = settings.dt_mppi

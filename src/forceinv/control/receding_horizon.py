@@ -19,9 +19,10 @@ import numpy as np
 
 from forceinv.control.base import Command, Controller, Observation, make
 from forceinv.control.model_state import ModelStateBuilder
-from forceinv.control.mpc_settings import RecedingHorizonSettings, Weights
+from forceinv.control.settings import settings_from_options
 from forceinv.control.tracking import PathTracker
 from forceinv.internal_model import (
+    CONTROLLER_OPTIONS,
     INTERNAL_MODELS,
     InternalModelChoice,
     check_model_name,
@@ -57,15 +58,23 @@ class RecedingHorizonController(Controller):
 
     uses_internal_model = True
 
-    def _setup_common(self, internal_model: str, internal_params: VehicleParams | None,
-                      internal_config: ModelConfig | None, weights: Weights,
-                      settings: RecedingHorizonSettings, dt: float) -> None:
-        """Check the internal-model choice and keep the shared settings (``dt``: knot spacing).
+    def _setup_common(self, options: dict, internal_model, internal_params: VehicleParams | None,
+                      internal_config: ModelConfig | None, knot_spacing: str):
+        """Convert the options to the controller's settings objects, check the internal-model
+        choice and keep the shared settings; returns the controller's settings object.
 
-        ``internal_model`` is a name of :data:`forceinv.internal_model.INTERNAL_MODELS` or a
-        resolved :class:`~forceinv.internal_model.InternalModel`; ``internal_config`` applies
-        to the enhanced models only (the default one is ignored for the others).
+        ``options``: the ``weights`` and ``settings`` keywords and the flat options
+        (:func:`~forceinv.control.settings.settings_from_options` with
+        ``settings_groups``); ``knot_spacing``: the settings field holding the knot spacing
+        [s].  ``internal_model`` is a name of
+        :data:`forceinv.internal_model.INTERNAL_MODELS` or a resolved
+        :class:`~forceinv.internal_model.InternalModel`; ``internal_config`` applies to the
+        enhanced models only (the default one is ignored for the others).
         """
+        chosen = settings_from_options(self.settings_groups, options, self.name,
+                                       CONTROLLER_OPTIONS)
+        weights, settings = chosen["weights"], chosen["settings"]
+        dt = getattr(settings, knot_spacing)
         if (isinstance(internal_model, str) and internal_config is DEFAULT_CONFIG
                 and not INTERNAL_MODELS[check_model_name(internal_model)].takes_config):
             internal_config = None
@@ -81,6 +90,7 @@ class RecedingHorizonController(Controller):
         self.substeps = settings.substeps
         self.dt = dt
         self.solve_period = dt if settings.solve_period is None else settings.solve_period
+        return settings
 
     def reset(self, path, params) -> None:
         super().reset(path, params)

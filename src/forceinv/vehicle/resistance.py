@@ -36,6 +36,11 @@ def resistance_force_packed(v_x, p):
     return force
 
 
+def aero_drag_force(v_x: float, params: VehicleParams) -> float:
+    """Aero drag alone, drag_factor v_x |v_x| [N]: what a speed loop feeds forward."""
+    return params.drag_factor * v_x * abs(v_x)
+
+
 def resistance_force(v_x, params):
     """Driving resistance F_resist(v_x) [N] (positive against forward motion).
 
