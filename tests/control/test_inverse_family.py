@@ -282,3 +282,85 @@ def test_a_warm_start_stuck_past_the_tire_peak_falls_back_to_the_tire_law_guess(
     controller._u_previous = warm_start
     result = controller.solve(observation, 0.0, -5.4)
     assert result.converged and abs(result.steer) < 0.3
+
+
+def _front_slope(controller, observation, result):
+    from forceinv.vehicle.planar import R_DFYF_DSLIP
+
+    response = controller.model.response_packed(controller.model_state(observation),
+                                                result.drive_force, result.steer,
+                                                controller.model_params)
+    return response[R_DFYF_DSLIP]
+
+
+@pytest.mark.parametrize("guard", [True, False])
+def test_a_compromise_near_the_grip_limit_does_not_steer_past_the_front_peak(guard):
+    """Failure mode of the Monza lap on MuJoCo (t = 98.47 s, 22.4 m/s, 0.73 g, roll 0.24 rad):
+    the calibrated model cannot meet the weighted lateral + yaw-damping demand at the
+    measured state and its least-squares compromise lies at -0.156 rad of steer, four times
+    the -0.04 rad the car needed, past the front axle's peak; the car then slid and rocked
+    off the track.  The peak guard keeps the compromise on the rising branch."""
+    from forceinv.internal_model import resolve_internal_model
+
+    internal = resolve_internal_model("enhanced_calibrated", SEDAN, plant="mujoco")
+    controller = control.make("curvature_feedback_inverse", internal_model=internal,
+                              peak_guard=guard)
+    controller.reset(circle(70.0, speed=22.4), SEDAN)
+    observation = Observation(time=0.0, x=0.0, y=0.0, yaw=0.0, v_x=22.42, v_y=-0.345,
+                              yaw_rate=-0.306, steer=-0.0367, roll=-0.237)
+    controller._u_previous = np.array([1856.5, -0.0429])
+    result = controller.solve(observation, 0.532, -7.136, -0.061, weights=(1.0, 1.0, 1.0))
+    assert not result.converged
+    if guard:
+        assert abs(result.steer) < 0.08 and _front_slope(controller, observation, result) >= 0.0
+    else:
+        assert abs(result.steer) > 0.12 and _front_slope(controller, observation, result) < 0.0
+
+
+def _reset_feedback_inverse(internal_model, speed=60.0, **options):
+    controller = control.make("curvature_feedback_inverse", internal_model=internal_model,
+                              **options)
+    controller.reset(circle(200.0, speed=speed), SEDAN)
+    return controller
+
+
+def test_the_steady_feedforward_share_follows_the_steering_lag_over_the_slip_time():
+    """Scheduled: none up to schedule_speed; above it the share grows with
+    x = tau C_f / (m_f v_x): small for the preset's soft tires, large for the MuJoCo
+    calibration's stiff ones."""
+    from forceinv.internal_model import resolve_internal_model
+
+    soft = _reset_feedback_inverse("enhanced")
+    stiff = _reset_feedback_inverse(resolve_internal_model("enhanced_calibrated", SEDAN,
+                                                           plant="mujoco"))
+    for controller in (soft, stiff):
+        assert controller.steady_share_at(5.0) == 0.0
+        assert controller.steady_share_at(10.0) == 0.0
+    x = SEDAN.steer_lag * SEDAN.tire.cornering_stiffness_front / (0.5 * SEDAN.mass * 30.0)
+    assert soft.steady_share_at(30.0) == pytest.approx(x**2 / (1 + x**2))
+    assert soft.steady_share_at(30.0) < 0.05 < 0.8 < stiff.steady_share_at(30.0) <= 1.0
+    assert stiff.steady_share_at(15.0) < stiff.steady_share_at(20.0)  # the speed ramp
+    assert _reset_feedback_inverse("enhanced", feedforward_state="steady").steady_share_at(
+        5.0) == 1.0
+    assert _reset_feedback_inverse(
+        "enhanced", feedforward_state="measured").steady_share_at(40.0) == 0.0
+
+
+def test_the_steady_feedforward_state_is_the_models_steady_cornering_state():
+    """With the steady share 1 the feedforward solve sees (v_y, r) of steady cornering on the
+    previewed curvature at the measured speed, whatever the car's transient (v_y, r); the
+    solve then meets its lateral demand with the steady-state steer of that corner."""
+    from forceinv.planning.steady_state import steady_state
+
+    controller = _reset_feedback_inverse("enhanced", feedforward_state="steady")
+    curvature, speed = 1.0 / 200.0, 25.0
+    rocking = Observation(time=0.0, x=0.0, y=0.0, yaw=0.0, v_x=speed, v_y=0.8, yaw_rate=-0.3)
+    seen = controller.feedforward_observation(rocking, curvature)
+    assert seen.yaw_rate == pytest.approx(rocking.speed * curvature)
+    steer, _ = controller._table.steer_for(speed, rocking.speed**2 * curvature)
+    exact = steady_state("enhanced", SEDAN, speed=speed, steer=steer)
+    assert exact.converged
+    assert seen.v_y == pytest.approx(exact.lateral_velocity, rel=0.02)  # table interpolation
+    assert (seen.x, seen.y, seen.v_x, seen.time) == (0.0, 0.0, speed, 0.0)
+    measured = _reset_feedback_inverse("enhanced", feedforward_state="measured")
+    assert measured.feedforward_observation(rocking, curvature) is rocking

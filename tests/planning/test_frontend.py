@@ -146,3 +146,24 @@ def test_curvature_jump_at_the_figure8_junction_slows_the_car():
     assert np.max(v) > junction_cap + 1.0  # away from the junction the car runs faster
     off = FrontEnd(params, transition_time=0.0).prepare(path)
     assert off.tracked.v_ref[0] > junction_cap + 1.0
+
+
+@pytest.mark.parametrize("longitudinal_margin", [0.85, 0.6, 1.0])
+def test_the_profile_plans_with_a_share_of_the_acceleration_range(sedan, longitudinal_margin):
+    """A straight run-up into a hairpin: the tracked profile launches and brakes with at most
+    ``longitudinal_margin`` of accel_max and -accel_min, and uses that much (braking is the
+    binding limit on the long straight)."""
+    from forceinv.paths import chicane_circuit
+    from forceinv.planning import segment_accelerations
+
+    prepared = FrontEnd(sedan, longitudinal_margin=longitudinal_margin).prepare(
+        chicane_circuit(offset=0.0, speed=60.0), start_speed=0.0)
+    accel = segment_accelerations(prepared.tracked, prepared.tracked.v_ref)[:-1]  # not the wrap
+    assert np.max(accel) <= longitudinal_margin * sedan.accel_max + 1e-6
+    assert np.min(accel) >= longitudinal_margin * sedan.accel_min - 1e-6
+    assert np.min(accel) < 0.97 * longitudinal_margin * sedan.accel_min
+
+
+def test_the_longitudinal_margin_is_validated(sedan):
+    with pytest.raises(ValueError, match="longitudinal_margin"):
+        FrontEnd(sedan, longitudinal_margin=1.5)

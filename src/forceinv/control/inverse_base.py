@@ -41,6 +41,7 @@ from forceinv.internal_model import (
     CONTROLLER_OPTIONS,
     InternalModelChoice,
 )
+from forceinv.inverse.peak_guard import limit_front_slip
 
 SPEED_INTEGRAL_LIMIT = 0.5
 """The speed integrator of the inverse controllers asks for at most 0.5 m/s^2: enough to
@@ -185,6 +186,11 @@ class InverseController(Controller):
             cold = self._solver.solve(state, target, weights=weights)
             if cold.residual_norm < result.residual_norm:
                 result = cold
+        if self.inverse.peak_guard and not result.converged and result.reason != "low_speed":
+            steer = limit_front_slip(self.model, self.model_params, state, result.drive_force,
+                                     result.steer)
+            if steer != result.steer:
+                result = result.with_steer(steer)
         self._u_previous = np.array(result.u) if result.reason != "low_speed" else None
         self._hold_integral = (not result.feasible) or result.friction_usage > INTEGRATOR_HOLD_USAGE
         return result

@@ -23,6 +23,7 @@ every controller takes ``inverse=InverseSettings(...)`` and
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -38,6 +39,7 @@ from forceinv.control.inverse_settings import (
     SpeedLoopSettings,
 )
 from forceinv.control.tracking import PathTracker, lateral_offset, wrap_angle
+from forceinv.planning.steady_state import cached_lateral_accel_table, table_grid
 from forceinv.vehicle import integrators
 
 
@@ -176,6 +178,22 @@ class CurvatureFeedbackInverse(InverseController):
     solve becomes the thesis' weighted three-channel form, so its steps count
     as infeasible when the three cannot all be met).
 
+    The feedforward solve sees the measured (v_y, r) at low speed and, above
+    ``schedule_speed``, a blend towards the steady cornering state of the
+    previewed curvature (``feedforward_state="scheduled"``, see
+    :meth:`steady_share_at`).  The inverse at the measured state holds the
+    front slip at what the model needs: its steer follows the front axle's
+    direction of travel atan((v_y + a r) / v_x) one for one.  Through the
+    steering lag tau that feedthrough turns every fluctuation of v_y and r
+    into a front-force error of about C_f tau times its rate; with tires as
+    soft as the preset's it is small and the measured state damps the yaw
+    mode, but with stiff tires (the MuJoCo car's contact tires, and their
+    calibration) it drives a roll-yaw oscillation at the grip limit on fast
+    direction changes.  The share of the steady state
+    grows with the ratio of the steering lag to the front axle's slip time
+    constant m_f v_x / C_f of the internal model, so the same controller
+    keeps the measured state on a soft-tired car and drops it on a stiff one.
+
     The thesis measures the errors at the front axle against the car's yaw
     (``error_point="front", heading_reference="yaw"``).  On any curve that
     fights the car's own steady sideslip (the CG velocity, not the nose, is
@@ -231,6 +249,59 @@ class CurvatureFeedbackInverse(InverseController):
         self.front = self.cg if error_point == "cg" else PathTracker(path, params, error_point)
         self._filtered = 0.0
         self._previous: tuple[float, float, float] | None = None
+        internal = self.internal.params
+        front_mass = internal.mass * internal.cg_to_rear / internal.wheelbase
+        # tau C_f / m_f [m/s]: divided by v_x, the steering lag over the front slip time constant
+        self._lag_speed = internal.steer_lag * internal.tire.cornering_stiffness_front / front_mass
+        self._table = None
+        top = float(np.max(path.v_ref)) if len(path.v_ref) else 0.0
+        mode = self.feedback.feedforward_state
+        # the steady-state table is needed only where the steady share can be above zero
+        if mode == "steady" or (mode == "scheduled" and top > self.feedback.schedule_speed):
+            self._table = cached_lateral_accel_table(
+                self.internal, *table_grid(self.internal.params, params, top))
+
+    def steady_share_at(self, v_x: float) -> float:
+        """Share of the steady cornering state in the feedforward solve's (v_y, r).
+
+        ``measured``: 0; ``steady``: 1; ``scheduled`` (default): a speed ramp
+        (0 up to ``schedule_speed``, 1 from twice that speed, the shape of
+        :meth:`yaw_weight_at`) times x^2 / (1 + x^2), x = tau C_f / (m_f v_x)
+        the internal model's steering lag over its front axle's slip time
+        constant (``C_f`` the front cornering stiffness, ``m_f`` the static
+        front axle mass): small for the preset sedan's soft tires at any
+        speed, close to 1 for stiff (MuJoCo contact) tires at circuit speeds.
+        """
+        mode = self.feedback.feedforward_state
+        if mode == "measured":
+            return 0.0
+        if mode == "steady":
+            return 1.0
+        schedule_speed = self.feedback.schedule_speed
+        if v_x <= schedule_speed:
+            return 0.0
+        ratio = self._lag_speed / v_x
+        return min((v_x - schedule_speed) / schedule_speed, 1.0) * ratio**2 / (1.0 + ratio**2)
+
+    def feedforward_observation(self, observation, curvature: float):
+        """The observation the feedforward solve sees: the measured (v_y, r) blended
+        towards the steady cornering state of ``curvature`` at the measured speed.
+
+        The steady state comes from the internal model's steady-state table
+        (:func:`~forceinv.planning.steady_state.lateral_accel_table`): the steer
+        that holds a_y = |v|^2 kappa, the body slip beta it holds it with, so
+        v_y = v_x tan(beta) and r = |v| kappa.
+        """
+        share = self.steady_share_at(observation.v_x)
+        if share <= 0.0 or self._table is None:
+            return observation
+        speed = observation.speed
+        steer, _ = self._table.steer_for(observation.v_x, speed * speed * curvature)
+        v_y = observation.v_x * math.tan(self._table.side_slip_at(observation.v_x, steer))
+        yaw_rate = speed * curvature
+        return dataclasses.replace(
+            observation, v_y=observation.v_y + share * (v_y - observation.v_y),
+            yaw_rate=observation.yaw_rate + share * (yaw_rate - observation.yaw_rate))
 
     def inverse_step(self, observation):
         state = self.cg.update(observation)
@@ -238,11 +309,12 @@ class CurvatureFeedbackInverse(InverseController):
         curvature = state.curvature
         if self.preview_time > 0:  # feedforward read ahead by the steering/yaw response time
             curvature = float(self.cg.ahead(observation.v_x * self.preview_time).curvature)
+        measured, observation = observation, self.feedforward_observation(observation, curvature)
         a_x, a_y = self.path_demand(observation, curvature, state.v_ref)
         yaw_accel, weights = 0.0, None
         yaw_weight = self.yaw_weight_at(observation.v_x)
         if yaw_weight > 0.0:  # pull the yaw rate towards the path's: damps the yaw mode
-            yaw_accel = ((observation.speed * curvature - observation.yaw_rate)
+            yaw_accel = ((measured.speed * curvature - measured.yaw_rate)
                          / self.feedback.yaw_time)
             weights = (self.weights[0], self.weights[1], yaw_weight)
         result = self.solve(observation, a_x, a_y, yaw_accel, weights=weights)
@@ -250,6 +322,7 @@ class CurvatureFeedbackInverse(InverseController):
         curvature_ff = math.tan(result.steer) / wheelbase
         # theta_e = path heading - car heading; with "course" the car's heading is its
         # direction of travel yaw + beta, so steady cornering with sideslip is no error.
+        observation = measured  # the feedback acts on the measured errors
         heading_error = -front.heading_error
         settings = self.feedback
         if settings.heading_reference == "course":

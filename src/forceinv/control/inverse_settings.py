@@ -40,6 +40,9 @@ class InverseSettings(Settings):
     """Below this v_x [m/s] the controller falls back to Stanley (sec. 5.2, 8.1)."""
     slip_compensation: bool = flag(True)
     """Rotate the path's tangential and normal demand into the body frame by the body slip."""
+    peak_guard: bool = flag(True)
+    """A solve that cannot meet its demand never steers past the front axle's force peak
+    (:func:`forceinv.inverse.peak_guard.limit_front_slip`); False: the raw compromise."""
 
     @property
     def weights(self) -> tuple[float, float, float]:
@@ -87,6 +90,10 @@ class CurvatureFeedbackSettings(Settings):
     """Time constant [s] of the yaw-rate pull towards the path's above ``schedule_speed``."""
     yaw_damping: float = number(1.0)
     """Weight of that yaw channel at twice ``schedule_speed`` (0: off)."""
+    feedforward_state: str = choice("scheduled", ("measured", "steady", "scheduled"))
+    """(v_y, r) of the feedforward solve: the measured ones (the thesis), the steady cornering
+    state of the previewed curvature at the measured speed, or (``scheduled``) measured up to
+    ``schedule_speed`` and blended into the steady state by twice that speed."""
 
     def check(self) -> None:
         if not self.alpha < 1.0:

@@ -71,7 +71,7 @@ from forceinv.control.model_based import ModelBasedController, SpeedPISettings, 
 from forceinv.control.settings import Settings, choice, number
 from forceinv.control.tracking import to_vehicle_frame
 from forceinv.errors import OptionError
-from forceinv.planning.steady_state import cached_lateral_accel_table
+from forceinv.planning.steady_state import cached_lateral_accel_table, table_grid
 
 DIRECTION_MIN_SPEED = 0.5
 """Below this speed [m/s] eta is measured from the heading (the velocity direction is
@@ -80,12 +80,6 @@ MIN_CHORD = 1e-6
 """A lookahead point closer than this [m] gives zero curvature."""
 MIN_COS_SLIP = 0.5
 """cos(beta) in the body-lateral conversion is floored here (|beta| <= 60 deg)."""
-TABLE_SPEED_STEP = 0.5
-"""Speed spacing [m/s] of the default lookup table up to TABLE_FINE_SPEED_LIMIT (twice that
-above)."""
-TABLE_FINE_SPEED_LIMIT = 10.0
-TABLE_STEERS = 41
-"""Steer samples in [0, steer_max] of the default lookup table."""
 FROUDE_REFERENCE_WHEELBASE = 2.5
 DIRECTIONS = ("steady_state", "heading", "velocity")
 
@@ -162,22 +156,10 @@ class ModelAccelerationPursuit(ModelBasedController):
         self.table = cached_lateral_accel_table(self.internal, *self.table_grid())
 
     def table_grid(self) -> tuple[np.ndarray, np.ndarray]:
-        """(speeds, steers) of the lookup table for this path and internal model."""
-        internal = self.internal.params
-        low = max(1.0, 2.0 * internal.kinematic_switch_speed)
-        if self.pursuit.table_speed_max is None:
-            top = float(np.max(self.path.v_ref)) if len(self.path.v_ref) else 0.0
-            high = max(10.0, 5.0 * math.ceil(1.5 * top / 5.0))
-        else:
-            high = self.pursuit.table_speed_max
-        high = max(high, low + TABLE_SPEED_STEP)
-        # 0.5 m/s steps up to 10 m/s, 1 m/s steps above (the table changes slowly with speed there).
-        fine = np.arange(low, min(high, TABLE_FINE_SPEED_LIMIT) + 1e-9, TABLE_SPEED_STEP)
-        coarse = np.arange(fine[-1] + 2.0 * TABLE_SPEED_STEP, high + 2.0 * TABLE_SPEED_STEP - 1e-9,
-                           2.0 * TABLE_SPEED_STEP)
-        speeds = np.concatenate([fine, coarse])
-        steers = np.linspace(0.0, min(internal.steer_max, self.params.steer_max), TABLE_STEERS)
-        return speeds, steers
+        """(speeds, steers) of the lookup table for this path and internal model
+        (:func:`~forceinv.planning.steady_state.table_grid`)."""
+        top = float(np.max(self.path.v_ref)) if len(self.path.v_ref) else 0.0
+        return table_grid(self.internal.params, self.params, top, self.pursuit.table_speed_max)
 
     def lookahead_distance(self, v_x: float) -> float:
         """L_d = clip(m |v_x| + q, L_d_min, L_d_max)."""

@@ -125,6 +125,17 @@ class InverseResult:
         return (self.residual_ok and self.force_ok and self.steer_ok
                 and self.friction_ellipse_ok)
 
+    def with_steer(self, steer: float) -> InverseResult:
+        """A copy whose steer is ``steer`` (e.g. limited by :mod:`.peak_guard`).
+
+        Every other field (the residual, the reason, the feasibility flags)
+        still describes the solver's own point: the copy reports why the
+        solve could not meet its demand, not how well the new steer meets it.
+        """
+        out = self._out.copy()
+        out[O_STEER] = steer
+        return InverseResult(out, self._tol, self._method)
+
     def as_dict(self) -> dict:
         """Every field as plain Python values (``u`` and ``residual`` as lists)."""
         return {"u": self.u.tolist(), "residual_norm": self.residual_norm,

@@ -56,6 +56,16 @@ exceeds steer_max, and the cornering envelope would slow the car to walking pace
 
 FALLBACK_CURVATURE_MARGINS = (0.9, DEFAULT_CURVATURE_MARGIN)
 
+DEFAULT_LONGITUDINAL_MARGIN = 0.85
+"""The tracked profile plans with 85 % of the actuator's acceleration and braking range.
+
+At the full ``accel_min`` a real (or MuJoCo) car decelerates less than m a_min
+would suggest: the braking torque also spins down the wheels, and the contact
+slips.  A profile planned at the full range leaves the speed loop nothing to
+catch up with: the car falls behind the profile over a long braking zone (the
+profile then asks for more deceleration in time than per metre) and reaches
+the corner too fast."""
+
 
 @dataclass(frozen=True, eq=False)
 class PreparedReference:
@@ -163,7 +173,8 @@ class FrontEnd:
                  curvature_margin: float = DEFAULT_FRONT_END_CURVATURE_MARGIN,
                  transition_time: float = 0.25, cornering: bool = True,
                  steer_share: float = DEFAULT_STEER_SHARE,
-                 cornering_margin: float = DEFAULT_CORNERING_MARGIN):
+                 cornering_margin: float = DEFAULT_CORNERING_MARGIN,
+                 longitudinal_margin: float = DEFAULT_LONGITUDINAL_MARGIN):
         """Configure the front end for one vehicle.
 
         Parameters
@@ -191,6 +202,9 @@ class FrontEnd:
         cornering_margin : float, default DEFAULT_CORNERING_MARGIN
             Share of the car's largest steady lateral acceleration the
             envelope uses where grip limits it, in (0, 1].
+        longitudinal_margin : float, default DEFAULT_LONGITUDINAL_MARGIN
+            Share of the actuator's acceleration range (``accel_max``,
+            ``-accel_min``) the speed profile plans with, in (0, 1].
 
         Raises
         ------
@@ -207,6 +221,7 @@ class FrontEnd:
         self.cornering = bool(cornering)
         self.steer_share = check_margin(steer_share, "steer_share")
         self.cornering_margin = check_margin(cornering_margin, "cornering_margin")
+        self.longitudinal_margin = check_margin(longitudinal_margin, "longitudinal_margin")
         self.params = params
         self.margin = check_margin(margin, "margin")
         self.curvature_margin = check_margin(curvature_margin, "curvature_margin")
@@ -313,6 +328,7 @@ class FrontEnd:
             v_max=cap,
             start_speed=start_speed,
             transition_length=self.transition_time * float(np.max(geometry.v_ref)),
+            longitudinal_margin=self.longitudinal_margin,
         )
         if geometry is path and np.array_equal(profile, path.v_ref):
             tracked = path

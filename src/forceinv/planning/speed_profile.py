@@ -230,6 +230,7 @@ def achievable_speed_profile(
     envelope: str = "ellipse",
     start_speed: float | None = None,
     transition_length: float = 0.0,
+    longitudinal_margin: float = 1.0,
 ) -> np.ndarray:
     """Fastest speed per sample [m/s] that stays inside the friction envelope and under the cap.
 
@@ -247,16 +248,21 @@ def achievable_speed_profile(
     distance asks for a lateral-acceleration change v^2 Delta kappa almost at
     once, which a car with steering lag and yaw inertia cannot make; the
     profile keeps it within the planning budget, v^2 Delta kappa <= margin mu g.
+    ``longitudinal_margin`` (0, 1]: share of the actuator's acceleration range
+    (``accel_max``, ``-accel_min``) the profile plans with; below 1 it leaves
+    the speed loop room for force the plant does not deliver (wheel inertia,
+    slip) and for catching up.
     """
     margin = check_margin(margin)
+    longitudinal_margin = check_margin(longitudinal_margin, "longitudinal_margin")
     if envelope not in ENVELOPES:
         raise ValueError(f"envelope must be one of {ENVELOPES}, got {envelope!r}")
     cap = demanded_speed(path, v_max)
     grip = margin * params.mu * GRAVITY
     if transition_length > 0.0:
         cap = np.minimum(cap, _transition_cap(path, transition_length, grip))
-    drive_max = min(params.accel_max, grip)
-    brake_max = min(-params.accel_min, grip)
+    drive_max = min(longitudinal_margin * params.accel_max, grip)
+    brake_max = min(-longitudinal_margin * params.accel_min, grip)
     resist_quad = params.drag_factor / params.mass
     resist_const = params.rolling_resistance * GRAVITY
     if start_speed is not None and not (math.isfinite(start_speed) and start_speed >= 0.0):

@@ -57,7 +57,7 @@ from forceinv.vehicle import enhanced, kinematic_body
 from forceinv.vehicle.parameter_vector import ModelConfig
 
 __all__ = ["LateralAccelTable", "SteadyState", "cached_lateral_accel_table", "lateral_accel_table",
-           "linear_guess", "steady_state"]
+           "linear_guess", "steady_state", "table_grid"]
 
 # Body-velocity slots shared by all three model state layouts.
 _VX, _VY, _R = 3, 4, 5
@@ -513,6 +513,38 @@ def lateral_accel_table(model, params=None, speeds=None, steers=None,
 
 
 _TABLE_CACHE: dict = {}
+
+
+TABLE_SPEED_STEP = 0.5
+"""Speed spacing [m/s] of a controller's lookup table up to TABLE_FINE_SPEED_LIMIT (twice that
+above it)."""
+TABLE_FINE_SPEED_LIMIT = 10.0
+TABLE_STEERS = 41
+"""Steer samples in [0, steer_max] of a controller's lookup table."""
+
+
+def table_grid(internal: VehicleParams, vehicle: VehicleParams, top_speed: float,
+               speed_max: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(speeds, steers) of a controller's steady-state lookup table.
+
+    Speeds from max(1 m/s, 2 v_switch) of the ``internal`` parameters to
+    ``speed_max`` (None: 1.5 x ``top_speed``, the path's top reference speed,
+    rounded up to 5 m/s, at least 10 m/s), 0.5 m/s apart up to 10 m/s and
+    1 m/s above (the table changes slowly with speed there); ``TABLE_STEERS``
+    steers over [0, the smaller steer_max of ``internal`` and ``vehicle``].
+    """
+    low = max(1.0, 2.0 * internal.kinematic_switch_speed)
+    if speed_max is None:
+        high = max(10.0, 5.0 * math.ceil(1.5 * max(top_speed, 0.0) / 5.0))
+    else:
+        high = speed_max
+    high = max(high, low + TABLE_SPEED_STEP)
+    fine = np.arange(low, min(high, TABLE_FINE_SPEED_LIMIT) + 1e-9, TABLE_SPEED_STEP)
+    coarse = np.arange(fine[-1] + 2.0 * TABLE_SPEED_STEP, high + 2.0 * TABLE_SPEED_STEP - 1e-9,
+                       2.0 * TABLE_SPEED_STEP)
+    speeds = np.concatenate([fine, coarse])
+    steers = np.linspace(0.0, min(internal.steer_max, vehicle.steer_max), TABLE_STEERS)
+    return speeds, steers
 
 
 def cached_lateral_accel_table(model: InternalModel, speeds, steers) -> LateralAccelTable:
