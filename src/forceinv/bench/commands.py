@@ -1,11 +1,13 @@
-"""`forceinv bench fidelity|mu|single`: the sweep suites on the command line."""
+"""`forceinv bench fidelity|mu|single|speed|circuits`: the sweep suites on the command line."""
 
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from pathlib import Path
 
+from forceinv import paths
 from forceinv.bench import suites
 from forceinv.bench.experiment import FIDELITY_LEVELS, INTERNAL_MODELS
 from forceinv.bench.sweep import run_sweep
@@ -37,8 +39,10 @@ class Suite:
         self.__doc__ = doc
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        default_controllers = (", ".join(suites.CIRCUIT_CONTROLLERS) if self.name == "circuits"
+                               else "all but mpc, mppi")
         parser.add_argument(
-            "--controllers", help="comma-separated controllers (default: all but mpc, mppi)"
+            "--controllers", help=f"comma-separated controllers (default: {default_controllers})"
         )
         if self.name == "fidelity":
             parser.add_argument(
@@ -48,7 +52,17 @@ class Suite:
             )
         if self.name == "mu":
             parser.add_argument("--mus", default="1.0,0.8,0.6,0.5", help="assumed mu values")
-        if self.name == "speed":
+        if self.name == "circuits":
+            parser.add_argument("--circuits", default=None,
+                                help="comma-separated circuit names (default: the bundled "
+                                     "ones, " + ", ".join(paths.bundled_circuits()) + "; also "
+                                     "chicane_circuit)")
+            parser.add_argument("--tracks", type=Path, default=None,
+                                help="also every TUMFTM-format .csv centre line in this folder")
+            parser.add_argument("--speed", type=float, default=suites.CIRCUIT_SPEED,
+                                help="speed cap [m/s] (default %(default)s: the front end's "
+                                     "friction-limited profile sets the pace)")
+        elif self.name == "speed":
             parser.add_argument("--paths", default=";".join(suites.SPEED_PATHS),
                                 help="references, separated by ';'")
             parser.add_argument("--speeds", default=",".join(str(v) for v in suites.SPEED_SPEEDS),
@@ -62,8 +76,11 @@ class Suite:
             parser.add_argument(
                 "--quick", action="store_true", help="a small grid (2 paths x 2 speeds)"
             )
-        parser.add_argument("--plant", default="model", choices=["model", "mujoco"])
-        parser.add_argument("--preset", default="thesis_sedan")
+        parser.add_argument("--plant", default="model", choices=["model", "mujoco"],
+                            help="the simulated car: the enhanced model or MuJoCo "
+                                 "(default %(default)s)")
+        parser.add_argument("--preset", default="thesis_sedan",
+                            help="vehicle preset or TOML file (default %(default)s)")
         mode = parser.add_mutually_exclusive_group()
         mode.add_argument(
             "--faithful", action="store_true", help="thesis protocol as written (no front end)"
@@ -93,12 +110,25 @@ class Suite:
         )
         if self.name == "single":
             return suites.single(**common)
+        if self.name == "circuits":
+            controllers = common.pop("controllers") or suites.CIRCUIT_CONTROLLERS
+            tracks = _names(args.circuits) or ([] if args.tracks else paths.bundled_circuits())
+            for name in tracks:
+                if not paths.is_circuit(name) and not Path(name).is_file():
+                    raise OptionError(f"unknown circuit {name!r}; choose from "
+                                      f"{', '.join(paths.circuit_names())} or use --tracks DIR")
+            if args.tracks:
+                tracks += suites.circuit_files(args.tracks)
+            if not (args.speed > 0 and math.isfinite(args.speed)):
+                raise OptionError(f"--speed must be a positive number of m/s, got {args.speed}")
+            return suites.circuits(controllers=controllers, tracks=tracks, speed=args.speed,
+                                   **common)
         if self.name == "speed":
             controllers = common.pop("controllers") or suites.SPEED_CONTROLLERS
-            paths = [p.strip() for p in args.paths.split(";") if p.strip()]
+            references = [p.strip() for p in args.paths.split(";") if p.strip()]
             return suites.speed_tracking(
                 controllers=controllers,
-                paths=paths,
+                paths=references,
                 speeds=_floats(args.speeds, "speeds"),
                 quick=args.quick,
                 **common,
@@ -118,10 +148,13 @@ class Suite:
         rows = run_sweep(specs, args.out, workers=args.workers, resume=args.resume)
         elapsed = time.perf_counter() - start
         print((args.out / "table.md").read_text())
+        if self.name == "circuits":
+            from forceinv.bench.circuits_table import write_circuits_table
+            print(write_circuits_table(rows, args.out))
         diverged = sum(bool(r["diverged"]) for r in rows)
         print(
             f"{len(rows)} runs ({diverged} diverged) in {elapsed:.1f} s -> {args.out}/metrics.csv, "
-            f"summary.json, table.md"
+            f"summary.json, table.md" + (", circuits.md" if self.name == "circuits" else "")
         )
         if args.report:
             from forceinv.bench.report import write_report
@@ -135,6 +168,11 @@ SUITES = {
     ),
     "mu": Suite("mu", "Table 14: assumed-mu sensitivity of the model-based controllers"),
     "single": Suite("single", "Table 11: every controller on the ellipse at 7 m/s"),
+    "circuits": Suite(
+        "circuits",
+        "real circuits at the friction-limited speed: one lap per circuit and controller, "
+        "with divergence, RMS CTE, lap time against the point-mass bound and RMS speed error",
+    ),
     "speed": Suite(
         "speed",
         "Table 13: matched speed tracking at 1/4/7/10 m/s on R = 100 m references, "

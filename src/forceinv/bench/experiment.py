@@ -117,6 +117,8 @@ def build_path(name: str, speed: float, distance: float | None = None) -> paths.
 
 
 def _build_full_path(name: str, speed: float) -> paths.Path:
+    if paths.is_circuit(name) and not FilePath(name).exists():
+        return paths.load_circuit(name, speed)
     generator, options = _generator_call(name)
     if generator in paths.names() or generator.lower() in ("figure-8",):
         try:
@@ -129,7 +131,8 @@ def _build_full_path(name: str, speed: float) -> paths.Path:
             return track.with_speed(np.minimum(track.v_ref, speed))
         return track.with_speed(speed)
     raise PathError(
-        f"unknown path {name!r}: use one of {', '.join(paths.names())} or a track CSV file"
+        f"unknown path {name!r}: use one of {', '.join(paths.names())}, a circuit "
+        f"({', '.join(paths.circuit_names())}) or a track CSV file"
     )
 
 
@@ -141,6 +144,29 @@ def resolve_vehicle(preset) -> VehicleParams:
         raise
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
+
+
+CALIBRATED_DEFAULT_PLANTS = ("mujoco",)
+"""Plants on which a controller whose own default internal model is ``enhanced`` gets
+``enhanced_calibrated`` instead (the plant's car is not the preset's enhanced model)."""
+
+
+def default_internal_model(controller: str, plant: str) -> str | None:
+    """The internal model a run names when the user names none.
+
+    The controller's own default (``enhanced`` for the inverse family, MAP
+    and Kapania-Gerdes; ``dynamic`` for MPC and MPPI, whose plans would be
+    several times slower with the enhanced model), except that on the
+    MuJoCo plant ``enhanced`` becomes ``enhanced_calibrated``: the MuJoCo car's
+    contact tires are far stiffer than the preset's, and the calibration
+    shipped for it describes the car the controller actually drives.  None
+    for controllers without an internal model.
+    """
+    made = control.make(controller)
+    own = getattr(made, "internal_model_name", None) if made.uses_internal_model else None
+    if own == "enhanced" and plant in CALIBRATED_DEFAULT_PLANTS:
+        return "enhanced_calibrated"
+    return own
 
 
 def resolve_internal(spec: RunSpec, vehicle: VehicleParams,

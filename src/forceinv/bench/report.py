@@ -5,7 +5,9 @@ sweep kept them), and writes ``DIR/report.html`` with the figures embedded:
 tables with divergence counts beside the non-diverged means, per-cell tables
 that mark infeasible cells with the reason (friction or steering limit),
 RMS CTE against internal-model level (Fig. 33), XY overlays (Fig. 30) and CTE
-time series (Fig. 31).
+time series (Fig. 31); for the circuits suite the per-circuit table and, per
+circuit, the laps overlaid on the track and their speed against distance
+beside the achievable profile the front end planned.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from forceinv.bench.circuits_table import circuit_rows, circuits_table  # noqa: E402
 from forceinv.bench.sweep import markdown_table, read_metrics, summarize  # noqa: E402
 from forceinv.errors import OptionError
 
@@ -43,6 +46,11 @@ def _markdown_to_html(table: str) -> str:
         out.append("<tr>" + "".join(f"<{tag}>{html.escape(c)}</{tag}>" for c in cells) + "</tr>")
     out.append("</table>")
     return "\n".join(out)
+
+
+def _markdown_tables_to_html(text: str) -> str:
+    """Several markdown tables separated by blank lines."""
+    return "\n".join(_markdown_to_html(block) for block in text.strip().split("\n\n") if block)
 
 
 def _cell_table(rows: list[dict]) -> str:
@@ -129,6 +137,40 @@ def _trajectory_figures(folder: Path) -> str:
     return _png(fig_xy) + _png(fig_cte)
 
 
+def _circuit_figures(folder: Path) -> str:
+    root = folder / "trajectories" / "circuits"
+    circuits = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+    parts = []
+    for circuit in circuits:
+        files = sorted(circuit.glob("*.csv"))
+        if not files:
+            continue
+        fig, (ax_xy, ax_v) = plt.subplots(1, 2, figsize=(13, 5),
+                                         gridspec_kw={"width_ratios": [1, 1.4]})
+        profile_drawn = False
+        for file in files:
+            data = np.genfromtxt(file, delimiter=",", names=True)
+            if data.size < 2:
+                continue
+            label = file.stem.replace("__", " / ")
+            ax_xy.plot(data["x"], data["y"], lw=1, label=label)
+            if not profile_drawn:
+                ax_v.plot(data["progress"], data["speed_ref"], "k--", lw=1,
+                          label="achievable profile (tracked reference)")
+                profile_drawn = True
+            ax_v.plot(data["progress"], data["v_x"], lw=1, label=label)
+        ax_xy.set_aspect("equal")
+        ax_xy.set_title(f"{circuit.name}: laps (CG)")
+        ax_xy.legend(fontsize=6)
+        ax_v.set_xlabel("distance along the lap [m]")
+        ax_v.set_ylabel("speed v_x [m/s]")
+        ax_v.set_title("speed profile")
+        ax_v.legend(fontsize=6)
+        fig.tight_layout()
+        parts.append(f"<h3>{html.escape(circuit.name)}</h3>" + _png(fig))
+    return "".join(parts)
+
+
 def write_report(folder) -> Path:
     folder = Path(folder)
     metrics = folder / "metrics.csv"
@@ -159,12 +201,17 @@ def write_report(folder) -> Path:
         "<h2>RMS CTE per cell</h2><p>div. = |e| &gt; 2 m; (friction)/(steering) marks "
         "cells whose demand exceeds the friction budget or the steering limit.</p>",
         _cell_table(rows),
-        "<h2>Model fidelity</h2>",
-        _fidelity_figure(summary),
-        "<h2>Trajectories</h2>",
-        _trajectory_figures(folder),
-        "</body></html>",
     ]
+    laps = circuit_rows(rows)
+    if laps:
+        parts += ["<h2>Circuits</h2><p>One lap per circuit and controller at the "
+                  "friction-limited speed; RMS speed error against the achievable profile; "
+                  "lap time against the point-mass bound on the original centre line.</p>",
+                  _markdown_tables_to_html(circuits_table(laps)), _circuit_figures(folder)]
+    if len(laps) < len(rows):
+        parts += ["<h2>Model fidelity</h2>", _fidelity_figure(summary),
+                  "<h2>Trajectories</h2>", _trajectory_figures(folder)]
+    parts.append("</body></html>")
     out = folder / "report.html"
     out.write_text("\n".join(parts))
     return out

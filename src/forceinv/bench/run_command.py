@@ -7,7 +7,7 @@ import json
 import math
 from pathlib import Path
 
-from forceinv.bench.experiment import RunSpec, execute
+from forceinv.bench.experiment import RunSpec, default_internal_model, execute
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -15,14 +15,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--controller", required=True, help="controller name (see forceinv controllers)"
     )
     parser.add_argument(
-        "--path", required=True, help="ellipse, circle, figure8, slalom or a track CSV"
+        "--path", required=True,
+        help="ellipse, circle, figure8, slalom, a circuit (Monza, Silverstone, Spielberg, "
+             "chicane_circuit) or a track CSV",
     )
     parser.add_argument("--speed", type=float, required=True, help="reference speed (cap) [m/s]")
     parser.add_argument("--plant", default="model", choices=["model", "mujoco"])
     parser.add_argument(
         "--internal-model",
         default=None,
-        help="kinematic, kinematic_friction, dynamic, enhanced, enhanced_calibrated or a TOML file",
+        help="kinematic, kinematic_friction, dynamic, enhanced, enhanced_calibrated or a TOML "
+             "file (default: the controller's own; on --plant mujoco enhanced_calibrated "
+             "instead of enhanced)",
     )
     parser.add_argument("--mu-assumed", type=float, default=None, help="mu of the internal model")
     parser.add_argument("--preset", default="thesis_sedan", help="vehicle preset or TOML file")
@@ -36,13 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from forceinv import control
-
-    controller = control.make(
-        args.controller
-    )  # unknown names fail here with the list of controllers
-    # None keeps the controller's own default internal model (named in the output)
-    internal = args.internal_model or getattr(controller, "internal_model_name", None)
+    # unknown controller names fail here with the list of controllers; the default internal
+    # model is named in the output
+    internal = args.internal_model or default_internal_model(args.controller, args.plant)
     spec = RunSpec(
         controller=args.controller,
         path=args.path,

@@ -4,6 +4,9 @@
 * ``mu`` (Table 14): assumed mu in {1.0, 0.8, 0.6, 0.5} of the enhanced
   internal model, plant mu 1.0;
 * ``single`` (Table 11): the ellipse at 7 m/s, every controller;
+* ``circuits``: every bundled real circuit (and any folder of TUMFTM-format
+  centre lines) at the friction-limited speed, one lap from a standing start,
+  for Stanley, pure pursuit, the curvature-feedback inverse and MPC;
 * ``speed`` (Table 13): matched speed tracking at 1 / 4 / 7 / 10 m/s on a
   circle of radius 100 m and an ellipse of semi-axes 100 m x 50 m (the
   thesis labels its regimes at R = 100 m: a_y = v^2 / R = 0.01, 0.16, 0.49,
@@ -17,8 +20,11 @@ their row is the same at every model level (as in the thesis table).
 
 from __future__ import annotations
 
-from forceinv import control
-from forceinv.bench.experiment import FIDELITY_LEVELS, RunSpec
+from pathlib import Path as FilePath
+
+from forceinv import control, paths
+from forceinv.bench.experiment import FIDELITY_LEVELS, RunSpec, default_internal_model
+from forceinv.errors import OptionError
 
 PATHS = ("ellipse", "circle", "figure8", "slalom")
 SPEEDS = (4.0, 5.5, 7.0, 8.5)
@@ -37,6 +43,10 @@ SPEED_CONTROLLERS = (
 SPEED_SPEEDS = (1.0, 4.0, 7.0, 10.0)
 SPEED_PATHS = ("circle(radius=100)", "ellipse(semi_major=100,semi_minor=50)")
 SPEED_RUN_TIME = 30.0
+CIRCUIT_CONTROLLERS = ("stanley", "pure_pursuit", "curvature_feedback_inverse", "mpc")
+CIRCUIT_SPEED = 60.0
+"""Speed cap of the circuit laps [m/s]: above what the sedan reaches on any straight, so
+the front end's achievable profile (the friction-limited speed) sets the pace."""
 
 
 def default_controllers() -> list[str]:
@@ -162,4 +172,35 @@ def speed_tracking(
                     )
                     for name in model_based
                 ]
+    return specs
+
+
+def circuit_files(folder) -> list[str]:
+    """The TUMFTM-format centre lines (``*.csv``) in ``folder``, sorted (OptionError if none)."""
+    folder = FilePath(folder)
+    if not folder.is_dir():
+        raise OptionError(f"--tracks {folder}: not a folder")
+    files = sorted(str(file) for file in folder.glob("*.csv"))
+    if not files:
+        raise OptionError(f"--tracks {folder}: no .csv track files in it")
+    return files
+
+
+def circuits(controllers=CIRCUIT_CONTROLLERS, tracks=None, speed=CIRCUIT_SPEED,
+             modes=("default",), plant="model", preset="thesis_sedan") -> list[RunSpec]:
+    """Each controller on each circuit: one lap at the friction-limited speed.
+
+    ``tracks``: circuit names or track files (default: the bundled circuits).
+    Model-based controllers use their default internal model on ``plant``
+    (:func:`~forceinv.bench.experiment.default_internal_model`:
+    ``enhanced_calibrated`` for the inverse family on MuJoCo).
+    """
+    tracks = list(tracks) if tracks else paths.bundled_circuits()
+    specs = []
+    for mode in modes:
+        for track in tracks:
+            for name in controllers:
+                specs.append(RunSpec(name, track, speed,
+                                     internal_model=default_internal_model(name, plant),
+                                     mode=mode, plant=plant, preset=preset))
     return specs

@@ -24,6 +24,7 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from forceinv import params as parameters
+from forceinv.bench.circuits_table import circuit_label, is_circuit_path
 from forceinv.bench.experiment import RunSpec, build_path, execute, make_controller
 from forceinv.bench.metrics import METRIC_COLUMNS
 from forceinv.errors import OptionError
@@ -105,19 +106,18 @@ def read_metrics(file, *, skip_partial: bool = False) -> list[dict]:
 
 
 def keep_trajectory(spec: RunSpec) -> bool:
-    """Trajectories kept for the report: the Table 11 condition (ellipse at 7 m/s)."""
-    return spec.path == "ellipse" and spec.speed == 7.0
+    """Trajectories kept for the report: the Table 11 condition (ellipse at 7 m/s) and
+    every circuit lap (the lap plots with their speed profiles)."""
+    return (spec.path == "ellipse" and spec.speed == 7.0) or is_circuit_path(spec.path)
 
 
 def _trajectory_file(spec: RunSpec, folder: FilePath) -> FilePath:
-    name = "__".join(
-        [
-            spec.controller,
-            spec.internal_model or "geometric",
-            spec.mode,
-            "" if spec.mu_assumed is None else f"mu{spec.mu_assumed:g}",
-        ]
-    ).rstrip("_")
+    parts = [spec.controller, spec.internal_model or "geometric", spec.mode,
+             "" if spec.mu_assumed is None else f"mu{spec.mu_assumed:g}"]
+    if is_circuit_path(spec.path):  # one lap per circuit: the circuit names its own sub-folder
+        name = "__".join(p for p in parts if p)
+        return folder / "trajectories" / "circuits" / circuit_label(spec.path) / f"{name}.csv"
+    name = "__".join(parts).rstrip("_")
     return folder / "trajectories" / f"{name}.csv"
 
 
