@@ -11,7 +11,7 @@ anything else is a programming error and keeps its traceback.
 from __future__ import annotations
 
 __all__ = ["CommandError", "ContractError", "ForceinvError", "ObservationError", "OptionError",
-           "ParameterError", "PathError", "SolverError"]
+           "ParameterError", "PathError", "SolverError", "SweepError"]
 
 
 class ForceinvError(Exception):
@@ -45,3 +45,8 @@ class CommandError(ForceinvError, ValueError):
 
 class ContractError(ForceinvError, RuntimeError):
     """An object was used out of order (e.g. ``step()`` before ``reset()``)."""
+
+
+class SweepError(ForceinvError, RuntimeError):
+    """A sweep stopped before its end (an environment failure such as a full disk, a signal,
+    or its output folder held by another sweep); the finished runs stay in ``metrics.csv``."""

@@ -12,6 +12,7 @@ import math
 from pathlib import Path as FilePath
 
 from forceinv import paths
+from forceinv.files import atomic_write_text
 
 __all__ = ["circuit_label", "circuit_rows", "circuits_table", "is_circuit_path",
            "write_circuits_table"]
@@ -91,5 +92,5 @@ def circuits_table(rows: list[dict]) -> str:
 def write_circuits_table(rows: list[dict], out_dir) -> str:
     """Write ``circuits.md`` into ``out_dir`` and return its text."""
     text = circuits_table(rows)
-    (FilePath(out_dir) / "circuits.md").write_text(text)
+    atomic_write_text(FilePath(out_dir) / "circuits.md", text)
     return text

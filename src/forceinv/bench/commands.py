@@ -10,22 +10,30 @@ from pathlib import Path
 from forceinv import paths
 from forceinv.bench import suites
 from forceinv.bench.experiment import FIDELITY_LEVELS, INTERNAL_MODELS
-from forceinv.bench.sweep import run_sweep
+from forceinv.bench.sweep import is_error_row, run_sweep
 from forceinv.errors import OptionError
 
 
-def _names(text: str | None) -> list[str] | None:
-    return [t.strip() for t in text.split(",") if t.strip()] if text else None
+def _names(text: str | None, name: str = "list") -> list[str] | None:
+    """A comma-separated option as a list without repeats (None: the option was not given)."""
+    if text is None:
+        return None
+    names = list(dict.fromkeys(t.strip() for t in text.split(",") if t.strip()))
+    if not names:
+        raise OptionError(f"--{name} {text!r} names nothing; leave it out for the default")
+    return names
 
 
 def _floats(text: str | None, name: str) -> list[float] | None:
-    if not text:
+    if text is None:
         return None
     try:
-        values = [float(t) for t in text.split(",") if t.strip()]
+        values = list(dict.fromkeys(float(t) for t in text.split(",") if t.strip()))
     except ValueError:
         raise OptionError(f"--{name} must be comma-separated numbers, got {text!r}") from None
-    bad = [v for v in values if not v > 0]
+    if not values:
+        raise OptionError(f"--{name} {text!r} names no value; leave it out for the default")
+    bad = [v for v in values if not (v > 0 and math.isfinite(v))]
     if bad:
         raise OptionError(f"--{name} values must be positive, got {bad}")
     return values
@@ -106,13 +114,15 @@ class Suite:
             else (("faithful",) if args.faithful else ("default",))
         )
         common = dict(
-            controllers=_names(args.controllers), modes=modes, plant=args.plant, preset=args.preset
+            controllers=_names(args.controllers, "controllers"), modes=modes, plant=args.plant,
+            preset=args.preset
         )
         if self.name == "single":
             return suites.single(**common)
         if self.name == "circuits":
             controllers = common.pop("controllers") or suites.CIRCUIT_CONTROLLERS
-            tracks = _names(args.circuits) or ([] if args.tracks else paths.bundled_circuits())
+            tracks = _names(args.circuits, "circuits") or ([] if args.tracks
+                                                           else paths.bundled_circuits())
             for name in tracks:
                 if not paths.is_circuit(name) and not Path(name).is_file():
                     raise OptionError(f"unknown circuit {name!r}; choose from "
@@ -134,10 +144,12 @@ class Suite:
                 **common,
             )
         grid = dict(
-            paths=_names(args.paths), speeds=_floats(args.speeds, "speeds"), quick=args.quick
+            paths=_names(args.paths, "paths"), speeds=_floats(args.speeds, "speeds"),
+            quick=args.quick
         )
         if self.name == "fidelity":
-            return suites.fidelity(internal_models=_names(args.internal_models), **common, **grid)
+            return suites.fidelity(internal_models=_names(args.internal_models, "internal-models"),
+                                   **common, **grid)
         return suites.mu_sensitivity(mus=_floats(args.mus, "mus"), **common, **grid)
 
     def run(self, args) -> int:
@@ -152,8 +164,11 @@ class Suite:
             from forceinv.bench.circuits_table import write_circuits_table
             print(write_circuits_table(rows, args.out))
         diverged = sum(bool(r["diverged"]) for r in rows)
+        failed = sum(not r["diverged"] and not r["completed"] for r in rows)
+        errors = sum(is_error_row(r) for r in rows)
         print(
-            f"{len(rows)} runs ({diverged} diverged) in {elapsed:.1f} s -> {args.out}/metrics.csv, "
+            f"{len(rows)} runs ({diverged} diverged, {failed} failed, of which {errors} raised "
+            f"an error) in {elapsed:.1f} s -> {args.out}/metrics.csv, "
             f"summary.json, table.md" + (", circuits.md" if self.name == "circuits" else "")
         )
         if args.report:

@@ -17,6 +17,7 @@ import base64
 import html
 import io
 import math
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -28,6 +29,7 @@ import numpy as np  # noqa: E402
 from forceinv.bench.circuits_table import circuit_rows, circuits_table  # noqa: E402
 from forceinv.bench.sweep import markdown_table, read_metrics, summarize  # noqa: E402
 from forceinv.errors import OptionError
+from forceinv.files import atomic_write_text
 
 
 def _png(fig) -> str:
@@ -110,18 +112,42 @@ def _fidelity_figure(summary: list[dict]) -> str:
     return _png(fig)
 
 
+def _read_trajectory(file: Path, skipped: list[str]):
+    """A kept trajectory's columns, or None (its name added to ``skipped``) when the file
+    is empty, cut short or not a trajectory CSV."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            data = np.genfromtxt(file, delimiter=",", names=True)
+        if data.size < 2 or not {"x", "y", "time", "cte"} <= set(data.dtype.names or ()):
+            raise ValueError("no trajectory rows")
+    except (OSError, ValueError, IndexError, TypeError) as exc:
+        skipped.append(f"{file.relative_to(file.parents[1])} ({exc})")
+        return None
+    return data
+
+
+def _skipped_note(skipped: list[str]) -> str:
+    if not skipped:
+        return ""
+    return ("<p><b>Skipped unreadable trajectory files:</b> "
+            + html.escape("; ".join(skipped)) + "</p>")
+
+
 def _trajectory_figures(folder: Path) -> str:
     files = (
         sorted((folder / "trajectories").glob("*.csv"))
         if (folder / "trajectories").is_dir()
         else []
     )
-    if not files:
-        return "<p>No trajectories kept in this folder.</p>"
+    skipped: list[str] = []
+    loaded = [(file, _read_trajectory(file, skipped)) for file in files]
+    loaded = [(file, data) for file, data in loaded if data is not None]
+    if not loaded:
+        return "<p>No trajectories kept in this folder.</p>" + _skipped_note(skipped)
     fig_xy, ax_xy = plt.subplots(figsize=(7, 5))
     fig_cte, ax_cte = plt.subplots(figsize=(9, 4))
-    for file in files:
-        data = np.genfromtxt(file, delimiter=",", names=True)
+    for file, data in loaded:
         label = file.stem.replace("__", " / ")
         ax_xy.plot(data["x"], data["y"], lw=1, label=label)
         ax_cte.plot(data["time"], data["cte"], lw=1, label=label)
@@ -134,24 +160,22 @@ def _trajectory_figures(folder: Path) -> str:
     ax_cte.legend(fontsize=6, ncol=2)
     fig_xy.tight_layout()
     fig_cte.tight_layout()
-    return _png(fig_xy) + _png(fig_cte)
+    return _png(fig_xy) + _png(fig_cte) + _skipped_note(skipped)
 
 
 def _circuit_figures(folder: Path) -> str:
     root = folder / "trajectories" / "circuits"
     circuits = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
-    parts = []
+    parts, skipped = [], []
     for circuit in circuits:
-        files = sorted(circuit.glob("*.csv"))
-        if not files:
+        loaded = [(file, _read_trajectory(file, skipped)) for file in sorted(circuit.glob("*.csv"))]
+        loaded = [(file, data) for file, data in loaded if data is not None]
+        if not loaded:
             continue
         fig, (ax_xy, ax_v) = plt.subplots(1, 2, figsize=(13, 5),
                                          gridspec_kw={"width_ratios": [1, 1.4]})
         profile_drawn = False
-        for file in files:
-            data = np.genfromtxt(file, delimiter=",", names=True)
-            if data.size < 2:
-                continue
+        for file, data in loaded:
             label = file.stem.replace("__", " / ")
             ax_xy.plot(data["x"], data["y"], lw=1, label=label)
             if not profile_drawn:
@@ -168,7 +192,7 @@ def _circuit_figures(folder: Path) -> str:
         ax_v.legend(fontsize=6)
         fig.tight_layout()
         parts.append(f"<h3>{html.escape(circuit.name)}</h3>" + _png(fig))
-    return "".join(parts)
+    return "".join(parts) + _skipped_note(skipped)
 
 
 def write_report(folder) -> Path:
@@ -213,7 +237,7 @@ def write_report(folder) -> Path:
                   "<h2>Trajectories</h2>", _trajectory_figures(folder)]
     parts.append("</body></html>")
     out = folder / "report.html"
-    out.write_text("\n".join(parts))
+    atomic_write_text(out, "\n".join(parts))
     return out
 
 

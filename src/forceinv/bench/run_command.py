@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 from forceinv.bench.experiment import RunSpec, default_internal_model, execute
+from forceinv.files import atomic_write_text, check_writable_folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,6 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
+    out: Path = check_writable_folder(args.out)  # before simulating anything it could not save
     # unknown controller names fail here with the list of controllers; the default internal
     # model is named in the output
     internal = args.internal_model or default_internal_model(args.controller, args.plant)
@@ -55,11 +57,10 @@ def run(args) -> int:
         start_speed=args.start_speed,
     )
     row, trajectory, prepared = execute(spec)
-    out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     trajectory.to_csv(out / "trajectory.csv")
     clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
-    (out / "metrics.json").write_text(json.dumps(clean, indent=2))
+    atomic_write_text(out / "metrics.json", json.dumps(clean, indent=2))
     from forceinv.bench.plots import xy_and_cte
     xy_and_cte(trajectory, prepared.original, prepared.tracked, out / "xy_cte.png",
                title=f"{args.controller} on {args.path} at {args.speed} m/s ({spec.mode} mode)")

@@ -1,24 +1,46 @@
 """Sweeps: many independent runs on a local process pool, saved as they finish.
 
-Each finished run is appended to ``DIR/metrics.csv`` at once (and flushed),
-so an interrupted sweep loses nothing; ``resume=True`` skips the runs whose
-``run_id`` is already there.  When the sweep completes the file is rewritten
-in spec order, so a resumed sweep ends with the same ``metrics.csv`` as an
-uninterrupted one (all but the two wall-clock columns ``step_time_us_*``,
-which are measurements of the machine, not results of the run).
-``summary.json`` and ``table.md`` aggregate per controller / internal model /
-mode / assumed mu, counting diverged runs instead of averaging them.
+No finished result is ever lost:
+
+* each finished run is appended to ``DIR/metrics.csv`` at once (flushed and
+  synced), so an interrupted sweep loses at most the runs in flight;
+* ``resume=True`` skips the runs whose ``run_id`` is already there, retries
+  the runs recorded as errors, and keeps the rows of runs outside the
+  current grid (a note says how many);
+* every other file (the rewritten ``metrics.csv``, ``summary.json``,
+  ``table.md``, ``command.txt``, trajectories) is written atomically
+  (:mod:`forceinv.files`): complete or absent, never truncated;
+* the sweep holds a lock on ``DIR`` (:func:`folder_lock`): a second sweep on
+  the same folder fails at once naming the first one's PID;
+* an environment failure while saving (a full disk, a permission), SIGTERM
+  or Ctrl-C stops the sweep with a :class:`~forceinv.errors.SweepError`
+  (its workers stopped) instead of being recorded as a run's result; pool
+  workers also exit by themselves when the sweep that started them dies.
+
+When the sweep completes ``metrics.csv`` is rewritten in spec order (the grid's
+rows, then any kept from outside it), so a resumed sweep ends with the same
+rows as an uninterrupted one (all but the two wall-clock columns
+``step_time_us_*``, which are measurements of the machine, not results of the
+run).  ``summary.json`` and ``table.md`` aggregate per controller / internal
+model / mode / assumed mu, counting diverged and failed runs instead of
+averaging them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import ctypes
+import fcntl
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path as FilePath
 
 import numpy as np
@@ -27,7 +49,8 @@ from forceinv import params as parameters
 from forceinv.bench.circuits_table import circuit_label, is_circuit_path
 from forceinv.bench.experiment import RunSpec, build_path, execute, make_controller
 from forceinv.bench.metrics import METRIC_COLUMNS
-from forceinv.errors import OptionError
+from forceinv.errors import OptionError, SweepError
+from forceinv.files import atomic_write, atomic_write_text
 
 EXTRA_COLUMNS = (
     "step_time_us_median",
@@ -121,25 +144,38 @@ def _trajectory_file(spec: RunSpec, folder: FilePath) -> FilePath:
     return folder / "trajectories" / f"{name}.csv"
 
 
+def is_error_row(row: dict) -> bool:
+    """True for the row of a run that raised (``stop_reason`` "error: ..."): it is retried
+    on resume and counted as failed in summaries."""
+    return str(row.get("stop_reason", "")).startswith("error:")
+
+
 def _run_one(spec: RunSpec, out_dir: str | None = None) -> dict:
+    """Run one spec; a run that raises becomes an ``error:`` row.
+
+    Writing its trajectory is not part of the run: an OSError there (a full
+    disk, a permission) propagates, so the sweep stops instead of recording
+    an environment failure as the run's result.
+    """
     try:
         row, trajectory, _ = execute(spec)
-        if out_dir is not None and keep_trajectory(spec):
-            trajectory.downsampled(5).to_csv(_trajectory_file(spec, FilePath(out_dir)))
-    except Exception as exc:  # a crashing run is recorded and counted, not fatal to the sweep
+    except Exception as exc:  # the run's own failure is a result: recorded and counted
         row = {name: math.nan for name in METRIC_COLUMNS}
         row.update(spec.labels())
         row.update(
             {
                 "diverged": False,
                 "completed": False,
-                "stop_reason": f"error: {exc}",
+                "stop_reason": f"error: {type(exc).__name__}: {exc}",
                 "plant": spec.plant,
                 "preset": spec.preset,
                 "seed": spec.seed,
                 "infeasible": "",
             }
         )
+        trajectory = None
+    if trajectory is not None and out_dir is not None and keep_trajectory(spec):
+        trajectory.downsampled(5).to_csv(_trajectory_file(spec, FilePath(out_dir)))
     row["run_id"] = spec.run_id()
     return row
 
@@ -166,6 +202,102 @@ def validate(specs: list[RunSpec]) -> None:
         build_path(spec.path, spec.speed, spec.distance)
 
 
+LOCK_NAME = ".forceinv-sweep.lock"
+"""The lock file a running sweep holds in its output folder (it contains the holder's PID)."""
+
+
+@contextlib.contextmanager
+def folder_lock(out: FilePath):
+    """Hold an exclusive lock on the output folder ``out`` for the duration of a sweep.
+
+    A second sweep on the same folder fails at once with :class:`SweepError`
+    naming the holder's PID.  The lock is an ``flock`` on ``LOCK_NAME``: the
+    operating system releases it when the holder exits, even after a kill.
+    """
+    path = out / LOCK_NAME
+    handle = open(path, "a+")
+    try:
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            holder = handle.read().strip() or "unknown"
+            raise SweepError(f"{out} is in use by another forceinv sweep (PID {holder}); wait "
+                             "for it to finish or choose another --out") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        yield
+    finally:
+        handle.close()
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(PARENT_POLL)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+PARENT_POLL = 1.0
+"""How often [s] a pool worker checks that the sweep that started it is still alive."""
+
+
+def _worker_init() -> None:
+    """Pool workers exit when their parent does: SIGTERM from the kernel on Linux
+    (``PR_SET_PDEATHSIG``), and a thread that notices the parent gone on any system."""
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what a Ctrl-C means
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+
+
+@contextlib.contextmanager
+def _stop_on_signals():
+    """SIGTERM (and SIGINT) in the sweep's main thread raise :class:`_Stopped`."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(number, frame):
+        raise _Stopped(signal.Signals(number).name)
+
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+class _Stopped(BaseException):
+    """Raised by the signal handler of :func:`_stop_on_signals` (not an Exception, so no
+    ``except Exception`` in a run swallows it)."""
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    processes = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.terminate()
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.join(timeout=5.0)
+            if process.is_alive():
+                process.kill()
+
+
+def _unique(specs: list[RunSpec]) -> list[RunSpec]:
+    seen, unique = set(), []
+    for spec in specs:
+        if spec.run_id() not in seen:
+            seen.add(spec.run_id())
+            unique.append(spec)
+    return unique
+
+
 def run_sweep(
     specs: list[RunSpec],
     out_dir,
@@ -174,30 +306,79 @@ def run_sweep(
     resume: bool = False,
     progress: bool = True,
 ) -> list[dict]:
-    """Run every spec (skipping finished ones with ``resume``); returns rows in spec order."""
+    """Run every spec (skipping finished ones with ``resume``); returns rows in spec order.
+
+    Parameters
+    ----------
+    specs : list of RunSpec
+        The runs; a repeated spec runs once.
+    out_dir : str or pathlib.Path
+        The output folder: ``metrics.csv`` (a row appended and flushed as each
+        run finishes), ``summary.json``, ``table.md``, ``command.txt`` and the
+        kept trajectories.  The sweep holds a lock on it while it runs.
+    workers : int or None, default None
+        Processes (None: every core; more than the cores are capped, with a note).
+    resume : bool, default False
+        Continue in a folder that already holds ``metrics.csv``: finished runs
+        are skipped, runs recorded as errors are retried, and rows of runs
+        outside this grid are kept (and counted in a note).
+    progress : bool, default True
+        A line per finished run on stderr.
+
+    Returns
+    -------
+    list of dict
+        One row per unique spec, in spec order.
+
+    Raises
+    ------
+    OptionError
+        A configuration mistake (before any run), or ``metrics.csv`` exists
+        without ``resume``.
+    SweepError
+        The folder is held by another sweep, a signal stopped the sweep, or an
+        environment failure (OSError: full disk, permission) happened while
+        saving results; every run finished before stays in ``metrics.csv``.
+    """
+    specs = _unique(list(specs))
     validate(specs)
     out = FilePath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "command.txt").write_text(
-        "forceinv " + " ".join(sys.argv[1:]) + "\n"
-        if FilePath(sys.argv[0]).name == "forceinv"
-        else "run_sweep(...) from Python\n"
-    )
     metrics_file = out / "metrics.csv"
-    done: dict[str, dict] = {}
+    with folder_lock(out):
+        return _run_locked(specs, out, metrics_file, workers, resume, progress)
+
+
+def _run_locked(specs, out, metrics_file, workers, resume, progress) -> list[dict]:
+    existing: list[dict] = []
     if metrics_file.exists():
         if not resume:
             raise OptionError(
                 f"{metrics_file} already exists: pass --resume to continue that sweep "
                 "or choose another --out"
             )
-        done = {row["run_id"]: row for row in read_metrics(metrics_file, skip_partial=True)}
-        _rewrite_in_order(metrics_file, list(done.values()))  # drop a cut-off last line
+        existing = read_metrics(metrics_file, skip_partial=True)
+        _rewrite_in_order(metrics_file, existing)  # drop a cut-off last line, keep every row
+    atomic_write_text(out / "command.txt", "forceinv " + " ".join(sys.argv[1:]) + "\n"
+                      if FilePath(sys.argv[0]).name == "forceinv"
+                      else "run_sweep(...) from Python\n")
+    done = {row["run_id"]: row for row in existing if not is_error_row(row)}
+    grid = {spec.run_id() for spec in specs}
+    outside = list({row["run_id"]: row for row in existing if row["run_id"] not in grid}.values())
+    if outside and progress:
+        print(f"note: {metrics_file} also holds {len(outside)} rows of runs outside this grid; "
+              "they are kept", file=sys.stderr)
     todo = [spec for spec in specs if spec.run_id() not in done]
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    cores = os.cpu_count() or 1
+    if workers is not None and workers > cores:
+        if progress:
+            print(f"note: --workers {workers} capped to the {cores} cores of this machine",
+                  file=sys.stderr)
+        workers = cores
+    workers = max(1, min(workers or cores, len(todo) or 1))
     start = time.perf_counter()
     new_file = not metrics_file.exists()
-    with open(metrics_file, "a", newline="") as handle:
+    with open(metrics_file, "a", newline="") as handle, _stop_on_signals():
         writer = csv.writer(handle)
         if new_file:
             writer.writerow(CSV_COLUMNS)
@@ -219,28 +400,44 @@ def run_sweep(
                     flush=True,
                 )
 
-        if workers == 1:
-            for count, spec in enumerate(todo, start=1):
-                record(_run_one(spec, str(out)), count)
-        else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                futures = [pool.submit(_run_one, spec, str(out)) for spec in todo]
-                for count, future in enumerate(as_completed(futures), start=1):
-                    record(future.result(), count)
+        def stopped(why: str) -> SweepError:
+            finished = sum(1 for spec in specs if spec.run_id() in done)
+            return SweepError(f"sweep stopped ({why}); the {finished} finished runs of this grid "
+                              f"are in {metrics_file}: continue with --resume")
+
+        try:
+            if workers == 1:
+                for count, spec in enumerate(todo, start=1):
+                    record(_run_one(spec, str(out)), count)
+            else:
+                pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+                try:
+                    futures = [pool.submit(_run_one, spec, str(out)) for spec in todo]
+                    for count, future in enumerate(as_completed(futures), start=1):
+                        record(future.result(), count)
+                except BaseException:
+                    _terminate(pool)
+                    raise
+                pool.shutdown()
+        except _Stopped as signal_name:
+            raise stopped(f"{signal_name}") from None
+        except BrokenProcessPool:
+            raise stopped("a worker process died (killed, or out of memory)") from None
+        except OSError as exc:
+            raise stopped(f"an environment failure while saving results, not a run result: "
+                          f"{exc}") from None
     rows = [done[spec.run_id()] for spec in specs]
-    _rewrite_in_order(metrics_file, rows)
+    _rewrite_in_order(metrics_file, rows + outside)
     write_summary(rows, out)
     return rows
 
 
 def _rewrite_in_order(metrics_file: FilePath, rows: list[dict]) -> None:
-    temporary = metrics_file.with_suffix(".csv.tmp")
-    with open(temporary, "w", newline="") as handle:
+    with atomic_write(metrics_file, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(CSV_COLUMNS)
         for row in rows:
             writer.writerow([_format(row.get(c)) for c in CSV_COLUMNS])
-    os.replace(temporary, metrics_file)
 
 
 def _mean(values) -> float:
@@ -279,8 +476,8 @@ def write_summary(rows: list[dict], out_dir) -> dict:
     summary = summarize(rows)
     clean = json.loads(json.dumps(summary, default=str).replace("NaN", "null"))
     document = {"groups": clean, "n_runs": len(rows)}
-    (out / "summary.json").write_text(json.dumps(document, indent=2))
-    (out / "table.md").write_text(markdown_table(summary))
+    atomic_write_text(out / "summary.json", json.dumps(document, indent=2))
+    atomic_write_text(out / "table.md", markdown_table(summary))
     return document
 
 

@@ -7,6 +7,8 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
+from forceinv.files import atomic_write
+
 COLUMNS = ("time", "x", "y", "yaw", "v_x", "v_y", "yaw_rate", "steer", "roll",
            "steer_command", "drive_force", "ref_index", "progress", "cte", "heading_error",
            "speed_ref")
@@ -61,10 +63,13 @@ class Trajectory:
         )
 
     def to_csv(self, file) -> FilePath:
+        """Write the columns as CSV, atomically (complete or not at all:
+        :func:`forceinv.files.atomic_write`)."""
         file = FilePath(file)
-        file.parent.mkdir(parents=True, exist_ok=True)
         data = np.column_stack([self.columns[c] for c in COLUMNS])
-        np.savetxt(file, data, delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.9g")
+        with atomic_write(file, "w", newline="") as handle:
+            np.savetxt(handle, data, delimiter=",", header=",".join(COLUMNS), comments="",
+                       fmt="%.9g")
         return file
 
     def to_parquet(self, file) -> FilePath:
@@ -74,9 +79,9 @@ class Trajectory:
         except ImportError as exc:  # pragma: no cover - pyarrow is a dependency
             raise ValueError("parquet export needs pyarrow (pip install pyarrow)") from exc
         file = FilePath(file)
-        file.parent.mkdir(parents=True, exist_ok=True)
         table = pa.table({c: self.columns[c] for c in COLUMNS})
-        pq.write_table(table, file)
+        with atomic_write(file, "wb") as handle:
+            pq.write_table(table, handle)
         return file
 
     @classmethod
