@@ -14,6 +14,7 @@ import pytest
 
 from forceinv import cli, control, interfaces
 from forceinv.control import base
+from forceinv.paths import path as path_module
 from forceinv.planning import FrontEnd
 from forceinv.plants import ModelPlant
 from forceinv.sim import rollout
@@ -64,7 +65,8 @@ def _mujoco_methods():
 PUBLIC = [control.make, control.controller_class, base.register, base.check_number,
           ModelPlant.__init__, ModelPlant.reset, ModelPlant.step,
           FrontEnd.__init__, FrontEnd.prepare, rollout,
-          interfaces.check_controller, interfaces.check_plant, cli.main, *_mujoco_methods()]
+          interfaces.check_controller, interfaces.check_plant, cli.main,
+          path_module.first_reversal, path_module.reversal_message, *_mujoco_methods()]
 
 
 @pytest.mark.parametrize("function", PUBLIC, ids=lambda f: f.__qualname__)

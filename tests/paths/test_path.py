@@ -220,3 +220,33 @@ class TestValidation:
             Path.from_samples(s, s, 0 * s, 0 * s, [0, 0, np.nan, 0, 0], closed=False)
         with pytest.raises(ValueError, match="non-negative"):
             Path.from_samples(s, s, 0 * s, 0 * s, 0 * s, closed=False, v_ref=-s)
+
+
+class TestReversals:
+    """A path that turns back on itself between two waypoints (a cusp) has no usable
+    heading or curvature there; from_waypoints refuses it, naming the waypoint."""
+
+    def test_open_back_and_forth_line_is_refused(self):
+        from forceinv.errors import PathError
+
+        with pytest.raises(PathError, match=r"waypoint 3 \(3, 0\).*180 degrees") as caught:
+            Path.from_waypoints([0, 1, 2, 3, 2, 1], [0, 0, 0, 0, 0, 0], closed=False)
+        assert "\n" not in str(caught.value)
+
+    def test_closing_segment_of_a_straight_line_is_refused(self):
+        from forceinv.errors import PathError
+
+        with pytest.raises(PathError, match=r"waypoint 4 \(4, 0\)"):
+            Path.from_waypoints([0, 1, 2, 3, 4], [0, 0, 0, 0, 0], closed=True)
+
+    def test_index_counts_dropped_duplicates(self):
+        from forceinv.errors import PathError
+
+        with pytest.raises(PathError, match=r"waypoint 4 \(3, 0\)"):
+            Path.from_waypoints([0, 1, 2, 2, 3, 2, 1], [0, 0, 0, 0, 0, 0, 0], closed=False)
+
+    def test_sharp_but_legitimate_turns_are_kept(self):
+        # A hairpin of 90-degree corners and a coarse closed polygon still load.
+        Path.from_waypoints([0, 10, 10, 0, 0], [0, 0, 1, 1, 2], closed=False, spacing=0.5)
+        angle = np.linspace(0, 2 * np.pi, 6, endpoint=False)
+        Path.from_waypoints(np.cos(angle), np.sin(angle), closed=True)

@@ -35,6 +35,11 @@ DEFAULT_SPEED = 5.0
 
 MIN_SAMPLES = 4
 
+MAX_WAYPOINT_TURN = 150.0
+"""Largest direction change between two consecutive waypoint segments, degrees: a path
+turning back more sharply than this at one waypoint (a cusp, or a straight line closed on
+itself) has no usable heading or curvature there, and :meth:`Path.from_waypoints` refuses it."""
+
 SpeedSpec = float | np.ndarray | Callable[[np.ndarray], np.ndarray]
 
 
@@ -182,6 +187,12 @@ class Path:
         the new samples); ``v_ref`` may also be a constant or a callable of s,
         and defaults to :data:`DEFAULT_SPEED`. A repeated closing point and
         consecutive duplicate points are dropped.
+
+        A waypoint where the polyline turns back by more than
+        :data:`MAX_WAYPOINT_TURN` (including, when ``closed``, at the closing
+        segment from the last waypoint to the first) raises :class:`PathError`
+        naming its index and coordinates: a spline through such a cusp has a
+        zero-curvature kink the tracking controllers cannot follow.
         """
         x = _finite_vector("x", x)
         y = _finite_vector("y", y, x.size)
@@ -205,6 +216,11 @@ class Path:
                 values = np.full(x.size, values, dtype=float) if np.ndim(values) == 0 else values
                 per_waypoint[field] = _finite_vector(field, values, x.size)
 
+        reversal = first_reversal(x, y, closed)
+        if reversal is not None:
+            index, turn = reversal
+            raise PathError(reversal_message(f"waypoint {index}", x[index], y[index], turn,
+                                             closed))
         keep = _non_duplicate_mask(x, y, closed)
         x, y = x[keep], y[keep]
         per_waypoint = {field: values[keep] for field, values in per_waypoint.items()}
@@ -445,6 +461,80 @@ def even_arc_lengths(length: float, spacing: float, closed: bool) -> np.ndarray:
         return np.arange(count) * (length / count)
     count = max(MIN_SAMPLES, round(length / spacing) + 1)
     return np.linspace(0.0, length, count)
+
+
+def first_reversal(x: np.ndarray, y: np.ndarray, closed: bool,
+                   max_turn: float = MAX_WAYPOINT_TURN) -> tuple[int, float] | None:
+    """The first waypoint where the polyline turns back by more than ``max_turn``.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Waypoint x coordinates [m]; consecutive duplicates (and a closing
+        repeat of the first point) are skipped.
+    y : numpy.ndarray
+        Waypoint y coordinates [m], as many as ``x``.
+    closed : bool
+        Whether the closing segment from the last waypoint back to the first
+        belongs to the polyline (its two ends are checked too, the last
+        waypoint before the first).
+    max_turn : float
+        Largest allowed direction change at one waypoint [degrees].
+
+    Returns
+    -------
+    tuple of (int, float) or None
+        The waypoint's index into ``x`` and ``y`` and its turn [degrees], or
+        None when no waypoint turns back by more than ``max_turn``.
+    """
+    keep = np.flatnonzero(_non_duplicate_mask(x, y, closed))
+    if keep.size < 3:
+        return None
+    px, py = x[keep], y[keep]
+    if closed:
+        dx, dy = np.diff(px, append=px[0]), np.diff(py, append=py[0])
+        before = np.arange(keep.size) - 1          # segment into waypoint k ...
+        after = np.arange(keep.size)               # ... and out of it
+        order = np.roll(np.arange(keep.size), -1)  # waypoints 1, ..., n - 1, then 0
+    else:
+        dx, dy = np.diff(px), np.diff(py)
+        before = np.arange(keep.size - 2)
+        after = before + 1
+        order = np.arange(keep.size - 2)
+    turn = np.degrees(np.abs(np.arctan2(dx[before] * dy[after] - dy[before] * dx[after],
+                                        dx[before] * dx[after] + dy[before] * dy[after])))
+    waypoint = np.arange(keep.size) if closed else np.arange(1, keep.size - 1)
+    for k in order:
+        if turn[k] > max_turn:
+            return int(keep[waypoint[k]]), float(turn[k])
+    return None
+
+
+def reversal_message(label: str, x: float, y: float, turn: float, closed: bool) -> str:
+    """The one-line description of a waypoint found by :func:`first_reversal`.
+
+    Parameters
+    ----------
+    label : str
+        How the waypoint is named (``"waypoint 3"``, ``"this point"``).
+    x : float
+        Its x coordinate [m].
+    y : float
+        Its y coordinate [m].
+    turn : float
+        Its direction change [degrees].
+    closed : bool
+        Whether the polyline was closed (the message then says that a line
+        that is not a loop may be loaded open).
+
+    Returns
+    -------
+    str
+        The message, naming the waypoint, its coordinates and the turn.
+    """
+    hint = " (a line that is not a loop needs closed=False)" if closed else ""
+    return (f"the path reverses at {label} ({x:.6g}, {y:.6g}): consecutive segments "
+            f"turn by {turn:.0f} degrees (more than {MAX_WAYPOINT_TURN:.0f}){hint}")
 
 
 def _non_duplicate_mask(x: np.ndarray, y: np.ndarray, closed: bool) -> np.ndarray:
