@@ -95,6 +95,62 @@ class TestTumftmCentreLine:
         assert np.median(path.curvature) == pytest.approx(1 / 20, rel=0.01)
 
 
+class TestOpenOrClosed:
+    """x,y polylines are closed or open as their data say (the closing gap against the
+    point spacing), unless ``closed=`` says otherwise."""
+
+    def test_open_straight_line_file_loads_open(self, tmp_path):
+        rows = "".join(f"{5.0 * k:.3f},1.0\n" for k in range(21))  # 100 m along +x
+        for header in ("# x_m,y_m\n", ""):
+            path = load_path(write(tmp_path, header + rows, "Straight.csv"))
+            assert not path.closed
+            assert path.length == pytest.approx(100.0, rel=1e-9)
+            np.testing.assert_allclose(path.curvature, 0.0, atol=1e-9)
+            np.testing.assert_allclose(path.heading, 0.0, atol=1e-9)
+
+    def test_open_centre_line_file_loads_open(self, tmp_path):
+        angle = np.linspace(0.0, np.pi, 40)  # a half circle, ends 40 m apart
+        rows = "".join(f"{20 * np.cos(a):.6f},{20 * np.sin(a):.6f},4.0,5.0\n" for a in angle)
+        path = load_tumftm(write(tmp_path, CENTRE_HEADER + rows))
+        assert not path.closed
+        assert path.length == pytest.approx(np.pi * 20, rel=0.01)  # smoothed ends: shorter
+        np.testing.assert_allclose(path.width_left, 5.0)
+
+    @pytest.mark.parametrize("repeat_first", [False, True])
+    def test_loop_without_or_with_repeated_start_loads_closed(self, tmp_path, repeat_first):
+        angle = np.linspace(0, 2 * np.pi, 40, endpoint=repeat_first)
+        rows = "".join(f"{20 * np.cos(a):.6f},{20 * np.sin(a):.6f}\n" for a in angle)
+        path = load_tumftm_raceline(write(tmp_path, "# x_m,y_m\n" + rows))
+        assert path.closed
+        assert path.length == pytest.approx(2 * np.pi * 20, rel=1e-3)
+
+    @pytest.mark.parametrize("file_name", ["Monza.csv", "Monza_raceline.csv", "Silverstone.csv",
+                                           "Silverstone_raceline.csv", "Spielberg.csv",
+                                           "Spielberg_raceline.csv"])
+    def test_bundled_tumftm_files_are_guessed_closed(self, tracks_dir, file_name):
+        assert load_path(tracks_dir / file_name, spacing=1.0).closed
+
+    def test_keyword_overrides_the_guess(self, tmp_path):
+        angle = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+        loop = write(tmp_path, "".join(f"{20 * np.cos(a):.6f},{20 * np.sin(a):.6f}\n"
+                                       for a in angle), "Loop.csv")
+        opened = load_path(loop, closed=False)
+        assert not opened.closed
+        assert opened.length == pytest.approx(2 * np.pi * 20 * 39 / 40, rel=1e-3)
+        arc = np.linspace(0.0, 1.5 * np.pi, 40)  # three quarters: ends 28 m apart
+        rows = "".join(f"{20 * np.cos(a):.6f},{20 * np.sin(a):.6f},4.0,5.0\n" for a in arc)
+        file = write(tmp_path, CENTRE_HEADER + rows, "Arc.csv")
+        assert not load_tumftm(file).closed
+        assert load_tumftm(file, closed=True).closed
+
+    def test_forced_closed_straight_line_names_the_reversal(self, tmp_path):
+        rows = "".join(f"{5.0 * k:.1f},1.0\n" for k in range(21))
+        file = write(tmp_path, "# x_m,y_m\n" + rows, "Straight.csv")
+        with pytest.raises(TrackFormatError, match=r"line 22: .*reverses.*\(100, 1\)") as caught:
+            load_path(file, closed=True)
+        assert caught.value.line == 22
+
+
 def f1tenth_text(path, psi_from_y_axis=True, repeat_first=True, extra_header=""):
     """An F1TENTH / TUM-optimiser race line file made from a Path."""
     psi = path.heading - (np.pi / 2 if psi_from_y_axis else 0.0)

@@ -4,11 +4,20 @@ Formats:
 
 - TUMFTM racetrack-database centre line, ``<Name>.csv``: comma separated,
   header ``# x_m,y_m,w_tr_right_m,w_tr_left_m`` (track half-widths to the
-  right and left of the centre line). Always closed.
-- TUMFTM race line, ``<Name>_raceline.csv``: ``# x_m,y_m``. Always closed.
+  right and left of the centre line).
+- TUMFTM race line, ``<Name>_raceline.csv``: ``# x_m,y_m``.
 - F1TENTH / TUM global-trajectory-optimiser race line: semicolon separated,
   ``# s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2`` (optionally
   followed by ``w_tr_right_m; w_tr_left_m``), more ``#`` comment lines above.
+
+Open or closed: TUMFTM centre and race lines are closed loops whose start point
+is not repeated, but the same two- and four-column layouts also hold open
+lines (a straight, a stretch of road).  ``closed=None`` (the default) decides
+from the data: the line is closed when the gap from its last point back to its
+first is at most :data:`CLOSING_GAP` times the median point spacing, open
+otherwise; ``closed=True`` or ``False`` overrides the guess.  A line that turns
+back on itself at a point (e.g. a straight line forced closed) is refused,
+naming that point's line.
 
 Every malformed file raises :class:`TrackFormatError` with one message that
 names the file and the 1-based line. Paths feed the projection of sec. 6.1.
@@ -24,7 +33,15 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from forceinv.errors import PathError
-from forceinv.paths.path import DEFAULT_SPACING, DEFAULT_SPEED, MIN_SAMPLES, Path, SpeedSpec
+from forceinv.paths.path import (
+    DEFAULT_SPACING,
+    DEFAULT_SPEED,
+    MIN_SAMPLES,
+    Path,
+    SpeedSpec,
+    first_reversal,
+    reversal_message,
+)
 
 CENTERLINE_SMOOTHING = 3.0
 """Default smoothing length (m) for TUMFTM centre lines (surveyed every ~5 m):
@@ -33,6 +50,11 @@ line stays within ~0.2 m of the surveyed points on Monza."""
 
 RACELINE_SMOOTHING = 1.0
 """Default smoothing length (m) for TUMFTM race lines, which are already optimised and smooth."""
+
+CLOSING_GAP = 3.0
+"""An x,y line (``closed=None``) is closed when its last point lies within this many median
+point spacings of its first (TUMFTM loops, surveyed every ~5 m, do not repeat the start
+point, so their gap is one spacing), open otherwise."""
 
 CENTERLINE_COLUMNS = ("x_m", "y_m", "w_tr_right_m", "w_tr_left_m")
 RACELINE_COLUMNS = ("x_m", "y_m")
@@ -181,10 +203,33 @@ def _default_name(file) -> str:
     return FilePath(os.fspath(file)).stem
 
 
-def _closed_line(file, table: _Table, smoothing, speed, spacing, name, **widths) -> Path:
-    """A closed, smoothed path through the table's ``x_m, y_m`` (both TUMFTM formats)."""
+def _returns_to_start(x: np.ndarray, y: np.ndarray, multiple: float) -> bool:
+    """Whether the last point lies within ``multiple`` median point spacings of the first."""
+    steps = np.hypot(np.diff(x), np.diff(y))
+    gap = math.hypot(x[-1] - x[0], y[-1] - y[0])
+    return gap <= multiple * float(np.median(steps))
+
+
+def _check_closed(file, closed) -> bool | None:
+    if closed is None or isinstance(closed, (bool, np.bool_)):
+        return None if closed is None else bool(closed)
+    raise TrackFormatError(file, None, f"closed must be True, False or None, got {closed!r}")
+
+
+def _xy_line(file, table: _Table, closed, smoothing, speed, spacing, name, **widths) -> Path:
+    """A smoothed path through the table's ``x_m, y_m`` (both TUMFTM formats), closed or
+    open as ``closed`` says (None: as the data say, see :data:`CLOSING_GAP`)."""
     c = table.columns
-    path = _build(file, Path.from_waypoints, c["x_m"], c["y_m"], closed=True, smoothing=smoothing,
+    x, y = c["x_m"], c["y_m"]
+    closed = _check_closed(file, closed)
+    if closed is None:
+        closed = _returns_to_start(x, y, CLOSING_GAP)
+    reversal = first_reversal(x, y, closed)
+    if reversal is not None:
+        index, turn = reversal
+        raise TrackFormatError(table.file, int(table.line_numbers[index]),
+                               reversal_message("this point", x[index], y[index], turn, closed))
+    path = _build(file, Path.from_waypoints, x, y, closed=closed, smoothing=smoothing,
                   spacing=spacing, name=_default_name(file) if name is None else name, **widths)
     return path.with_speed(speed)
 
@@ -195,14 +240,16 @@ def load_tumftm(
     speed: SpeedSpec = DEFAULT_SPEED,
     spacing: float = DEFAULT_SPACING,
     name: str | None = None,
+    closed: bool | None = None,
 ) -> Path:
-    """Load a TUMFTM centre line (closed) with its track widths, smoothed (see
-    :data:`CENTERLINE_SMOOTHING`)."""
+    """Load a TUMFTM centre line with its track widths, smoothed (see
+    :data:`CENTERLINE_SMOOTHING`); closed or open as the data say unless
+    ``closed`` is given (see :data:`CLOSING_GAP`)."""
     table = _read_table(file, {4: CENTERLINE_COLUMNS})
     _require(table, CENTERLINE_COLUMNS, "a TUMFTM centre line")
     c = table.columns
-    return _closed_line(file, table, smoothing, speed, spacing, name,
-                        width_left=c["w_tr_left_m"], width_right=c["w_tr_right_m"])
+    return _xy_line(file, table, closed, smoothing, speed, spacing, name,
+                    width_left=c["w_tr_left_m"], width_right=c["w_tr_right_m"])
 
 
 def load_tumftm_raceline(
@@ -211,11 +258,13 @@ def load_tumftm_raceline(
     speed: SpeedSpec = DEFAULT_SPEED,
     spacing: float = DEFAULT_SPACING,
     name: str | None = None,
+    closed: bool | None = None,
 ) -> Path:
-    """Load a TUMFTM race line (``x_m,y_m``, closed); widths are unknown (None)."""
+    """Load a TUMFTM race line (``x_m,y_m``); widths are unknown (None); closed or
+    open as the data say unless ``closed`` is given (see :data:`CLOSING_GAP`)."""
     table = _read_table(file, {2: RACELINE_COLUMNS})
     _require(table, RACELINE_COLUMNS, "a TUMFTM race line")
-    return _closed_line(file, table, smoothing, speed, spacing, name)
+    return _xy_line(file, table, closed, smoothing, speed, spacing, name)
 
 
 def _f1tenth_heading(table: _Table) -> np.ndarray:
@@ -295,8 +344,8 @@ def load_f1tenth_raceline(
 def load_path(file, **kwargs) -> Path:
     """Load any supported track file, choosing the loader from its header (or column count).
 
-    Keyword arguments go to the chosen loader (``speed`` and ``name`` suit all
-    three; ``smoothing`` and ``spacing`` only the TUMFTM ones).
+    Keyword arguments go to the chosen loader (``speed``, ``name`` and ``closed``
+    suit all three; ``smoothing`` and ``spacing`` only the TUMFTM ones).
     """
     for number, raw in enumerate(_read_lines(file), start=1):
         text = raw.strip()
