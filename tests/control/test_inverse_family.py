@@ -77,7 +77,8 @@ def test_low_speed_falls_back_to_stanley():
     assert info["fallback"] is True and math.isnan(info["feasible"])
     fast = Observation(0.1, start.x, start.y, start.yaw, v_x=5.0)
     command, info = controller.step(fast)
-    assert "fallback" not in info and info["reason"] in ("converged", "unreachable", "saturated")
+    assert "fallback" not in info
+    assert info["reason"] in ("converged", "unreachable", "saturated", "stalled")
 
 
 @pytest.mark.parametrize("model", ["kinematic", "kinematic_friction", "dynamic", "enhanced"])

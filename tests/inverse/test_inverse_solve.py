@@ -239,9 +239,10 @@ def test_friction_ellipse_violation_is_reported_for_the_linear_tire():
 
 def test_three_channel_thesis_form_trades_the_yaw_channel(p_dynamic):
     # Straight running: the rear axle has no slip, so a lateral demand with zero yaw
-    # acceleration cannot be met exactly; W = diag(1, 1, 0.2) finds the compromise.
+    # acceleration cannot be met exactly; W = diag(1, 1, 0.2) finds the compromise (a
+    # stationary point with the tires short of their limit: "stalled").
     result = solve(dynamic, p_dynamic, dynamic_state(7.0), Target(0.0, 2.0, 0.0))
-    assert not result.converged and result.reason == "saturated"
+    assert not result.converged and result.reason == "stalled"
     free = solve(dynamic, p_dynamic, dynamic_state(7.0), Target(0.0, 2.0, 0.0),
                  weights=FREE_YAW)
     assert free.converged
@@ -352,3 +353,47 @@ def test_lm_scaled_compromise_is_no_worse_than_scipy(p_enhanced):
         no_worse += result.residual_norm <= scipy_norm * (1.0 + 1e-3) + 1e-6
     assert compared >= 40
     assert no_worse >= 0.97 * compared, (no_worse, compared)
+
+
+def test_existing_reason_codes_keep_their_numbers_and_stalled_is_appended():
+    assert REASONS[:6] == ("converged", "saturated", "unreachable", "low_speed",
+                           "iteration_limit", "singular")
+    assert REASONS[6:] == ("stalled",)
+
+
+def test_compromise_below_the_friction_limit_is_stalled_not_saturated(p_dynamic):
+    """The three-channel thesis form at straight running (W = diag(1, 1, 0.2)): the lateral
+    demand of 2 m/s^2 with zero yaw acceleration has no exact solution, and the least-squares
+    compromise is a stationary point with the tires far from their limit. It used to be
+    labelled "saturated" ("tires at their force limit") at friction usage 0.41."""
+    from forceinv.inverse.result import SATURATION_USAGE
+
+    result = solve(dynamic, p_dynamic, dynamic_state(7.0), Target(0.0, 2.0, 0.0))
+    assert result.friction_usage < 0.5 < SATURATION_USAGE
+    assert not result.converged and result.reason == "stalled"
+    low, high = input_box(dynamic, p_dynamic)
+    assert np.all(result.u > low) and np.all(result.u < high)
+
+
+@pytest.mark.parametrize("method", ["lm_scaled", "newton", "newton_plain", "adam"])
+@pytest.mark.parametrize("yaw_weight", [0.0, 0.2])
+def test_stall_labels_follow_the_friction_usage(method, yaw_weight, p_enhanced):
+    """On the bench's demand disc every stationary stop inside the box is "saturated" when
+    an axle is at its friction limit (usage >= SATURATION_USAGE) and "stalled" otherwise."""
+    from forceinv.inverse import Solver
+    from forceinv.inverse.result import SATURATION_USAGE
+
+    a_x, a_y = _bench_demands(120, 11, 1.25)
+    solver = Solver(enhanced, p_enhanced, method, max_iter=200, weights=(1.0, 1.0, yaw_weight))
+    batch = solver.solve_batch(enhanced_state(7.0),
+                               np.column_stack([a_x, a_y, np.zeros_like(a_x)]))
+    reasons, usage = batch.reasons, batch.friction_usage
+    low, high = input_box(enhanced, p_enhanced)
+    width = high - low
+    inside = np.all((batch.u > low + 1e-9 * width) & (batch.u < high - 1e-9 * width), axis=1)
+    assert np.all(usage[reasons == "saturated"] >= SATURATION_USAGE)
+    assert np.all(inside[reasons == "saturated"])
+    assert np.all(usage[reasons == "stalled"] < SATURATION_USAGE)
+    assert np.all(inside[reasons == "stalled"])
+    assert np.all(~inside[reasons == "unreachable"])
+

@@ -183,6 +183,8 @@ class InverseController(Controller):
             # curvature flip) can hold LM in a local minimum on the input box for good:
             # try the tire-law guess too and keep the better point.  Only then: the
             # weighted three-channel solves rarely converge and must not pay twice.
+            # "saturated" and "stalled" stops lie inside the box and are not retried (most
+            # three-channel compromises end "stalled": retrying them would pay twice).
             cold = self._solver.solve(state, target, weights=weights)
             if cold.residual_norm < result.residual_norm:
                 result = cold

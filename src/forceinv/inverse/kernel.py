@@ -94,7 +94,9 @@ from forceinv.inverse.result import (
     R_LOW_SPEED,
     R_SATURATED,
     R_SINGULAR,
+    R_STALLED,
     R_UNREACHABLE,
+    SATURATION_USAGE,
 )
 from forceinv.inverse.target import STEER_SCALE, derivative_target, force_box
 from forceinv.vehicle import dynamic, enhanced, kinematic_body
@@ -238,7 +240,10 @@ def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, 
             if best_cost <= 0.5 * tol * tol or status == ST_CONVERGED:
                 out[O_REASON] = R_CONVERGED
             elif status == ST_STATIONARY:
-                out[O_REASON] = R_SATURATED
+                # No more progress: at the friction limit, or short of it (a compromise
+                # between channels, or the update rule's own stop).
+                out[O_REASON] = (R_SATURATED if w[T_BEST_USAGE] >= SATURATION_USAGE
+                                 else R_STALLED)
             elif status == ST_SINGULAR:
                 out[O_REASON] = R_SINGULAR
             else:
@@ -253,8 +258,8 @@ def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, 
                 or out[O_STEER] >= q[Q_HI1] - BOUND_SHARE * width_steer)
     out[O_ON_FORCE_BOUND] = 1.0 if on_force else 0.0
     out[O_ON_STEER_BOUND] = 1.0 if on_steer else 0.0
-    if out[O_REASON] == R_SATURATED and (on_force or on_steer):
-        out[O_REASON] = R_UNREACHABLE
+    if (out[O_REASON] == R_SATURATED or out[O_REASON] == R_STALLED) and (on_force or on_steer):
+        out[O_REASON] = R_UNREACHABLE  # held by the input box, whatever the tires do
     # Feasibility checks (b) and (c) of sec. 5.2 (the thesis' box, whatever box was used).
     grip = p[pv.P_MU] * p[pv.P_MASS] * p[pv.P_GRAVITY]
     out[O_FORCE_OK] = 1.0 if abs(out[O_FORCE]) <= grip * (1.0 + 1e-12) else 0.0

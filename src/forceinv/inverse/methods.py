@@ -72,6 +72,9 @@ each rule's body is its own update.
 Each rule returns a status: converged (weighted residual norm <= tol),
 stationary (no further decrease possible: projected gradient ~ 0, a stalled
 step, stagnation or a failed line search), iteration limit or singular.
+The kernel (:mod:`.kernel`) labels a stationary stop above tol "unreachable"
+(best point on the input box), "saturated" (tires at their friction limit) or
+"stalled" (tires short of it); :mod:`.solver` explains the labels.
 """
 
 from __future__ import annotations

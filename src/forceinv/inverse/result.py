@@ -13,9 +13,18 @@ import numpy as np
 
 from forceinv.inverse.jacobian import ELLIPSE_TOLERANCE
 
-REASONS = ("converged", "saturated", "unreachable", "low_speed", "iteration_limit", "singular")
+REASONS = ("converged", "saturated", "unreachable", "low_speed", "iteration_limit", "singular",
+           "stalled")
+"""Reason names by code (:mod:`.solver` explains them). New reasons are appended, so a code
+keeps its number and its name."""
 (R_CONVERGED, R_SATURATED, R_UNREACHABLE, R_LOW_SPEED, R_ITERATION_LIMIT,
- R_SINGULAR) = range(6)
+ R_SINGULAR, R_STALLED) = range(7)
+
+SATURATION_USAGE = 0.95
+"""A solve that stops making progress inside the input box is "saturated" when its best
+point's friction usage (the largest axle's sqrt(F_x^2 + F_y^2) / (mu F_z)) is at least
+this, "stalled" below it (the tires are not at their force limit: the residual is a
+compromise between channels, or a stop of the update rule)."""
 
 # Output layout of one solve (kernel.solve_state).
 (O_FORCE, O_STEER, O_NORM, O_ITER, O_REASON, O_USAGE, O_VIOLATIONS, O_RES0, O_RES1, O_RES2,

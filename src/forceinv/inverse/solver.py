@@ -18,20 +18,41 @@ eq. (81) finite differences.
 
 Outcome (``InverseResult.reason``)
 ----------------------------------
+``REASONS`` lists the names in code order (new ones are appended, so a code
+keeps its number).  A solve that *stops making progress* (stationary: the
+projected gradient vanishes, a step or line search fails, or the best
+residual no longer falls, see :mod:`.methods`) with the residual above
+``tol`` gets one of three labels, by where it stopped:
+
 ``"converged"``        weighted residual norm <= ``tol``.
-``"saturated"``        no further progress is possible at an *interior*
-                       point with the residual above ``tol``: the tires are
-                       at their force limit (the demand lies beyond what the
-                       tire forces can produce at this state; sec. 5.2,
-                       "friction saturation").  ``u`` is the best compromise.
-``"unreachable"``      as "saturated", but the best point found lies on the
-                       input box (``|F_in| = mu m g`` or
-                       ``|delta| = steer_max``): the demand needs more input
-                       than the box allows.  ``u`` is the box-bounded best point.
+``"saturated"``        stopped at an *interior* point with the tires at their
+                       force limit: the best point's friction usage (largest
+                       axle sqrt(F_x^2 + F_y^2) / (mu F_z)) is at least
+                       ``result.SATURATION_USAGE``.  The demand lies beyond
+                       what the tire forces can produce at this state
+                       (sec. 5.2, "friction saturation"); ``u`` is the best
+                       compromise.
+``"stalled"``          stopped at an *interior* point with the tires *short*
+                       of their limit (friction usage below
+                       ``SATURATION_USAGE``): no nearby input does better,
+                       but grip is not what is missing.  Typically the
+                       weighted channels cannot all be met by two inputs (the
+                       three-channel form, e.g. a lateral demand without the
+                       yaw acceleration that goes with it), or an update rule
+                       stopped short of the minimum (``newton_plain``, the
+                       first-order rules).  ``u`` is the best point found.
+``"unreachable"``      stopped with the best point on the input box
+                       (``|F_in| = mu m g`` or ``|delta| = steer_max``, or
+                       the acceleration range with ``accel_limits``),
+                       whatever the friction usage: the demand needs more
+                       input than the box allows.  ``u`` is the box-bounded
+                       best point.
 ``"iteration_limit"``  ``max_iter`` model evaluations were spent first.
 ``"singular"``         the update could not be computed (the Newton matrix
                        is numerically singular, which only ``newton``,
-                       ``newton_plain`` and the quasi-Newton rules report).
+                       ``newton_plain`` and the quasi-Newton rules report), or
+                       the cost was not finite even at the start point (a
+                       demand so large that 0.5 sum w rho^2 overflows).
 ``"low_speed"``        ``v_x < min_speed`` (0.5 m/s): the slip angles are
                        ill-conditioned, the solve is declined and ``u`` is
                        ``u0`` (projected into the box) or zeros.
