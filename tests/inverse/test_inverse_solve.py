@@ -397,3 +397,20 @@ def test_stall_labels_follow_the_friction_usage(method, yaw_weight, p_enhanced):
     assert np.all(inside[reasons == "stalled"])
     assert np.all(~inside[reasons == "unreachable"])
 
+
+@pytest.mark.parametrize("target", [(1e200, 0.0, 0.0), (1e160, -1e160, 0.0), (0.0, 0.0, 1e300)])
+@pytest.mark.parametrize("v_x", [7.0, 0.2])  # solved, and declined at low speed
+def test_overflowing_residual_is_reported_as_it_is(target, v_x, p_dynamic):
+    """A demand so large that the cost 0.5 sum w rho^2 overflows: the reported residual is
+    the residual at the returned point (it used to read [0, 0, 0] with a norm of 1e300),
+    and residual_norm is its weighted norm."""
+    state = dynamic_state(v_x)
+    result = solve(dynamic, p_dynamic, state, target)
+    expected = residual(dynamic, p_dynamic, state, Target(*target), result.u)
+    np.testing.assert_allclose(result.residual, expected, rtol=1e-12)
+    weights = np.array([1.0, 1.0, 0.2])  # the default W
+    scaled = np.sqrt(weights) * expected
+    largest = np.max(np.abs(scaled))
+    norm = largest * math.sqrt(np.sum((scaled / largest) ** 2))
+    assert result.residual_norm == pytest.approx(norm, rel=1e-12)
+    assert math.isfinite(result.friction_usage) and not result.feasible

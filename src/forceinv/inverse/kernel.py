@@ -96,6 +96,7 @@ from forceinv.inverse.result import (
     R_SINGULAR,
     R_STALLED,
     R_UNREACHABLE,
+    RESIDUAL_CAP,
     SATURATION_USAGE,
 )
 from forceinv.inverse.target import STEER_SCALE, derivative_target, force_box
@@ -134,6 +135,36 @@ def build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, 
     q[Q_JAC] = jac_mode
     q[Q_MODEL] = model
     return q
+
+
+@njit(cache=True)
+def report_point(p, q, force, steer, w, out):
+    """Residual, weighted norm and friction usage at ``(force, steer)`` into ``out``.
+
+    For a point whose cost 0.5 sum w_i rho_i^2 is not finite (it overflows
+    for demands beyond ~1e154 m/s^2, though the residual itself may be
+    finite): the model is evaluated there once more, each channel of the
+    residual is reported as it is (+-RESIDUAL_CAP where not finite) and the
+    norm is computed from those channels by scaling with the largest one, so
+    it overflows only past RESIDUAL_CAP.
+    """
+    evaluate(p, q, force / q[Q_S0], steer / q[Q_S1], w, W_BUF, W_RES, W_JAC, W_SCRATCH)
+    largest = 0.0
+    for i in range(3):
+        r = w[W_RES + i]
+        if not math.isfinite(r):
+            r = -RESIDUAL_CAP if r < 0.0 else RESIDUAL_CAP  # NaN reads +RESIDUAL_CAP
+        out[O_RES0 + i] = r
+        largest = max(largest, math.sqrt(q[Q_W0 + i]) * abs(r))
+    total = 0.0
+    if largest > 0.0:
+        for i in range(3):
+            share = math.sqrt(q[Q_W0 + i]) * out[O_RES0 + i] / largest
+            total += share * share
+    norm = largest * math.sqrt(total)
+    out[O_NORM] = norm if norm <= RESIDUAL_CAP else RESIDUAL_CAP
+    usage = friction_usage(w, W_BUF, p)
+    out[O_USAGE] = usage if usage <= RESIDUAL_CAP else RESIDUAL_CAP  # NaN too
 
 
 # Settings vector of solve_state (one cached array per distinct option set).
@@ -194,16 +225,19 @@ def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, 
     if v_x < min_speed:
         cost = evaluate(p, q, force / q[Q_S0], steer / q[Q_S1], w, W_BUF, W_RES, W_JAC,
                         W_SCRATCH)
-        usage = friction_usage(w, W_BUF, p)
         out[O_FORCE] = force
         out[O_STEER] = steer
-        out[O_NORM] = math.sqrt(2.0 * cost) if math.isfinite(cost) else 1e300
+        if math.isfinite(cost):
+            usage = friction_usage(w, W_BUF, p)
+            out[O_NORM] = math.sqrt(2.0 * cost)
+            out[O_USAGE] = usage
+            for i in range(3):
+                out[O_RES0 + i] = w[W_RES + i]
+        else:
+            report_point(p, q, force, steer, w, out)
         out[O_ITER] = 0.0
         out[O_REASON] = R_LOW_SPEED
-        out[O_USAGE] = usage
-        out[O_VIOLATIONS] = 1.0 if usage > 1.0 + ELLIPSE_TOLERANCE else 0.0
-        for i in range(3):
-            out[O_RES0 + i] = w[W_RES + i] if math.isfinite(w[W_RES + i]) else 0.0
+        out[O_VIOLATIONS] = 1.0 if out[O_USAGE] > 1.0 + ELLIPSE_TOLERANCE else 0.0
     else:
         w[W_Z] = force / q[Q_S0]
         w[W_Z + 1] = steer / q[Q_S1]
@@ -222,13 +256,10 @@ def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, 
         else:
             status = first_order(p, q, w, max_iter, method)
         best_cost = w[T_BEST_COST]
-        if best_cost == math.inf:  # the model never produced a finite value
+        if best_cost == math.inf:  # the cost was never finite (overflow, or model failure)
             out[O_FORCE] = force
             out[O_STEER] = steer
-            out[O_NORM] = 1e300
-            out[O_USAGE] = 0.0
-            for i in range(3):
-                out[O_RES0 + i] = 0.0
+            report_point(p, q, force, steer, w, out)
             out[O_REASON] = R_SINGULAR
         else:
             out[O_FORCE] = min(max(w[T_BEST_Z0] * q[Q_S0], q[Q_LO0]), q[Q_HI0])

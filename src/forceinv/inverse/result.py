@@ -26,6 +26,10 @@ point's friction usage (the largest axle's sqrt(F_x^2 + F_y^2) / (mu F_z)) is at
 this, "stalled" below it (the tires are not at their force limit: the residual is a
 compromise between channels, or a stop of the update rule)."""
 
+RESIDUAL_CAP = 1e300
+"""Stands in for a residual channel, a norm or a friction usage that is not finite, so a
+result holds no NaN or infinity."""
+
 # Output layout of one solve (kernel.solve_state).
 (O_FORCE, O_STEER, O_NORM, O_ITER, O_REASON, O_USAGE, O_VIOLATIONS, O_RES0, O_RES1, O_RES2,
  O_ON_FORCE_BOUND, O_ON_STEER_BOUND, O_FORCE_OK, O_STEER_OK) = range(14)
@@ -40,7 +44,9 @@ class InverseResult:
 
     ``u`` = [F_in (N), road-wheel steer (rad)].  ``residual`` is
     the unweighted eq. (80) residual y_hat(u) - y* at ``u``;
-    ``residual_norm`` its weighted norm sqrt(sum w_i rho_i^2) [m/s^2].
+    ``residual_norm`` its weighted norm sqrt(sum w_i rho_i^2) [m/s^2]
+    (computed without overflow; a channel that is not finite reads
+    +-:data:`RESIDUAL_CAP`).
     Feasibility flags (sec. 5.2 (a)-(c) and Table 4): ``residual_ok``
     (norm <= tol), ``force_ok`` (|F_in| <= mu m g), ``steer_ok``
     (|delta| <= steer_max), ``friction_ellipse_ok`` (every axle's

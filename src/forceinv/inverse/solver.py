@@ -59,7 +59,9 @@ residual no longer falls, see :mod:`.methods`) with the residual above
 
 Whatever the outcome, ``u`` lies in the box, nothing is NaN and at most
 ``max_iter`` iterations (model evaluations after the start point) are spent;
-the returned point is the best one the method visited.
+the returned point is the best one the method visited, and ``residual`` and
+``residual_norm`` are the residual and its weighted norm at that point (a
+channel that is not finite reads +-``result.RESIDUAL_CAP``).
 
 Errors
 ------
