@@ -53,6 +53,27 @@ def test_thesis_three_channel_form_runs(tmp_path):
     assert summary["config"]["weights"] == [1.0, 1.0, 0.2]
 
 
+def test_reasons_are_counted_and_printed_with_stalled(tmp_path, capsys):
+    """The weighted three-channel form's compromises below the friction limit count as
+    "stalled", not "saturated", in summary.json and in the printed reasons table."""
+    from forceinv.inverse import REASONS
+
+    args = _args(tmp_path, "--n", "30", "--grid", "41", "--methods", "lm_scaled,newton",
+                 "--yaw-weight", "0.2", "--no-scipy", "--no-figures", "--repeat", "1")
+    assert solvers.run(args) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for stats in summary["methods"].values():
+        assert sum(stats["reasons"].values()) == 30
+        assert set(stats["reasons"]) <= set(REASONS)
+        assert stats["reasons"].get("stalled", 0) > 0
+    printed = capsys.readouterr().out
+    header = next(line for line in printed.splitlines() if line.startswith("reasons"))
+    assert all(reason in header for reason in REASONS)
+    row = next(line for line in printed.splitlines()
+               if line.startswith("lm_scaled") and line.split()[-1].isdigit())
+    assert sum(int(count) for count in row.split()[1:]) == 30
+
+
 @pytest.mark.parametrize("extra,match", [
     (["--methods", "lm_scaled,gauss"], "unknown method"),
     (["--n", "0"], "--n"),

@@ -30,7 +30,12 @@ Metrics per method (``summary.json`` -> ``methods``):
   ``cpu_us_mean``: this thread's CPU time per solve, mean over every demand);
 * ``optimal_rate``: share of unachievable demands where the method's final
   residual is within 0.1 % (+ 1e-6) of the best residual known for the demand
-  (reference or any method), i.e. it also found the best compromise.
+  (reference or any method), i.e. it also found the best compromise;
+* ``reasons``: how many demands ended with each ``InverseResult.reason``
+  (in the order of :data:`forceinv.inverse.REASONS`, reasons that never
+  occurred left out; printed as the reasons table, every reason a column).
+  A stop short of tol inside the box reads ``saturated`` when the tires are
+  at their friction limit and ``stalled`` when they are not.
 
 * ``time_us_median_prepared`` (``_achievable``: achievable demands only) and
   ``time_us_mean_prepared``: the same timing through a prepared
@@ -79,7 +84,7 @@ from forceinv.bench.solvers_report import (
     write_summary,
 )
 from forceinv.errors import OptionError
-from forceinv.inverse import METHODS, Solver, Target, initial_input, solve
+from forceinv.inverse import METHODS, REASONS, Solver, Target, initial_input, solve
 from forceinv.inverse.target import input_box, input_scale, resolve_model
 from forceinv.params import load_preset
 
@@ -216,9 +221,11 @@ def _method_summary(rows, achievable, best_known) -> dict:
     residual = np.array([r["residual"] for r in rows], float)
     times = np.array([r["time_us"] for r in rows], float)
     unach = ~achievable
-    reasons: dict[str, int] = {}
+    counts: dict[str, int] = {}
     for r in rows:
-        reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
+        counts[r["reason"]] = counts.get(r["reason"], 0) + 1
+    order = list(REASONS) + sorted(set(counts) - set(REASONS))
+    reasons = {name: counts[name] for name in order if name in counts}
     close = residual <= best_known * (1.0 + OPTIMAL_SHARE) + AGREE_TOL
     return {
         "solved_rate": _rate(converged[achievable]),

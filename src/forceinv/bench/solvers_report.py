@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from forceinv.inverse import REASONS
+
 CSV_FIELDS = ["index", "a_x", "a_y", "yaw_accel", "demand_mu_g", "achievable",
               "reference_residual", "method", "reason", "converged", "flagged", "residual",
               "iterations", "time_us", "drive_force", "steer", "friction_usage",
@@ -36,6 +38,22 @@ def method_table(summary: dict) -> str:
                      f"{_fmt(m['iters_median'], '7.1f')} {_fmt(m['residual_median'], '9.2e')} "
                      f"{_fmt(m['residual_mean'], '9.2e')} {_fmt(m['time_us_median'], '9.2f')} "
                      f"{_fmt(m['time_us_p95'], '9.2f')} {_fmt(m.get('cpu_us_mean'), '7.2f')}")
+    return "\n".join(lines)
+
+
+def reasons_table(summary: dict) -> str:
+    """Per method, how many demands ended with each ``InverseResult.reason`` (one column
+    per name of :data:`forceinv.inverse.REASONS`, then any other name that occurred)."""
+    seen = {name for m in summary["methods"].values() for name in m.get("reasons", {})}
+    names = list(REASONS) + sorted(seen - set(REASONS))
+    widths = [max(len(name), 5) for name in names]
+    header = f"{'reasons':<13} " + " ".join(f"{n:>{w}}" for n, w in zip(names, widths,
+                                                                          strict=True))
+    lines = [header, "-" * len(header)]
+    for name, m in summary["methods"].items():
+        counts = m.get("reasons", {})
+        lines.append(f"{name:<13} " + " ".join(f"{counts.get(n, 0):>{w}d}"
+                                               for n, w in zip(names, widths, strict=True)))
     return "\n".join(lines)
 
 
@@ -150,13 +168,15 @@ def write_summary(path: Path, summary: dict) -> None:
 
 
 def print_report(bench, figures: list[str]) -> None:
-    """The command, the method table, the prepared-Solver table, the scipy comparison."""
+    """The command, the method and reasons tables, the scipy comparison, the
+    prepared-Solver table."""
     summary = bench.summary
     out = bench.out
     print(f"{bench.command}\n{summary['n_achievable']} achievable / "
           f"{summary['n_unachievable']} unachievable demands (reference: grid "
           f"{bench.grid}^2 + polish, {bench.reference_seconds:.1f} s)")
     print(method_table(summary))
+    print(reasons_table(summary))
     if summary["n_achievable"] == 0:
         print("no demand is achievable within --tol at this state (with a weighted yaw "
               "channel the three equations rarely have an exact solution); pass the thesis' "
