@@ -258,6 +258,73 @@ class TestF1tenthRaceline:
         with pytest.raises(TrackFormatError, match="psi_rad"):
             load_f1tenth_raceline(write(tmp_path, "\n".join(scrambled) + "\n"))
 
+    def test_kappa_contradicting_psi_names_the_first_bad_line(self, tmp_path):
+        """kappa_radpm with the wrong sign from data row 50 on (the psi_rad and x,y columns
+        still describe the 12 m circle): loaded silently, it gave the controllers a
+        curvature feedforward the wrong way round."""
+        reference = circle(radius=12.0, spacing=0.2)
+        lines = f1tenth_text(reference).splitlines()
+        first_data = 3  # two comment lines and the header
+        bad_from = first_data + 50
+        lines[bad_from:] = [_replace_field(line, 4, f"{-float(line.split(';')[4]):.7f}")
+                            for line in lines[bad_from:]]
+        with pytest.raises(TrackFormatError, match="kappa_radpm") as caught:
+            load_f1tenth_raceline(write(tmp_path, "\n".join(lines) + "\n"))
+        assert caught.value.line == bad_from + 1  # 1-based
+        assert "\n" not in str(caught.value)
+
+    @pytest.mark.parametrize("scale", [0.0, 2.0])
+    def test_kappa_off_by_a_factor_is_rejected(self, tmp_path, scale):
+        reference = circle(radius=12.0, spacing=0.2)
+        lines = f1tenth_text(reference).splitlines()
+        lines[3:] = [_replace_field(line, 4, f"{scale * float(line.split(';')[4]):.7f}")
+                     for line in lines[3:]]
+        with pytest.raises(TrackFormatError, match="kappa_radpm"):
+            load_f1tenth_raceline(write(tmp_path, "\n".join(lines) + "\n"))
+
+    @pytest.mark.parametrize("psi_from_y_axis", [True, False])
+    def test_psi_contradicting_the_points_names_its_line(self, tmp_path, psi_from_y_axis):
+        reference = circle(radius=12.0, spacing=0.2)
+        lines = f1tenth_text(reference, psi_from_y_axis).splitlines()
+        bad = 3 + 30
+        lines[bad] = _replace_field(lines[bad], 3, f"{float(lines[bad].split(';')[3]) + 0.6:.7f}")
+        with pytest.raises(TrackFormatError, match="psi_rad") as caught:
+            load_f1tenth_raceline(write(tmp_path, "\n".join(lines) + "\n"))
+        assert caught.value.line == bad + 1
+
+    def test_real_corners_and_noisy_kappa_pass_the_checks(self, tmp_path):
+        """A corner of f1tenth_racetracks Spielberg_raceline.csv (psi from +y, kappa down to
+        -0.15 rad/m) and the end of Austin_raceline.csv (psi from +x in [0, 2 pi), kappa
+        jumping by 3e-4 rad/m from one row to the next) load."""
+        header = "# s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2\n"
+        spielberg = header + (
+            "33.9930580; -33.0016435; -8.5801511; 1.3581118; -0.1361847; 8.0000000; 0.0000000\n"
+            "34.1930172; -33.1965145; -8.5352512; 1.3304139; -0.1408404; 8.0000000; 0.0000000\n"
+            "34.3929764; -33.3900054; -8.4848914; 1.3017780; -0.1456162; 8.0000000; 0.0000000\n"
+            "34.5929355; -33.5819657; -8.4289187; 1.2722684; -0.1490357; 8.0000000; 0.0000000\n"
+            "34.7928947; -33.7721723; -8.3672515; 1.2421954; -0.1517739; 8.0000000; 0.0000000\n"
+            "34.9928539; -33.9604004; -8.2998481; 1.2115821; -0.1535787; 8.0000000; 0.0000000\n"
+            "35.1928130; -34.1464911; -8.2267195; 1.1812759; -0.1495696; 8.0000000; 0.0000000\n"
+            "35.3927722; -34.3303225; -8.1480539; 1.1517609; -0.1456535; 8.0000000; 0.0000000\n"
+            "35.5927314; -34.5117681; -8.0640782; 1.1230636; -0.1411925; 8.0000000; 0.0000000\n"
+            "35.7926905; -34.6907816; -7.9750089; 1.0953052; -0.1364693; 8.0000000; 0.0000000\n"
+        )
+        austin = header + (
+            "41.3928013;32.4747243;-25.8281273;5.6269623;-0.0001304;8.0000000;0.0000000\n"
+            "41.5927665;32.6331554;-25.9501340;5.6269328;-0.0001649;8.0000000;-3.3679880\n"
+            "41.7927317;32.7915826;-26.0721460;5.6268963;-0.0002006;7.9153673;-5.5434895\n"
+            "41.9926970;32.9500050;-26.1941644;5.6268526;-0.0002377;7.7740613;-5.5587703\n"
+            "42.1926622;33.1084211;-26.3161901;5.6268006;-0.0002825;7.6297383;-5.5751304\n"
+            "42.3926274;33.2668308;-26.4382250;5.6267396;-0.0003273;7.4821951;-5.5930687\n"
+            "42.5925926;33.4252264;-26.5602643;5.6266933;-0.0000156;7.3311939;-5.6316102\n"
+        )
+        corner = load_f1tenth_raceline(write(tmp_path, spielberg, "corner.csv"))
+        assert corner.curvature.min() == pytest.approx(-0.1535787)
+        assert corner.heading[-1] - corner.heading[0] == pytest.approx(1.0953052 - 1.3581118)
+        end = load_f1tenth_raceline(write(tmp_path, austin, "end.csv"))
+        chord = np.arctan2(-25.9501340 + 25.8281273, 32.6331554 - 32.4747243)
+        assert np.cos(end.heading[0] - chord) == pytest.approx(1.0, abs=1e-6)  # psi from +x
+
 
 def _replace_field(line, index, value):
     fields = line.split(";")

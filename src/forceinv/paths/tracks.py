@@ -9,6 +9,9 @@ Formats:
 - F1TENTH / TUM global-trajectory-optimiser race line: semicolon separated,
   ``# s_m; x_m; y_m; psi_rad; kappa_radpm; vx_mps; ax_mps2`` (optionally
   followed by ``w_tr_right_m; w_tr_left_m``), more ``#`` comment lines above.
+  Its columns are checked against each other: ``psi_rad`` against the
+  direction of the x,y points, ``kappa_radpm`` against d psi / ds
+  (:data:`PSI_TOLERANCE`, :data:`KAPPA_TOLERANCE`).
 
 Open or closed: TUMFTM centre and race lines are closed loops whose start point
 is not repeated, but the same two- and four-column layouts also hold open
@@ -55,6 +58,23 @@ CLOSING_GAP = 3.0
 """An x,y line (``closed=None``) is closed when its last point lies within this many median
 point spacings of its first (TUMFTM loops, surveyed every ~5 m, do not repeat the start
 point, so their gap is one spacing), open otherwise."""
+
+PSI_TOLERANCE = 0.2
+"""Largest difference [rad] allowed between an F1TENTH line's ``psi_rad`` (in its
+convention) and the direction of its x,y points there (the mean direction of the chords to
+its neighbours).  The optimiser's files agree far more closely (psi is the tangent of the
+spline the points lie on); a larger difference means ``psi_rad`` does not describe them."""
+
+KAPPA_WINDOW = 20
+"""Rows over which an F1TENTH line's ``kappa_radpm`` is integrated to compare it with the
+turn of its ``psi_rad`` (see :data:`KAPPA_TOLERANCE`)."""
+
+KAPPA_TOLERANCE = (0.05, 0.2)
+"""(absolute [rad], relative) difference allowed between the turn of ``psi_rad`` over
+:data:`KAPPA_WINDOW` rows and the integral of ``kappa_radpm`` over them: at most
+``0.05 rad + 0.2 x`` the larger of the two.  Generous: the optimiser's files agree to a
+small fraction of that (kappa is d psi / ds of the same spline), while a kappa with the
+wrong sign, zero on a curved line, or doubled, exceeds it within one corner."""
 
 CENTERLINE_COLUMNS = ("x_m", "y_m", "w_tr_right_m", "w_tr_left_m")
 RACELINE_COLUMNS = ("x_m", "y_m")
@@ -293,7 +313,86 @@ def _f1tenth_heading(table: _Table) -> np.ndarray:
             "psi_rad matches the point-to-point direction in neither convention "
             f"(0 = +x or 0 = +y; median mismatch {best_error:.2f} rad)",
         )
+    _check_psi_rows(table, psi + best_offset, chord_heading, moving,
+                    "0 = +x" if best_offset == 0.0 else "0 = +y")
     return psi + best_offset
+
+
+def _wrap(angle):
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def _check_psi_rows(table: _Table, heading, chord_heading, moving, convention) -> None:
+    """Every row's heading against the direction of the points there (:data:`PSI_TOLERANCE`).
+
+    Inside the line the direction is the mean of the chords to the two neighbours; at an
+    end, the chord to the neighbour turned back by half the file's own change of psi.
+    """
+    n = heading.size
+    direction = np.full(n, np.nan)
+    inner = moving[:-1] & moving[1:]
+    direction[1:-1] = np.where(
+        inner, chord_heading[:-1] + 0.5 * _wrap(chord_heading[1:] - chord_heading[:-1]), np.nan
+    )
+    if moving[0]:
+        direction[0] = chord_heading[0] - 0.5 * _wrap(heading[1] - heading[0])
+    if moving[-1]:
+        direction[-1] = chord_heading[-1] + 0.5 * _wrap(heading[-1] - heading[-2])
+    mismatch = np.abs(_wrap(heading - direction))
+    bad = np.flatnonzero(mismatch > PSI_TOLERANCE)  # NaN (no direction) compares False
+    if bad.size:
+        k = int(bad[0])
+        raise TrackFormatError(
+            table.file,
+            int(table.line_numbers[k]),
+            f"psi_rad value {table.columns['psi_rad'][k]:.7g} ({convention}) points "
+            f"{mismatch[k]:.2f} rad away from the direction of the x,y points there "
+            f"(allowed {PSI_TOLERANCE:g} rad)",
+        )
+
+
+def _check_kappa(table: _Table, heading) -> None:
+    """``kappa_radpm`` against d psi / ds, integrated over :data:`KAPPA_WINDOW` rows.
+
+    Raises TrackFormatError for the first window that disagrees by more than
+    :data:`KAPPA_TOLERANCE`, naming its first row whose kappa differs from the local
+    d psi / ds (the mean over its two steps) by more than a window's share of the
+    tolerance over a step.
+    """
+    s, kappa = table.columns["s_m"], table.columns["kappa_radpm"]
+    step = np.diff(s)
+    turn = _wrap(np.diff(heading))
+    integral = 0.5 * (kappa[1:] + kappa[:-1]) * step
+    cum_turn = np.concatenate(([0.0], np.cumsum(turn)))
+    cum_integral = np.concatenate(([0.0], np.cumsum(integral)))
+    absolute, relative = KAPPA_TOLERANCE
+    end = np.arange(1, s.size)
+    start = np.maximum(end - KAPPA_WINDOW, 0)
+    window_turn = cum_turn[end] - cum_turn[start]
+    window_integral = cum_integral[end] - cum_integral[start]
+    allowed = absolute + relative * np.maximum(np.abs(window_turn), np.abs(window_integral))
+    failing = np.flatnonzero(np.abs(window_turn - window_integral) > allowed)
+    if not failing.size:
+        return
+    i = int(end[failing[0]])
+    first = int(start[failing[0]])
+    share = allowed[failing[0]] / KAPPA_WINDOW
+    rate = turn / step
+    local_rate = np.concatenate(([rate[0]], 0.5 * (rate[:-1] + rate[1:]), [rate[-1]]))
+    local_step = np.concatenate(([step[0]], 0.5 * (step[:-1] + step[1:]), [step[-1]]))
+    errors = np.abs(kappa - local_rate) * local_step
+    off = np.flatnonzero(errors[first:i + 1] > share)
+    culprit = first + int(off[0]) if off.size else i
+    origin = max(culprit - 1, 0)
+    raise TrackFormatError(
+        table.file,
+        int(table.line_numbers[culprit]),
+        f"kappa_radpm value {kappa[culprit]:.7g} contradicts psi_rad: from line "
+        f"{int(table.line_numbers[origin])} to line {int(table.line_numbers[i])} psi_rad "
+        f"turns by {cum_turn[i] - cum_turn[origin]:.4g} rad but kappa_radpm integrates to "
+        f"{cum_integral[i] - cum_integral[origin]:.4g} rad (allowed difference "
+        f"{absolute:g} rad + {relative:g} x the turn)",
+    )
 
 
 def load_f1tenth_raceline(
@@ -309,6 +408,12 @@ def load_f1tenth_raceline(
     ``closed=None`` treats the line as closed when its last point returns to
     within two sample spacings of the first (the files repeat the first point).
     Widths are kept when the file has ``w_tr_right_m; w_tr_left_m`` columns.
+
+    The columns must agree: each row's ``psi_rad`` with the direction of the
+    x,y points there (within :data:`PSI_TOLERANCE`), and ``kappa_radpm`` with
+    the rate of change of ``psi_rad`` along ``s_m`` (integrated over
+    :data:`KAPPA_WINDOW` rows, within :data:`KAPPA_TOLERANCE`); otherwise a
+    TrackFormatError names the first row that does not.
     """
     table = _read_table(
         file, {7: F1TENTH_COLUMNS, 9: F1TENTH_COLUMNS + ("w_tr_right_m", "w_tr_left_m")}
@@ -321,16 +426,19 @@ def load_f1tenth_raceline(
         raise TrackFormatError(
             table.file, int(table.line_numbers[bad]), "s_m must increase from row to row"
         )
+    closed = _check_closed(file, closed)
     if closed is None:
         gap = math.hypot(c["x_m"][-1] - c["x_m"][0], c["y_m"][-1] - c["y_m"][0])
         closed = gap <= 2.0 * float(np.median(steps))
+    heading = _f1tenth_heading(table)
+    _check_kappa(table, heading)
     path = _build(
         file,
         Path.from_samples,
         c["s_m"],
         c["x_m"],
         c["y_m"],
-        _f1tenth_heading(table),
+        heading,
         c["kappa_radpm"],
         closed=closed,
         v_ref=c["vx_mps"],
