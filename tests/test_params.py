@@ -1,8 +1,10 @@
 import math
+import re
 
 import pytest
 
 from forceinv import params
+from forceinv.errors import ParameterError
 
 
 def test_thesis_sedan_is_table_1():
@@ -134,3 +136,49 @@ def test_bad_files(tmp_path):
         params.load(bad)
     with pytest.raises(ValueError, match="not found"):
         params.load(tmp_path / "missing.toml")
+
+
+# Issue 12, finding 10: physically absurd but positive parameters are rejected, with the field,
+# the value and the accepted range in the message.
+@pytest.mark.parametrize(
+    "changes,needle",
+    [
+        ({"yaw_inertia": 1e-12}, "yaw_inertia=1e-12"),
+        ({"yaw_inertia": 1e9}, "yaw_inertia=1000000000.0"),
+        ({"mass": 1e308}, "mass=1e+308"),
+        ({"mass": 0.01}, "mass=0.01"),
+        ({"cg_height": 1e-4}, "cg_height=0.0001"),
+        ({"track_width": 80.0}, "track_width=80.0"),
+        ({"cg_to_front": 60.0, "cg_to_rear": 60.0, "wheelbase": 120.0}, "=60.0"),
+        ({"roll_inertia": 1e-12}, "roll_inertia=1e-12"),
+        ({"tire_cornering_stiffness_front": 1e-3}, "cornering_stiffness_front=0.001"),
+        ({"tire_cornering_stiffness_rear": 1e12}, "cornering_stiffness_rear=1000000000000.0"),
+        ({"accel_max": 1e300}, "accel_max=1e+300"),
+        ({"accel_min": -1e300}, "accel_min=-1e+300"),
+        ({"steer_rate_max": 1e6}, "steer_rate_max=1000000.0"),
+        ({"steer_lag": 1e6}, "steer_lag=1000000.0"),
+        ({"roll_stiffness": 1e300}, "roll_stiffness=1e+300"),
+        ({"drag_coefficient": 1e300}, "drag_coefficient=1e+300"),
+        ({"rolling_resistance": 5.0}, "rolling_resistance=5.0"),
+    ],
+)
+def test_absurd_but_positive_values_are_rejected_with_the_range(changes, needle):
+    p = params.load_preset("thesis_sedan")
+    with pytest.raises(ParameterError) as info:
+        p.replace(**changes)
+    message = str(info.value)
+    assert needle in message and re.search(r"must lie in [\[(]-?[0-9.]+, ", message)
+    assert "\n" not in message
+
+
+def test_every_shipped_and_calibrated_preset_is_plausible():
+    from importlib import resources
+
+    folder = resources.files("forceinv") / "presets" / "calibrated"
+    files = [entry for entry in folder.iterdir() if entry.name.endswith(".toml")]
+    assert files
+    for entry in files:
+        with resources.as_file(entry) as file:
+            params.load(file)
+    for name in params.preset_names():
+        params.load_preset(name)

@@ -2,6 +2,11 @@
 
 Every field is SI (kg, m, s, N, rad).  A parameter set is validated when it is
 constructed: a bad value raises ``ValueError`` naming the field and the value.
+Besides signs and finiteness, :func:`check_plausible` holds every set inside
+generous physical bounds (mass, lengths, radii of gyration, cornering stiffness
+per axle load, actuator and resistance limits), so an absurd but positive value
+(``yaw_inertia = 1e-12``, ``mass = 1e308``) is an error naming the accepted
+range instead of a simulation that overflows or returns NaN.
 
 Presets ship as TOML files in ``forceinv/presets`` and load with
 :func:`load_preset`; a user's own file (same layout) loads with :func:`load`.
@@ -25,10 +30,115 @@ from forceinv.errors import ParameterError
 GRAVITY = 9.81
 """Gravitational acceleration used everywhere in forceinv [m/s^2] (thesis sec. 2.2)."""
 
+MASS_RANGE = (0.1, 1.0e5)
+"""Accepted vehicle mass [kg]: a 0.1 kg toy to a 100 t truck."""
+
+LENGTH_RANGE = (0.01, 50.0)
+"""Accepted ``cg_to_front``, ``cg_to_rear``, ``wheelbase``, ``track_width``, ``cg_height`` [m]."""
+
+YAW_GYRATION_RANGE = (0.05, 2.0)
+"""Accepted yaw radius of gyration sqrt(yaw_inertia / mass), as multiples of the wheelbase."""
+
+ROLL_GYRATION_RANGE = (0.005, 50.0)
+"""Accepted roll radius of gyration sqrt(roll_inertia / mass) [m] (wide: the default
+roll_inertia is a sedan's, and a small car that never switches the roll layer on keeps it)."""
+
+STIFFNESS_PER_LOAD_RANGE = (0.1, 1.0e4)
+"""Accepted cornering stiffness per static axle load, C_alpha / F_z0 [1/rad].  Wide on purpose:
+the effective stiffnesses calibrated against MuJoCo (``presets/calibrated``) are an order of
+magnitude above the presets', and the calibration searches up to 200 times a preset's."""
+
+UPPER_LIMITS = {
+    "accel_max": (100.0, "m/s^2"),
+    "steer_rate_max": (100.0, "rad/s"),
+    "steer_lag": (10.0, "s"),
+    "roll_stiffness": (1.0e8, "N m/rad"),
+    "roll_damping": (1.0e7, "N m s/rad"),
+    "drag_coefficient": (50.0, ""),
+    "frontal_area": (100.0, "m^2"),
+    "air_density": (10.0, "kg/m^3"),
+    "rolling_resistance": (1.0, ""),
+    "kinematic_switch_speed": (20.0, "m/s"),
+}
+"""Generous upper limits (value, unit) of the fields that have no natural scale; ``accel_min``
+has the mirrored lower limit."""
+
+_POSITIVE = {"accel_max", "steer_rate_max", "kinematic_switch_speed"}
+
+MAX_SPEED = 200.0
+"""The highest speed [m/s] a run, a reference path or a manoeuvre may ask for (720 km/h)."""
+
 
 def _check(condition: bool, name: str, value, requirement: str) -> None:
     if not condition:
         raise ParameterError(f"invalid parameter {name}={value!r}: {requirement}")
+
+
+def _check_range(name: str, value: float, low: float, high: float, unit: str) -> None:
+    _check(low <= value <= high, name, value, f"must lie in [{low:g}, {high:g}] {unit}")
+
+
+def check_plausible(values: dict) -> None:
+    """Reject physically absurd (if positive) vehicle parameters.
+
+    Checks the generous plausibility bounds of this module on whichever of the
+    fields are present in ``values``: the mass (:data:`MASS_RANGE`), the lengths
+    (:data:`LENGTH_RANGE`), the radii of gyration (:data:`YAW_GYRATION_RANGE`,
+    :data:`ROLL_GYRATION_RANGE`), the cornering stiffness per static axle load
+    (:data:`STIFFNESS_PER_LOAD_RANGE`) and the :data:`UPPER_LIMITS`.  Every
+    shipped and calibrated preset lies well inside them.
+
+    Parameters
+    ----------
+    values : dict
+        Field name -> finite float, the names of :class:`VehicleParams` and
+        :class:`TireParams` (``cornering_stiffness_front``, ...), plus
+        ``static_load_front`` and ``static_load_rear`` [N] for the stiffness check.
+
+    Raises
+    ------
+    ParameterError
+        The first field out of its range; the message names the field, its
+        value and the accepted range.
+    """
+    get = values.get
+    if "mass" in values:
+        _check_range("mass", values["mass"], *MASS_RANGE, "kg")
+    for name in ("cg_to_front", "cg_to_rear", "wheelbase", "track_width", "cg_height"):
+        if name in values:
+            _check_range(name, values[name], *LENGTH_RANGE, "m")
+    mass, wheelbase = get("mass"), get("wheelbase")
+    if mass and wheelbase and get("yaw_inertia") is not None:
+        gyration = math.sqrt(values["yaw_inertia"] / mass)
+        low, high = (factor * wheelbase for factor in YAW_GYRATION_RANGE)
+        _check(low <= gyration <= high, "yaw_inertia", values["yaw_inertia"],
+               f"the radius of gyration sqrt(yaw_inertia/mass) = {gyration:.4g} m must lie in "
+               f"[{YAW_GYRATION_RANGE[0]:g}, {YAW_GYRATION_RANGE[1]:g}] x wheelbase = "
+               f"[{low:.4g}, {high:.4g}] m")
+    if mass and get("roll_inertia") is not None:
+        gyration = math.sqrt(values["roll_inertia"] / mass)
+        _check(ROLL_GYRATION_RANGE[0] <= gyration <= ROLL_GYRATION_RANGE[1], "roll_inertia",
+               values["roll_inertia"],
+               f"the radius of gyration sqrt(roll_inertia/mass) = {gyration:.4g} m must lie in "
+               f"[{ROLL_GYRATION_RANGE[0]:g}, {ROLL_GYRATION_RANGE[1]:g}] m")
+    for axle in ("front", "rear"):
+        stiffness, load = get(f"cornering_stiffness_{axle}"), get(f"static_load_{axle}")
+        if stiffness is not None and load:
+            low, high = STIFFNESS_PER_LOAD_RANGE
+            _check(low * load <= stiffness <= high * load, f"cornering_stiffness_{axle}",
+                   stiffness,
+                   f"per static {axle} axle load ({load:.4g} N) it is {stiffness / load:.4g} "
+                   f"1/rad, which must lie in [{low:g}, {high:g}] 1/rad, i.e. "
+                   f"[{low * load:.4g}, {high * load:.4g}] N/rad")
+    for name, (limit, unit) in UPPER_LIMITS.items():
+        if name in values:
+            low = "(0" if name in _POSITIVE else "[0"
+            _check(values[name] <= limit, name, values[name],
+                   f"must lie in {low}, {limit:g}] {unit}".rstrip())
+    if "accel_min" in values:
+        limit = UPPER_LIMITS["accel_max"][0]
+        _check(values["accel_min"] >= -limit, "accel_min", values["accel_min"],
+               f"must lie in [{-limit:g}, 0) m/s^2")
 
 
 def _check_finite(obj) -> None:
@@ -127,6 +237,13 @@ class VehicleParams:
             value = getattr(self, name)
             _check(value >= 0, name, value, "must be >= 0")
         _check(isinstance(self.tire, TireParams), "tire", self.tire, "must be a TireParams")
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                  if f.name not in ("tire", "name")}
+        values.update(cornering_stiffness_front=self.tire.cornering_stiffness_front,
+                      cornering_stiffness_rear=self.tire.cornering_stiffness_rear,
+                      static_load_front=self.static_load_front,
+                      static_load_rear=self.static_load_rear)
+        check_plausible(values)
 
     # Derived quantities (never stored, so they cannot disagree with the fields).
     @property
@@ -283,6 +400,14 @@ def resolve(spec: str | Path | VehicleParams) -> VehicleParams:
 
 __all__ = [
     "GRAVITY",
+    "MASS_RANGE",
+    "LENGTH_RANGE",
+    "MAX_SPEED",
+    "YAW_GYRATION_RANGE",
+    "ROLL_GYRATION_RANGE",
+    "STIFFNESS_PER_LOAD_RANGE",
+    "UPPER_LIMITS",
+    "check_plausible",
     "TireParams",
     "VehicleParams",
     "from_dict",
