@@ -352,3 +352,41 @@ def test_lm_scaled_compromise_is_no_worse_than_scipy(p_enhanced):
         no_worse += result.residual_norm <= scipy_norm * (1.0 + 1e-3) + 1e-6
     assert compared >= 40
     assert no_worse >= 0.97 * compared, (no_worse, compared)
+
+
+def _packed_with(index, value):
+    p = dynamic.pack(SEDAN).copy()
+    p[index] = value
+    return p
+
+
+# Issue 12, finding 8: a packed parameter vector is validated once, when a solver is built
+# (all-NaN parameters used to give u = NaN, all-zero ones a ZeroDivisionError).
+@pytest.mark.parametrize("params,match", [
+    (np.full(35, math.nan), "must be finite"),
+    (np.zeros(35), "mass"),
+    (np.zeros(34), "shape"),
+    (np.zeros(35, dtype=np.float32), "float64"),
+    (_packed_with(0, -1500.0), "mass=-1500.0"),
+    (_packed_with(1, 1e-12), "yaw_inertia"),
+    (_packed_with(8, 5.0), "mu=5.0"),
+    (_packed_with(5, 0.0), "wheelbase"),
+    (_packed_with(28, 7.0), "tire model"),
+], ids=["nan", "zeros", "short", "float32", "negative_mass", "tiny_inertia", "mu", "wheelbase",
+        "tire_code"])
+def test_a_bad_packed_parameter_vector_is_a_parameter_error(params, match):
+    from forceinv.errors import ParameterError
+    from forceinv.inverse import Solver
+
+    state = dynamic_state(7.0)
+    with pytest.raises(ParameterError, match=match):
+        solve(dynamic, params, state, (1.0, 1.0, 0.0))
+    with pytest.raises(ParameterError, match=match):
+        solve(dynamic, params, state, (1.0, 1.0, 0.0), method="newton")  # a fresh memo key
+    with pytest.raises(ParameterError, match=match):
+        Solver(dynamic, params)
+
+
+def test_a_valid_packed_vector_still_solves(p_dynamic):
+    result = solve(dynamic, p_dynamic, dynamic_state(7.0), (1.0, 1.0, 0.0), weights=FREE_YAW)
+    assert result.converged and np.all(np.isfinite(result.u))

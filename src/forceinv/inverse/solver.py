@@ -43,10 +43,13 @@ the returned point is the best one the method visited.
 Errors
 ------
 Bad settings (in :class:`Solver` or :func:`solve`) and malformed or
-non-finite states, targets, warm starts or weights raise ``ValueError`` with
-a message naming the field.  The planned ``forceinv.errors.ParameterError``
-and ``SolverError`` subclass ``ValueError``, so callers catching
-``ValueError`` keep working when these calls switch to them.
+non-finite states, targets, warm starts or weights raise
+``forceinv.errors.SolverError``; an already packed parameter vector is checked
+once, when a solver is built around it (:func:`forceinv.vehicle.parameter_vector.validate`:
+finite, the right length, positive masses, inertias and lengths, a plausible
+mu, ...), and a bad one raises ``forceinv.errors.ParameterError``.  Both
+subclass ``ValueError`` and name the bad field.  The compiled kernels
+themselves check nothing per step.
 """
 
 from __future__ import annotations
@@ -93,7 +96,6 @@ from forceinv.inverse.target import (
     target_values,
     weights_vector,
 )
-from forceinv.vehicle import parameter_vector as pv
 
 DEFAULT_MAX_ITER = 50
 DEFAULT_TOL = 1e-6
@@ -103,7 +105,6 @@ _MODULES = {**_INVERTIBLE, **{module: module for module in _INVERTIBLE.values()}
 _F64 = np.dtype(np.float64)
 _ndarray = np.ndarray
 _empty = np.empty
-_P_SHAPE = (pv.N_PARAMS,)
 _INF = math.inf
 _NO_ROWS = np.empty((0, 3))
 _NO_STARTS = np.empty((0, 2))
@@ -277,9 +278,12 @@ class Solver:
 
     Raises
     ------
-    ValueError
+    SolverError
         An unknown model, method or jacobian, or a bad option (the message
-        names it).  ``forceinv.errors`` will subclass ``ValueError``.
+        names it).
+    ParameterError
+        A packed ``params`` vector that is not finite, has the wrong shape or
+        holds an entry :class:`~forceinv.params.VehicleParams` would refuse.
     """
 
     __slots__ = ("_module", "_p", "_settings", "_state_shape", "_tol", "_method", "_exact_types")
@@ -531,9 +535,12 @@ def solve(model, params, state, target, method: str = "lm_scaled", u0=None,
 
     Raises
     ------
-    ValueError
+    SolverError
         Unknown method or model, malformed or non-finite state, target or
         u0, or a bad option.
+    ParameterError
+        A bad packed ``params`` vector (checked the first time this call sees
+        the array; a memoised solver reuses that check).
     """
     if weights is not None and type(weights) is not tuple:
         weights = weights_vector(weights)  # arrays and lists -> a hashable tuple
@@ -550,20 +557,16 @@ def solve(model, params, state, target, method: str = "lm_scaled", u0=None,
     except TypeError:  # unhashable options: no memo
         key = solver = None
     if solver is not None:
-        if type(params) is _ndarray and params.dtype is _F64 and params.shape == _P_SHAPE:
-            p = params
-        else:
-            p = packed_params(solver._module, params, config)
+        if params is solver._p:  # the very vector this solver was built around (checked then)
+            return solver.solve(state, target, warm_start=u0)
+        p = packed_params(solver._module, params, config)  # checks a packed vector
         if p is solver._p:
             return solver.solve(state, target, warm_start=u0)
         prepared = (solver._module, solver._settings, solver._state_shape, solver._tol)
     else:
         prepared = _prepare(model, method, max_iter, tol, weights, scale, jacobian,
                             accel_limits, min_speed)
-        if type(params) is _ndarray and params.dtype is _F64 and params.shape == _P_SHAPE:
-            p = params
-        else:
-            p = packed_params(prepared[0], params, config)
+        p = packed_params(prepared[0], params, config)
     solver = Solver._from_prepared(prepared, p, method)
     if key is not None:
         if len(_ONE_SHOT_SOLVERS) >= 64:

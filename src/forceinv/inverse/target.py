@@ -146,19 +146,16 @@ def resolve_model(model) -> ModuleType:
 
 
 _PACK_CACHE: dict = {}
-_F64 = np.dtype(np.float64)
-_P_SHAPE = (pv.N_PARAMS,)
 
 
 def packed_params(model: ModuleType, params, config=None) -> np.ndarray:
-    """The model's packed parameter vector (VehicleParams are packed once and cached)."""
-    if type(params) is np.ndarray and params.dtype is _F64 and params.shape == _P_SHAPE:
-        return params
+    """The model's packed parameter vector (VehicleParams are packed once and cached).
+
+    An already packed vector is checked (:func:`forceinv.vehicle.parameter_vector.validate`,
+    a ``ParameterError`` naming the bad entry) and returned as is.
+    """
     if isinstance(params, np.ndarray):
-        if params.dtype != np.float64 or params.shape != (pv.N_PARAMS,):
-            raise SolverError(f"packed parameter vector must be float64 with shape "
-                             f"({pv.N_PARAMS},), got {params.dtype} {params.shape}")
-        return params
+        return pv.validate(params)
     key = (model.__name__, id(params), config)
     hit = _PACK_CACHE.get(key)
     if hit is not None and hit[0] is params:

@@ -10,11 +10,13 @@ vector, so one array fully describes one model instance.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from forceinv.params import GRAVITY, VehicleParams
+from forceinv.errors import ParameterError
+from forceinv.params import GRAVITY, UPPER_LIMITS, VehicleParams, check_plausible
 from forceinv.vehicle.tires import TIRE_MODELS
 
 (P_MASS, P_YAW_INERTIA, P_ROLL_INERTIA, P_CG_TO_FRONT, P_CG_TO_REAR, P_WHEELBASE,
@@ -102,10 +104,109 @@ def pack(params: VehicleParams, config: ModelConfig | None = None,
 
 
 def as_vector(params, config: ModelConfig | None = None) -> np.ndarray:
-    """Accept VehicleParams (packed here) or an already packed vector."""
+    """Accept VehicleParams (packed here) or an already packed vector (shape checked only:
+    the plants and controllers call this every step; :func:`validate` checks the values)."""
     if isinstance(params, np.ndarray):
         if params.shape != (N_PARAMS,):
-            raise ValueError(f"packed parameter vector must have shape ({N_PARAMS},), "
-                             f"got {params.shape}")
+            raise ParameterError(f"packed parameter vector must have shape ({N_PARAMS},), "
+                                 f"got {params.shape}")
         return params
     return pack(params, config)
+
+
+NAMES = ("mass", "yaw_inertia", "roll_inertia", "cg_to_front", "cg_to_rear", "wheelbase",
+         "track_width", "cg_height", "mu", "cornering_stiffness_front",
+         "cornering_stiffness_rear", "pacejka_shape", "pacejka_curvature", "load_exponent",
+         "roll_stiffness", "roll_damping", "drag_factor", "rolling_resistance", "steer_lag",
+         "drive_split", "static_load_front", "static_load_rear", "gravity",
+         "kinematic_switch_speed", "steer_max", "steer_rate_max", "accel_min", "accel_max",
+         "tire_model", "longitudinal_load_transfer", "lateral_load_transfer", "roll", "aero",
+         "lag", "friction_limited")
+"""The name of each entry of the packed vector, in ``P_*`` order."""
+
+_POSITIVE = (P_MASS, P_YAW_INERTIA, P_ROLL_INERTIA, P_CG_TO_FRONT, P_CG_TO_REAR, P_WHEELBASE,
+             P_TRACK_WIDTH, P_CG_HEIGHT, P_MU, P_STIFFNESS_FRONT, P_STIFFNESS_REAR,
+             P_LOAD_FRONT, P_LOAD_REAR, P_GRAVITY, P_SWITCH_SPEED, P_STEER_MAX,
+             P_STEER_RATE_MAX, P_ACCEL_MAX)
+_NON_NEGATIVE = (P_ROLL_STIFFNESS, P_ROLL_DAMPING, P_DRAG_FACTOR, P_ROLLING_RESISTANCE,
+                 P_STEER_LAG, P_LOAD_EXPONENT)
+_SWITCHES = (P_LONGITUDINAL_TRANSFER, P_LATERAL_TRANSFER, P_ROLL, P_AERO, P_LAG,
+             P_FRICTION_LIMITED)
+_MAX_DRAG_FACTOR = 0.5 * (UPPER_LIMITS["air_density"][0] * UPPER_LIMITS["drag_coefficient"][0]
+                          * UPPER_LIMITS["frontal_area"][0])
+
+
+def _bad(index: int, value: float, requirement: str) -> ParameterError:
+    return ParameterError(f"invalid packed parameter {NAMES[index]}={value!r} "
+                          f"(entry {index}): {requirement}")
+
+
+def validate(p) -> np.ndarray:
+    """Check an already packed parameter vector once, before compiled code reads it.
+
+    The kernels divide by the mass, the inertias and the lengths and never look
+    at what they are given; a packed vector that did not come from :func:`pack`
+    (or was edited) is checked here against the same rules
+    :class:`~forceinv.params.VehicleParams` enforces: finite entries, positive
+    masses, inertias, lengths, loads and stiffnesses, ``0 < mu <= 3``, the
+    actuator signs, the layer switches and the plausibility bounds of
+    :func:`forceinv.params.check_plausible`.
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        The packed vector (layout ``P_*`` of this module).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``p`` itself.
+
+    Raises
+    ------
+    ParameterError
+        ``p`` is not a float64 vector of :data:`N_PARAMS` entries, or an entry
+        breaks a rule; the message names the entry, its value and the rule.
+    """
+    if not isinstance(p, np.ndarray) or p.dtype != np.float64 or p.shape != (N_PARAMS,):
+        kind = f"{p.dtype} {p.shape}" if isinstance(p, np.ndarray) else type(p).__name__
+        raise ParameterError(f"packed parameter vector must be float64 with shape "
+                             f"({N_PARAMS},), got {kind}")
+    values = p.tolist()
+    bad = [NAMES[i] for i, value in enumerate(values) if not math.isfinite(value)]
+    if bad:
+        raise ParameterError(f"packed parameter vector must be finite; not finite: "
+                             f"{', '.join(bad)}")
+    for i in _POSITIVE:
+        if not values[i] > 0.0:
+            raise _bad(i, values[i], "must be > 0")
+    for i in _NON_NEGATIVE:
+        if not values[i] >= 0.0:
+            raise _bad(i, values[i], "must be >= 0")
+    rules = (
+        (P_MU, values[P_MU] <= 3.0, "a friction coefficient above 3 is not physical"),
+        (P_STEER_MAX, values[P_STEER_MAX] < math.pi / 2, "must be < pi/2 rad"),
+        (P_ACCEL_MIN, values[P_ACCEL_MIN] < 0.0, "must be < 0 (braking)"),
+        (P_DRIVE_SPLIT, 0.0 <= values[P_DRIVE_SPLIT] <= 1.0, "must lie in [0, 1]"),
+        (P_WHEELBASE, abs(values[P_CG_TO_FRONT] + values[P_CG_TO_REAR] - values[P_WHEELBASE])
+         <= 1e-6 * values[P_WHEELBASE], "must equal cg_to_front + cg_to_rear"),
+        (P_PACEJKA_SHAPE, 0.0 < values[P_PACEJKA_SHAPE] < 2.0, "must lie in (0, 2)"),
+        (P_PACEJKA_CURVATURE, values[P_PACEJKA_CURVATURE] <= 1.0, "must be <= 1"),
+        (P_LOAD_EXPONENT, values[P_LOAD_EXPONENT] < 1.0, "must lie in [0, 1)"),
+        (P_DRAG_FACTOR, values[P_DRAG_FACTOR] <= _MAX_DRAG_FACTOR,
+         f"must lie in [0, {_MAX_DRAG_FACTOR:g}] kg/m"),
+        (P_TIRE_MODEL, values[P_TIRE_MODEL] in TIRE_MODELS.values(),
+         "must be one of the tire model codes "
+         + ", ".join(f"{code} ({name})" for name, code in TIRE_MODELS.items())),
+        (P_LAG, values[P_LAG] < 0.5 or values[P_STEER_LAG] > 0.0,
+         "the steering-lag layer needs steer_lag > 0"),
+    )
+    for index, holds, requirement in rules:
+        if not holds:
+            raise _bad(index, values[index], requirement)
+    for i in _SWITCHES:
+        if values[i] not in (0.0, 1.0):
+            raise _bad(i, values[i], "a layer switch must be 0 or 1")
+    check_plausible({name: values[i] for i, name in enumerate(NAMES[:P_TIRE_MODEL])
+                     if name not in ("drag_factor", "gravity")})
+    return p
