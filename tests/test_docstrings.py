@@ -12,11 +12,20 @@ import re
 
 import pytest
 
-from forceinv import cli, control, interfaces
+from forceinv import cli, control, interfaces, params
 from forceinv.control import base
 from forceinv.planning import FrontEnd
 from forceinv.plants import ModelPlant
 from forceinv.sim import rollout
+from forceinv.vehicle import (
+    dynamic,
+    enhanced,
+    inputs,
+    kinematic,
+    kinematic_body,
+    parameter_vector,
+    single_track,
+)
 
 SECTIONS = ("Parameters", "Returns", "Yields", "Raises", "Warns", "See Also", "Notes", "Examples")
 PARAMETER_LINE = re.compile(r"^(\*{0,2}\w+)(\s*:.*)?$")
@@ -64,7 +73,11 @@ def _mujoco_methods():
 PUBLIC = [control.make, control.controller_class, base.register, base.check_number,
           ModelPlant.__init__, ModelPlant.reset, ModelPlant.step,
           FrontEnd.__init__, FrontEnd.prepare, rollout,
-          interfaces.check_controller, interfaces.check_plant, cli.main, *_mujoco_methods()]
+          interfaces.check_controller, interfaces.check_plant, cli.main,
+          kinematic.derivatives, kinematic.inverse, kinematic_body.derivatives,
+          single_track.derivatives, dynamic.derivatives, enhanced.derivatives,
+          inputs.checked_vector, inputs.checked_params, inputs.model_inputs,
+          parameter_vector.validate, params.check_plausible, *_mujoco_methods()]
 
 
 @pytest.mark.parametrize("function", PUBLIC, ids=lambda f: f.__qualname__)

@@ -7,7 +7,7 @@ import pytest
 from forceinv import cli, control, errors, params, paths
 
 USER_ERRORS = [errors.ParameterError, errors.OptionError, errors.PathError, errors.SolverError,
-               errors.ObservationError, errors.CommandError]
+               errors.ObservationError, errors.CommandError, errors.ModelInputError]
 
 
 @pytest.mark.parametrize("error", USER_ERRORS)

@@ -10,8 +10,8 @@ anything else is a programming error and keeps its traceback.
 
 from __future__ import annotations
 
-__all__ = ["CommandError", "ContractError", "ForceinvError", "ObservationError", "OptionError",
-           "ParameterError", "PathError", "SolverError"]
+__all__ = ["CommandError", "ContractError", "ForceinvError", "ModelInputError", "ObservationError",
+           "OptionError", "ParameterError", "PathError", "SolverError"]
 
 
 class ForceinvError(Exception):
@@ -41,6 +41,11 @@ class ObservationError(ForceinvError, ValueError):
 
 class CommandError(ForceinvError, ValueError):
     """A plant was given a non-finite or malformed command."""
+
+
+class ModelInputError(ForceinvError, ValueError):
+    """A model function (``forceinv.vehicle.<model>.derivatives``, ...) was given a state or
+    command of the wrong length, or a non-finite one."""
 
 
 class ContractError(ForceinvError, RuntimeError):

@@ -436,3 +436,66 @@ def test_equal_sides_shortcut_equals_the_two_tire_sum(tire, drive_force):
         shortcut = planar.planar_forces(12.0, 0.3, 0.2, drive_force, steer, 0.0, p)
         summed = planar.planar_forces(12.0, 0.3, 0.2, drive_force, steer, 1e-9, p)
         np.testing.assert_allclose(shortcut, summed, rtol=1e-9, atol=1e-9)
+
+
+# Issue 12, finding 7: the Python wrappers of the compiled kernels check what they are given
+# (a wrong-length state used to be read out of bounds and return garbage like 1.6e-322).
+from forceinv import errors  # noqa: E402
+from forceinv.vehicle import kinematic_body  # noqa: E402
+
+WRAPPED = [kinematic, kinematic_body, single_track, dynamic, enhanced]
+
+
+@pytest.mark.parametrize("model", WRAPPED, ids=lambda m: m.__name__.rsplit(".", 1)[-1])
+@pytest.mark.parametrize("which", ["short_state", "long_state", "short_command", "long_command",
+                                   "matrix_state"])
+def test_derivatives_reject_a_wrong_length_state_or_command(model, which):
+    state = np.zeros(len(model.STATE))
+    command = np.zeros(len(model.COMMAND))
+    if which == "short_state":
+        state = state[:1]
+    elif which == "long_state":
+        state = np.zeros(len(model.STATE) + 1)
+    elif which == "short_command":
+        command = command[:1]
+    elif which == "long_command":
+        command = np.zeros(3)
+    else:
+        state = np.zeros((2, len(model.STATE)))
+    kind, names = (("state", model.STATE) if "state" in which else ("command", model.COMMAND))
+    with pytest.raises(errors.ModelInputError) as info:
+        model.derivatives(state, command, SEDAN)
+    message = str(info.value)
+    assert "\n" not in message
+    assert f"{kind} must have {len(names)} entries" in message
+    assert ", ".join(names) in message
+
+
+@pytest.mark.parametrize("model", WRAPPED, ids=lambda m: m.__name__.rsplit(".", 1)[-1])
+def test_derivatives_reject_a_non_finite_or_non_numeric_state(model):
+    state = np.zeros(len(model.STATE))
+    state[-1] = np.nan
+    with pytest.raises(errors.ModelInputError, match="state must be finite"):
+        model.derivatives(state, np.zeros(len(model.COMMAND)), SEDAN)
+    with pytest.raises(errors.ModelInputError, match="command must be finite"):
+        model.derivatives(np.zeros(len(model.STATE)), [np.inf, 0.0], SEDAN)
+    with pytest.raises(errors.ModelInputError, match="state must be numbers"):
+        model.derivatives(["a"] * len(model.STATE), np.zeros(len(model.COMMAND)), SEDAN)
+
+
+@pytest.mark.parametrize("model", WRAPPED, ids=lambda m: m.__name__.rsplit(".", 1)[-1])
+def test_derivatives_reject_a_bad_packed_parameter_vector(model):
+    state, command = np.zeros(len(model.STATE)), np.zeros(len(model.COMMAND))
+    with pytest.raises(errors.ParameterError, match="shape"):
+        model.derivatives(state, command, np.zeros(3))
+    with pytest.raises(errors.ParameterError, match="finite"):
+        model.derivatives(state, command, np.full(model.pack(SEDAN).shape, np.nan))
+    bad = model.pack(SEDAN).copy()
+    bad[0] = -1.0  # the mass
+    with pytest.raises(errors.ParameterError, match="mass"):
+        model.derivatives(state, command, bad)
+
+
+def test_kinematic_inverse_rejects_non_finite_rates():
+    with pytest.raises(errors.ModelInputError, match="yaw_rate"):
+        kinematic.inverse(1.0, 0.0, math.nan, 0.0, SEDAN)

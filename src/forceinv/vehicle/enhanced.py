@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from forceinv.vehicle import inputs, planar
 from forceinv.vehicle import parameter_vector as pv
-from forceinv.vehicle import planar
 from forceinv.vehicle.parameter_vector import ModelConfig
 
 STATE = ("x", "y", "yaw", "v_x", "v_y", "yaw_rate", "roll", "roll_rate", "steer")
@@ -89,6 +89,35 @@ def derivatives_packed(state, command, p):
 
 
 def derivatives(state, command, params, config: ModelConfig | None = None) -> np.ndarray:
-    """d(state)/dt; ``params`` is VehicleParams (with ``config``) or a packed vector."""
-    return derivatives_packed(np.asarray(state, float), np.asarray(command, float),
-                              pack(params, config))
+    """d(state)/dt of the enhanced bicycle with the layers of ``config``.
+
+    The checked wrapper of :func:`derivatives_packed` (which reads its arguments
+    without bounds checks and is what the controllers and plants call).
+
+    Parameters
+    ----------
+    state : array_like
+        ``STATE`` = (x, y, yaw, v_x, v_y, yaw_rate, roll, roll_rate, steer).
+    command : array_like
+        ``COMMAND`` = (drive_force, steer_command).
+    params : VehicleParams or numpy.ndarray
+        The car (packed with ``config``), or an already packed vector.
+    config : ModelConfig, optional
+        The layers (default: all on, Pacejka); ignored for a packed vector.
+
+    Returns
+    -------
+    numpy.ndarray
+        d(state)/dt, one rate per state entry.
+
+    Raises
+    ------
+    ModelInputError
+        A state or command of the wrong length, or with a non-finite entry
+        (the message names the expected entries).
+    ParameterError
+        A packed parameter vector of the wrong shape or with a bad entry.
+    """
+    state, command = inputs.model_inputs("enhanced", state, command, STATE, COMMAND)
+    return derivatives_packed(state, command,
+                              inputs.checked_params(pack(params, config), params))

@@ -12,6 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
+from forceinv.vehicle import inputs
 from forceinv.vehicle import parameter_vector as pv
 
 STATE = ("x", "y", "yaw", "v")
@@ -36,8 +37,35 @@ def derivatives_packed(state, command, p):
 
 
 def derivatives(state, command, params) -> np.ndarray:
-    """d(state)/dt; ``params`` is VehicleParams or a packed vector."""
-    return derivatives_packed(np.asarray(state, float), np.asarray(command, float), pack(params))
+    """d(state)/dt of eq. (1)-(2).
+
+    The checked wrapper of :func:`derivatives_packed` (which reads its arguments
+    without bounds checks and is what the controllers and plants call).
+
+    Parameters
+    ----------
+    state : array_like
+        ``STATE`` = (x, y, yaw, v).
+    command : array_like
+        ``COMMAND`` = (accel, steer).
+    params : VehicleParams or numpy.ndarray
+        The car, or an already packed vector.
+
+    Returns
+    -------
+    numpy.ndarray
+        d(state)/dt, one rate per state entry.
+
+    Raises
+    ------
+    ModelInputError
+        A state or command of the wrong length, or with a non-finite entry
+        (the message names the expected entries).
+    ParameterError
+        A packed parameter vector of the wrong shape or with a bad entry.
+    """
+    state, command = inputs.model_inputs("kinematic", state, command, STATE, COMMAND)
+    return derivatives_packed(state, command, inputs.checked_params(pack(params), params))
 
 
 @njit(cache=True)
@@ -54,6 +82,34 @@ def inverse_packed(x_rate, y_rate, yaw_rate, yaw, wheelbase):
 
 
 def inverse(x_rate, y_rate, yaw_rate, yaw, params) -> tuple[float, float]:
-    """(speed, steer) that produce the given pose rates (eq. 63)."""
-    return inverse_packed(float(x_rate), float(y_rate), float(yaw_rate), float(yaw),
-                          float(pack(params)[pv.P_WHEELBASE]))
+    """(speed, steer) that produce the given pose rates (eq. 63).
+
+    Parameters
+    ----------
+    x_rate : float
+        World-frame x velocity of the rear axle centre [m/s].
+    y_rate : float
+        World-frame y velocity of the rear axle centre [m/s].
+    yaw_rate : float
+        Yaw rate [rad/s].
+    yaw : float
+        Heading [rad].
+    params : VehicleParams or numpy.ndarray
+        The car, or an already packed vector (checked).
+
+    Returns
+    -------
+    tuple of float
+        ``(speed, steer)``; steer 0 at standstill.
+
+    Raises
+    ------
+    ModelInputError
+        A non-finite or non-numeric rate or heading.
+    ParameterError
+        A bad packed parameter vector.
+    """
+    values = inputs.checked_vector("kinematic", "pose rates", [x_rate, y_rate, yaw_rate, yaw],
+                                   ("x_rate", "y_rate", "yaw_rate", "yaw"))
+    p = inputs.checked_params(pack(params), params)
+    return inverse_packed(*values.tolist(), float(p[pv.P_WHEELBASE]))

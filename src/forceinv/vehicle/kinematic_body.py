@@ -21,8 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
+from forceinv.vehicle import inputs, planar
 from forceinv.vehicle import parameter_vector as pv
-from forceinv.vehicle import planar
 
 STATE = ("x", "y", "yaw", "v_x", "v_y", "yaw_rate")
 COMMAND = ("drive_force", "steer")
@@ -92,5 +92,35 @@ def derivatives_packed(state, command, p):
 
 
 def derivatives(state, command, params, friction_limited: bool = False) -> np.ndarray:
-    return derivatives_packed(np.asarray(state, float), np.asarray(command, float),
-                              pack(params, friction_limited=friction_limited))
+    """d(state)/dt of the body-frame kinematic bicycle.
+
+    The checked wrapper of :func:`derivatives_packed` (which reads its arguments
+    without bounds checks and is what the controllers and plants call).
+
+    Parameters
+    ----------
+    state : array_like
+        ``STATE`` = (x, y, yaw, v_x, v_y, yaw_rate).
+    command : array_like
+        ``COMMAND`` = (drive_force, steer).
+    params : VehicleParams or numpy.ndarray
+        The car, or an already packed vector.
+    friction_limited : bool, default False
+        Kinematic+Friction (ignored for a packed vector, which carries its own switch).
+
+    Returns
+    -------
+    numpy.ndarray
+        d(state)/dt, one rate per state entry.
+
+    Raises
+    ------
+    ModelInputError
+        A state or command of the wrong length, or with a non-finite entry
+        (the message names the expected entries).
+    ParameterError
+        A packed parameter vector of the wrong shape or with a bad entry.
+    """
+    state, command = inputs.model_inputs("kinematic_body", state, command, STATE, COMMAND)
+    p = pack(params, friction_limited=friction_limited)
+    return derivatives_packed(state, command, inputs.checked_params(p, params))

@@ -20,6 +20,7 @@ import math
 import numpy as np
 from numba import njit
 
+from forceinv.vehicle import inputs
 from forceinv.vehicle import parameter_vector as pv
 
 STATE = ("x", "y", "steer", "v", "yaw", "yaw_rate", "slip_angle")
@@ -91,5 +92,32 @@ def derivatives_packed(state, command, p):
 
 
 def derivatives(state, command, params) -> np.ndarray:
-    """d(state)/dt; ``params`` is VehicleParams or a packed vector."""
-    return derivatives_packed(np.asarray(state, float), np.asarray(command, float), pack(params))
+    """d(state)/dt of the CommonRoad single track (eq. 6-7).
+
+    The checked wrapper of :func:`derivatives_packed` (which reads its arguments
+    without bounds checks and is what the controllers and plants call).
+
+    Parameters
+    ----------
+    state : array_like
+        ``STATE`` = (x, y, steer, v, yaw, yaw_rate, slip_angle).
+    command : array_like
+        ``COMMAND`` = (steer_rate, accel).
+    params : VehicleParams or numpy.ndarray
+        The car, or an already packed vector.
+
+    Returns
+    -------
+    numpy.ndarray
+        d(state)/dt, one rate per state entry.
+
+    Raises
+    ------
+    ModelInputError
+        A state or command of the wrong length, or with a non-finite entry
+        (the message names the expected entries).
+    ParameterError
+        A packed parameter vector of the wrong shape or with a bad entry.
+    """
+    state, command = inputs.model_inputs("single_track", state, command, STATE, COMMAND)
+    return derivatives_packed(state, command, inputs.checked_params(pack(params), params))
