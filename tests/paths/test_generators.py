@@ -154,3 +154,27 @@ def test_registry():
         make("hairpin")
     with pytest.raises(ValueError, match="radius"):
         make("circle", radius=0.0)
+
+
+# Issue 12, finding 11: sample counts are bounded before anything is allocated (a circle of
+# radius 1e9 m at 0.1 m spacing used to ask for terabytes and die with a MemoryError).
+@pytest.mark.parametrize("make_path", [
+    lambda: circle(radius=1e9),
+    lambda: ellipse(spacing=1e-9),
+    lambda: slalom(periods=1e12),
+    lambda: figure8(radius=1e300),
+], ids=["huge_circle", "tiny_spacing", "long_slalom", "overflowing_figure8"])
+def test_a_path_with_too_many_samples_is_a_path_error(make_path):
+    from forceinv.errors import PathError
+    from forceinv.paths.path import MAX_SAMPLES
+
+    with pytest.raises(PathError, match=f"at most {MAX_SAMPLES}") as info:
+        make_path()
+    assert "spacing" in str(info.value)
+
+
+def test_a_path_speed_above_the_maximum_is_a_path_error():
+    from forceinv.errors import PathError
+
+    with pytest.raises(PathError, match="speed=1e\\+300.*200"):
+        circle(speed=1e300)

@@ -220,3 +220,22 @@ class TestValidation:
             Path.from_samples(s, s, 0 * s, 0 * s, [0, 0, np.nan, 0, 0], closed=False)
         with pytest.raises(ValueError, match="non-negative"):
             Path.from_samples(s, s, 0 * s, 0 * s, 0 * s, closed=False, v_ref=-s)
+
+
+# Issue 12, finding 11: the arc-length grids are bounded before they are allocated.
+def test_sample_counts_are_bounded_before_allocating():
+    from forceinv.errors import PathError
+    from forceinv.paths.path import MAX_SAMPLES, even_arc_lengths
+
+    for closed in (True, False):
+        with pytest.raises(PathError, match=f"at most {MAX_SAMPLES}"):
+            even_arc_lengths(1e12, 0.1, closed)
+        with pytest.raises(PathError, match="finite"):
+            even_arc_lengths(math.inf, 0.1, closed)
+    x = np.array([0.0, 10.0, 20.0, 30.0, 40.0])
+    with pytest.raises(PathError, match=f"at most {MAX_SAMPLES}"):
+        Path.from_waypoints(x, np.zeros(5), closed=False, spacing=1e-9)
+    circle = Path.from_waypoints(20 * np.cos(np.linspace(0, 6, 12)),
+                                 20 * np.sin(np.linspace(0, 6, 12)), closed=True)
+    with pytest.raises(PathError, match=f"at most {MAX_SAMPLES}"):
+        circle.opening(1e12)

@@ -23,7 +23,15 @@ from collections.abc import Callable
 import numpy as np
 
 from forceinv.errors import PathError
-from forceinv.paths.path import DEFAULT_SPACING, DEFAULT_SPEED, Path, even_arc_lengths
+from forceinv.params import MAX_SPEED
+from forceinv.paths.path import (
+    DEFAULT_SPACING,
+    DEFAULT_SPEED,
+    MAX_SAMPLES,
+    Path,
+    even_arc_lengths,
+    sample_count,
+)
 
 # curve(t) -> (x, y, dx/dt, dy/dt, curvature)
 ParametricCurve = Callable[[np.ndarray], tuple[np.ndarray, ...]]
@@ -40,11 +48,15 @@ def _sample_parametric(
 ) -> Path:
     """Resample ``curve`` on ``t in [0, t_end]`` evenly in arc length and wrap it as a Path."""
     _check_positive(spacing=spacing)
-    if not (math.isfinite(speed) and speed >= 0.0):
-        raise PathError(f"speed must be a non-negative finite number, got {speed!r}")
+    if not (math.isfinite(speed) and 0.0 <= speed <= MAX_SPEED):
+        raise PathError(f"invalid speed={speed!r}: must be a finite speed in "
+                        f"[0, {MAX_SPEED:g}] m/s")
     coarse = np.linspace(0.0, t_end, 1001)
-    rough_length = float(np.sum(np.hypot(*np.diff(curve(coarse)[:2], axis=1))))
-    fine_t = np.linspace(0.0, t_end, max(100_001, 10 * math.ceil(rough_length / spacing)))
+    with np.errstate(over="ignore", invalid="ignore"):  # an absurd size is refused just below
+        rough_length = float(np.sum(np.hypot(*np.diff(curve(coarse)[:2], axis=1))))
+    sample_count(rough_length, spacing, closed)  # refuse a huge path before the fine grid
+    fine_count = min(10 * math.ceil(rough_length / spacing), 4 * MAX_SAMPLES)
+    fine_t = np.linspace(0.0, t_end, max(100_001, fine_count))
     _, _, dx, dy, _ = curve(fine_t)
     parameter_speed = np.hypot(dx, dy)
     fine_s = np.concatenate(

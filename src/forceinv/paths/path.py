@@ -35,6 +35,11 @@ DEFAULT_SPEED = 5.0
 
 MIN_SAMPLES = 4
 
+MAX_SAMPLES = 2_000_000
+"""The most samples a path may have (200 km at the default spacing).  Checked before
+anything is allocated, so a typing slip (a radius of 1e9 m, a spacing of 1e-9 m) is a
+:class:`~forceinv.errors.PathError` instead of a request for terabytes."""
+
 SpeedSpec = float | np.ndarray | Callable[[np.ndarray], np.ndarray]
 
 
@@ -212,6 +217,7 @@ class Path:
             raise PathError(f"a path needs at least {MIN_SAMPLES} distinct points, got {x.size}")
 
         knots, curve = _fit_spline(x, y, closed, smoothing)
+        sample_count(knots[-1], spacing, closed)  # refuse a huge grid before building it
         # Arc length of the spline by the trapezoid rule on a dense parameter grid.
         dense_count = int(max(20 * x.size, 4 * knots[-1] / spacing, 2001))
         dense_u = np.linspace(0.0, knots[-1], dense_count)
@@ -331,6 +337,7 @@ class Path:
         """
         if not (math.isfinite(length) and length > 4 * self.spacing):
             raise PathError(f"length must be finite and longer than 4 samples, got {length!r}")
+        sample_count(length, self.spacing, False)
         s = np.arange(0.0, length + 0.5 * self.spacing, self.spacing)
         point = self.at(s)
         return Path.from_samples(
@@ -438,12 +445,66 @@ def _fit_spline(x: np.ndarray, y: np.ndarray, closed: bool, smoothing: float):
     return knots, lambda u, derivative: tuple(fit(u, derivative) for fit in fits)
 
 
+def sample_count(length: float, spacing: float, closed: bool) -> int:
+    """How many samples :func:`even_arc_lengths` gives a path; checked, nothing allocated.
+
+    Parameters
+    ----------
+    length : float
+        The path length [m], finite and >= 0.
+    spacing : float
+        The distance between samples [m], finite and > 0.
+    closed : bool
+        A closed path has no sample at ``length`` (it repeats the first).
+
+    Returns
+    -------
+    int
+        The sample count, at least :data:`MIN_SAMPLES`.
+
+    Raises
+    ------
+    PathError
+        A non-finite or negative length, a non-positive spacing, or more than
+        :data:`MAX_SAMPLES` samples.
+    """
+    if not (math.isfinite(length) and length >= 0.0):
+        raise PathError(f"path length must be finite and >= 0, got {length!r} m")
+    if not (math.isfinite(spacing) and spacing > 0.0):
+        raise PathError(f"spacing must be a positive finite distance, got {spacing!r} m")
+    ratio = length / spacing
+    if not ratio <= MAX_SAMPLES:
+        raise PathError(f"a path of {length:.6g} m at spacing {spacing:.6g} m needs {ratio:.3g} "
+                        f"samples; at most {MAX_SAMPLES} are allowed (use a larger spacing or "
+                        "a shorter path)")
+    return max(MIN_SAMPLES, round(ratio) + (0 if closed else 1))
+
+
 def even_arc_lengths(length: float, spacing: float, closed: bool) -> np.ndarray:
-    """Evenly spaced arc lengths: ``[0, length)`` when closed, ``[0, length]`` when open."""
+    """Evenly spaced arc lengths: ``[0, length)`` when closed, ``[0, length]`` when open.
+
+    Parameters
+    ----------
+    length : float
+        The path length [m].
+    spacing : float
+        The target distance between samples [m].
+    closed : bool
+        Leave out the sample at ``length`` (it is the first one again).
+
+    Returns
+    -------
+    numpy.ndarray
+        :func:`sample_count` arc lengths.
+
+    Raises
+    ------
+    PathError
+        See :func:`sample_count`.
+    """
+    count = sample_count(length, spacing, closed)
     if closed:
-        count = max(MIN_SAMPLES, round(length / spacing))
         return np.arange(count) * (length / count)
-    count = max(MIN_SAMPLES, round(length / spacing) + 1)
     return np.linspace(0.0, length, count)
 
 
