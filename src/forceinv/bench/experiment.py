@@ -59,9 +59,11 @@ class RunSpec:
 
     def __post_init__(self):
         if not (
-            isinstance(self.speed, (int, float)) and math.isfinite(self.speed) and self.speed > 0
+            isinstance(self.speed, (int, float)) and math.isfinite(self.speed)
+            and 0 < self.speed <= parameters.MAX_SPEED
         ):
-            raise OptionError(f"invalid speed={self.speed!r}: must be a positive number of m/s")
+            raise OptionError(f"invalid speed={self.speed!r}: must be a positive number of m/s, "
+                              f"at most {parameters.MAX_SPEED:g}")
         if self.mode not in MODES:
             raise OptionError(f"invalid mode={self.mode!r}: choose {' or '.join(MODES)}")
         if self.plant not in PLANTS:
@@ -72,8 +74,10 @@ class RunSpec:
             raise OptionError(f"invalid mu_assumed={self.mu_assumed!r}: must be > 0")
         if self.plant_mu is not None and not (math.isfinite(self.plant_mu) and self.plant_mu > 0):
             raise OptionError(f"invalid plant_mu={self.plant_mu!r}: must be > 0")
-        if not (math.isfinite(self.start_speed) and self.start_speed >= 0):
-            raise OptionError(f"invalid start_speed={self.start_speed!r}: must be >= 0")
+        if not (math.isfinite(self.start_speed)
+                and 0 <= self.start_speed <= parameters.MAX_SPEED):
+            raise OptionError(f"invalid start_speed={self.start_speed!r}: must lie in "
+                              f"[0, {parameters.MAX_SPEED:g}] m/s")
         if self.distance is not None and not (math.isfinite(self.distance) and self.distance > 0):
             raise OptionError(f"invalid distance={self.distance!r}: must be > 0 m")
 
