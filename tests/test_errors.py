@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from forceinv import cli, control, errors, params, paths
@@ -13,6 +15,11 @@ USER_ERRORS = [errors.ParameterError, errors.OptionError, errors.PathError, erro
 @pytest.mark.parametrize("error", USER_ERRORS)
 def test_user_errors_are_forceinv_errors_and_value_errors(error):
     assert issubclass(error, errors.ForceinvError) and issubclass(error, ValueError)
+
+
+def test_simulation_error_is_a_floating_point_error():
+    assert issubclass(errors.SimulationError, errors.ForceinvError)
+    assert issubclass(errors.SimulationError, FloatingPointError)
 
 
 def test_contract_error_is_a_runtime_error():
@@ -87,13 +94,27 @@ def test_user_mistakes_exit_2_with_one_error_line(case, tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def test_a_programming_error_keeps_its_traceback(monkeypatch):
+def test_a_programming_error_keeps_its_traceback_with_forceinv_debug(monkeypatch, capsys):
     def broken(args):
         raise ValueError("a bug, not a user mistake")
 
     monkeypatch.setattr(cli, "_cmd_controllers", broken)
+    monkeypatch.setenv("FORCEINV_DEBUG", "1")
     with pytest.raises(ValueError, match="a bug"):
         cli.main(["controllers"])
+    monkeypatch.delenv("FORCEINV_DEBUG")
+    assert cli.main(["controllers"]) == 3
+    assert capsys.readouterr().err.startswith("forceinv: internal error: ValueError: a bug")
+
+
+@pytest.mark.parametrize("field,value", [("speed", 1e300), ("speed", 201.0),
+                                         ("start_speed", 1e300)])
+def test_run_spec_bounds_the_speeds(field, value):
+    from forceinv.bench.experiment import RunSpec
+
+    changes = {"speed": 5.0, field: value}
+    with pytest.raises(errors.OptionError, match=re.escape(f"invalid {field}={value!r}") + ".*200"):
+        RunSpec(controller="stanley", path="ellipse", **changes)
 
 
 def test_controllers_lists_every_name_with_its_kind(capsys):

@@ -4,17 +4,23 @@ Every user mistake (unknown preset or name, impossible parameter, malformed
 file, NaN) raises a :class:`~forceinv.errors.ForceinvError` and ends with one
 ``forceinv: error: ...`` line on stderr and exit status 2, as does an OS error
 (a missing or unwritable file); nothing already written is removed.  Any
-other exception is a programming error and keeps its traceback.
+other exception is a bug in forceinv: it ends with one
+``forceinv: internal error: ...`` line asking for a report and exit status 3,
+or, with the environment variable ``FORCEINV_DEBUG=1``, keeps its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 from forceinv import params as parameters
 from forceinv.errors import ForceinvError
+
+DEBUG_ENV = "FORCEINV_DEBUG"
+"""Set to 1 to let an internal error propagate with its traceback instead of one line."""
 
 
 def _cmd_params_list(args) -> int:
@@ -66,7 +72,8 @@ def _cmd_simulate(args) -> int:
           f"RK4 at 4 ms, {args.duration:.1f} s")
     print(f"{'':<24}{'simulated':>12}{'linear theory':>16}{'ratio':>8}")
     for label, sim, lin, note in result.summary_rows():
-        print(f"{label:<24}{sim:>12.4f}{lin:>16.4f}{sim / lin:>8.3f}  {note}")
+        ratio = f"{sim / lin:>8.3f}" if lin != 0.0 else f"{'-':>8}"
+        print(f"{label:<24}{sim:>12.4f}{lin:>16.4f}{ratio}  {note}")
     print(f"understeer gradient K = {p.understeer_gradient * 1e3:.3f} mrad/(m/s^2); "
           f"steady roll {math.degrees(result.roll):.2f} deg; "
           f"yaw-rate rise time (90 %) {result.rise_time:.3f} s")
@@ -186,7 +193,10 @@ def main(argv: list[str] | None = None) -> int:
     -------
     int
         0 on success, 2 for a user error (one ``forceinv: error: ...`` line
-        on stderr), 130 when interrupted.
+        on stderr), 3 for an internal error (a bug: one
+        ``forceinv: internal error: ...`` line; with ``FORCEINV_DEBUG=1`` in
+        the environment the exception propagates with its traceback instead),
+        130 when interrupted.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -200,6 +210,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("forceinv: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        if os.environ.get(DEBUG_ENV, "") not in ("", "0"):
+            raise
+        what = f"{type(exc).__name__}: {_one_line(exc)}" if str(exc) else type(exc).__name__
+        print(f"forceinv: internal error: {what} (a bug in forceinv: please report it with the "
+              f"command line; {DEBUG_ENV}=1 shows the traceback)", file=sys.stderr)
+        return 3
 
 
 def _one_line(error: BaseException) -> str:

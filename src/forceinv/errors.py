@@ -11,7 +11,7 @@ anything else is a programming error and keeps its traceback.
 from __future__ import annotations
 
 __all__ = ["CommandError", "ContractError", "ForceinvError", "ModelInputError", "ObservationError",
-           "OptionError", "ParameterError", "PathError", "SolverError"]
+           "OptionError", "ParameterError", "PathError", "SimulationError", "SolverError"]
 
 
 class ForceinvError(Exception):
@@ -46,6 +46,11 @@ class CommandError(ForceinvError, ValueError):
 class ModelInputError(ForceinvError, ValueError):
     """A model function (``forceinv.vehicle.<model>.derivatives``, ...) was given a state or
     command of the wrong length, or a non-finite one."""
+
+
+class SimulationError(ForceinvError, FloatingPointError):
+    """A simulation's state left the finite numbers (it blew up): the integration step is too
+    long for the model's fastest mode, or the parameters are implausible."""
 
 
 class ContractError(ForceinvError, RuntimeError):

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from forceinv.errors import OptionError
-from forceinv.params import VehicleParams
+from forceinv.errors import OptionError, SimulationError
+from forceinv.params import MAX_SPEED, VehicleParams
 from forceinv.vehicle import enhanced, integrators
 from forceinv.vehicle.parameter_vector import ModelConfig
 
@@ -46,19 +46,65 @@ class SteerStepResult:
         ]
 
 
+MAX_DURATION = 600.0
+"""The longest steer step [s] :func:`run_steer_step` simulates."""
+
+MAX_STEPS = 1_000_000
+"""The most RK4 steps (duration / dt) of one steer step."""
+
+
 def run_steer_step(params: VehicleParams, speed: float, steer: float, duration: float = 6.0,
                    dt: float = 0.004, step_time: float = 0.5,
                    config: ModelConfig | None = None) -> SteerStepResult:
-    """Simulate the steer step on the enhanced model with RK4."""
-    if not np.isfinite(speed) or speed <= params.kinematic_switch_speed:
+    """Simulate the steer step on the enhanced model with RK4.
+
+    Parameters
+    ----------
+    params : VehicleParams
+        The car.
+    speed : float
+        The speed held by the PI loop [m/s], above the kinematic switch speed
+        and at most :data:`forceinv.params.MAX_SPEED`.
+    steer : float
+        The steer step [rad], within +-steer_max.
+    duration : float, default 6.0
+        Simulated time [s], longer than ``step_time`` + 1 s and at most
+        :data:`MAX_DURATION`.
+    dt : float, default 0.004
+        RK4 step [s]; ``duration / dt`` at most :data:`MAX_STEPS`.
+    step_time : float, default 0.5
+        When the steer jumps [s].
+    config : ModelConfig, optional
+        The enhanced model's layers (default all on, Pacejka).
+
+    Returns
+    -------
+    SteerStepResult
+        The time series and the steady state next to linear theory.
+
+    Raises
+    ------
+    OptionError
+        A speed, steer, duration, step time or step out of its range.
+    SimulationError
+        The simulated state stopped being finite (it blew up); the message
+        gives the time.
+    """
+    if not (np.isfinite(speed) and params.kinematic_switch_speed < speed <= MAX_SPEED):
         raise OptionError(f"invalid speed={speed!r}: must exceed the kinematic switch speed "
-                          f"{params.kinematic_switch_speed} m/s")
+                          f"{params.kinematic_switch_speed} m/s and be at most {MAX_SPEED:g} m/s")
     if not np.isfinite(steer) or abs(steer) > params.steer_max:
         raise OptionError(
             f"invalid steer={steer!r} rad: must lie within +-steer_max={params.steer_max:.4f} rad"
         )
-    if not (np.isfinite(duration) and duration > step_time + 1.0):
-        raise OptionError(f"invalid duration={duration!r}: must exceed step_time + 1 s")
+    if not (np.isfinite(step_time) and step_time >= 0.0):
+        raise OptionError(f"invalid step_time={step_time!r}: must be a finite time >= 0 s")
+    if not (np.isfinite(duration) and step_time + 1.0 < duration <= MAX_DURATION):
+        raise OptionError(f"invalid duration={duration!r}: must exceed step_time + 1 s and be "
+                          f"at most {MAX_DURATION:g} s")
+    if not (np.isfinite(dt) and dt > 0.0 and duration / dt <= MAX_STEPS):
+        raise OptionError(f"invalid dt={dt!r}: must be a positive step with duration / dt at "
+                          f"most {MAX_STEPS} steps")
     p = enhanced.pack(params, config)
     n = int(round(duration / dt))
     state = np.zeros(len(enhanced.STATE))
@@ -76,6 +122,10 @@ def run_steer_step(params: VehicleParams, speed: float, steer: float, duration: 
         command = np.array([force, steer if t >= step_time else 0.0])
         commands[i] = command
         state = integrators.rk4_step(enhanced.derivatives_packed, state, command, p, dt)
+        if not np.all(np.isfinite(state)):
+            raise SimulationError(f"the steer-step simulation blew up: non-finite state at "
+                                  f"t={t + dt:.3f} s (RK4 step {dt:g} s too long for the "
+                                  "model's fastest mode, or implausible parameters)")
         states[i + 1] = state
     time = np.arange(n + 1) * dt
     tail = time >= duration - 1.0
