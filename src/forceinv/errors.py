@@ -5,7 +5,9 @@ name, a non-finite state) is a :class:`ForceinvError`; the ones about a bad
 value also subclass :class:`ValueError`, so ``except ValueError`` keeps
 working.  The command line catches :class:`ForceinvError` (and only it, plus
 OS errors), prints one ``forceinv: error: ...`` line and exits with status 2;
-anything else is a programming error and keeps its traceback.
+anything else is a programming error, reported as one
+``forceinv: internal error: ...`` line with exit status 3 (``FORCEINV_DEBUG=1``
+keeps its traceback).
 """
 
 from __future__ import annotations
