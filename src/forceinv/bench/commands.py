@@ -12,6 +12,7 @@ from forceinv.bench import suites
 from forceinv.bench.experiment import FIDELITY_LEVELS, INTERNAL_MODELS
 from forceinv.bench.sweep import run_sweep
 from forceinv.errors import OptionError
+from forceinv.params import MAX_SPEED
 
 
 def _names(text: str | None) -> list[str] | None:
@@ -119,8 +120,9 @@ class Suite:
                                       f"{', '.join(paths.circuit_names())} or use --tracks DIR")
             if args.tracks:
                 tracks += suites.circuit_files(args.tracks)
-            if not (args.speed > 0 and math.isfinite(args.speed)):
-                raise OptionError(f"--speed must be a positive number of m/s, got {args.speed}")
+            if not (0 < args.speed <= MAX_SPEED and math.isfinite(args.speed)):
+                raise OptionError(f"--speed must be a positive number of m/s, at most "
+                                  f"{MAX_SPEED:g}, got {args.speed}")
             return suites.circuits(controllers=controllers, tracks=tracks, speed=args.speed,
                                    **common)
         if self.name == "speed":

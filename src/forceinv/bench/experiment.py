@@ -62,8 +62,8 @@ class RunSpec:
             isinstance(self.speed, (int, float)) and math.isfinite(self.speed)
             and 0 < self.speed <= parameters.MAX_SPEED
         ):
-            raise OptionError(f"invalid speed={self.speed!r}: must be a positive number of m/s, "
-                              f"at most {parameters.MAX_SPEED:g}")
+            raise OptionError(f"invalid speed={self.speed!r}: must be a positive speed of at "
+                              f"most {parameters.MAX_SPEED:g} m/s")
         if self.mode not in MODES:
             raise OptionError(f"invalid mode={self.mode!r}: choose {' or '.join(MODES)}")
         if self.plant not in PLANTS:
