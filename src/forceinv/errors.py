@@ -5,13 +5,16 @@ name, a non-finite state) is a :class:`ForceinvError`; the ones about a bad
 value also subclass :class:`ValueError`, so ``except ValueError`` keeps
 working.  The command line catches :class:`ForceinvError` (and only it, plus
 OS errors), prints one ``forceinv: error: ...`` line and exits with status 2;
-anything else is a programming error and keeps its traceback.
+anything else is a programming error, reported as one
+``forceinv: internal error: ...`` line with exit status 3 (``FORCEINV_DEBUG=1``
+keeps its traceback).
 """
 
 from __future__ import annotations
 
-__all__ = ["CommandError", "ContractError", "ForceinvError", "ObservationError", "OptionError",
-           "ParameterError", "PathError", "SolverError", "SweepError"]
+__all__ = ["CommandError", "ContractError", "ForceinvError", "ModelInputError", "ObservationError",
+           "OptionError", "ParameterError", "PathError", "SimulationError", "SolverError",
+           "SweepError"]
 
 
 class ForceinvError(Exception):
@@ -41,6 +44,16 @@ class ObservationError(ForceinvError, ValueError):
 
 class CommandError(ForceinvError, ValueError):
     """A plant was given a non-finite or malformed command."""
+
+
+class ModelInputError(ForceinvError, ValueError):
+    """A model function (``forceinv.vehicle.<model>.derivatives``, ...) was given a state or
+    command of the wrong length, or a non-finite one."""
+
+
+class SimulationError(ForceinvError, FloatingPointError):
+    """A simulation's state left the finite numbers (it blew up): the integration step is too
+    long for the model's fastest mode, or the parameters are implausible."""
 
 
 class ContractError(ForceinvError, RuntimeError):
