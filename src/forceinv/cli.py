@@ -88,8 +88,11 @@ def _cmd_simulate(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
         header = "time," + ",".join(enhanced.STATE) + ",drive_force,steer_command"
         commands = np.vstack([result.commands, result.commands[-1:]])
-        np.savetxt(out / "steer_step.csv", np.column_stack([result.time, result.states, commands]),
-                   delimiter=",", header=header, comments="")
+        from forceinv.files import atomic_write
+
+        with atomic_write(out / "steer_step.csv", "w", newline="") as handle:
+            np.savetxt(handle, np.column_stack([result.time, result.states, commands]),
+                       delimiter=",", header=header, comments="")
         print(f"wrote {out / 'steer_step.csv'}")
     return 0
 

@@ -26,6 +26,7 @@ from pathlib import Path
 import tomli_w
 
 from forceinv.errors import ParameterError
+from forceinv.files import atomic_write_text
 
 GRAVITY = 9.81
 """Gravitational acceleration used everywhere in forceinv [m/s^2] (thesis sec. 2.2)."""
@@ -355,7 +356,7 @@ def save(params: VehicleParams, path: str | Path, description: str = "") -> Path
             "tire": data["tire"],
         }
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(tomli_w.dumps(data).encode())
+    atomic_write_text(path, tomli_w.dumps(data))
     return path
 
 

@@ -21,6 +21,7 @@ from numba import njit
 
 from forceinv import params as parameters
 from forceinv.errors import OptionError
+from forceinv.files import atomic_write_text
 from forceinv.vehicle import MODELS, integrators
 
 
@@ -131,7 +132,6 @@ def run(args) -> int:
         )
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "model_speed.json").write_text(
-            json.dumps({"preset": params.name, "rows": rows}, indent=2)
-        )
+        atomic_write_text(args.out / "model_speed.json",
+                          json.dumps({"preset": params.name, "rows": rows}, indent=2))
     return 0

@@ -8,6 +8,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from forceinv.files import atomic_write  # noqa: E402
+
 
 def xy_and_cte(trajectory, original, tracked, file, title: str = "") -> str:
     """XY overlay (Fig. 30 style) and CTE time series (Fig. 31 style) of one run."""
@@ -26,9 +28,15 @@ def xy_and_cte(trajectory, original, tracked, file, title: str = "") -> str:
     ax_cte.set_ylabel("cross-track error (tracked path) [m]")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(file, dpi=110)
-    plt.close(fig)
+    _save(fig, file)
     return str(file)
+
+
+def _save(fig, file) -> None:
+    """Save ``fig`` as PNG atomically (:func:`forceinv.files.atomic_write`) and close it."""
+    with atomic_write(file, "wb") as handle:
+        fig.savefig(handle, format="png", dpi=110)
+    plt.close(fig)
 
 
 def cte_vs_model_level(summary: list[dict], file) -> str:
@@ -47,6 +55,5 @@ def cte_vs_model_level(summary: list[dict], file) -> str:
     ax.set_ylabel("mean RMS CTE, non-diverged runs [m]")
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    fig.savefig(file, dpi=110)
-    plt.close(fig)
+    _save(fig, file)
     return str(file)

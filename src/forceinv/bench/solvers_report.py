@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from forceinv.files import atomic_write, atomic_write_text
 from forceinv.inverse import REASONS
 
 CSV_FIELDS = ["index", "a_x", "a_y", "yaw_accel", "demand_mu_g", "achievable",
@@ -91,7 +92,8 @@ def write_figures(out: Path, demand_g, reference, results, achievable,
     fig.text(0.01, 0.005, command, fontsize=6)
     fig.tight_layout(rect=(0, 0.02, 1, 1))
     path = out / "residual_envelope.png"
-    fig.savefig(path, dpi=120)
+    with atomic_write(path, "wb") as handle:
+        fig.savefig(handle, format=Path(path).suffix.lstrip(".") or "png", dpi=120)
     written.append(path.name)
 
     fig = Figure(figsize=(8, 5))
@@ -119,7 +121,8 @@ def write_figures(out: Path, demand_g, reference, results, achievable,
     fig.text(0.01, 0.005, command, fontsize=6)
     fig.tight_layout(rect=(0, 0.02, 1, 0.97))
     path = out / "iterations.png"
-    fig.savefig(path, dpi=120)
+    with atomic_write(path, "wb") as handle:
+        fig.savefig(handle, format=Path(path).suffix.lstrip(".") or "png", dpi=120)
     written.append(path.name)
     return written
 
@@ -143,7 +146,7 @@ def prepared_table(summary: dict) -> str:
 def write_metrics_csv(path: Path, bench) -> None:
     """One row per (method, demand), the scipy rows last (columns :data:`CSV_FIELDS`)."""
     demand_g = bench.demand_mu_g
-    with open(path, "w", newline="") as handle:
+    with atomic_write(path, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=CSV_FIELDS)
         writer.writeheader()
         for rows in list(bench.results.values()) + [bench.scipy_rows]:
@@ -164,7 +167,7 @@ def write_metrics_csv(path: Path, bench) -> None:
 
 
 def write_summary(path: Path, summary: dict) -> None:
-    path.write_text(json.dumps(summary, indent=2, default=_json_default))
+    atomic_write_text(path, json.dumps(summary, indent=2, default=_json_default))
 
 
 def print_report(bench, figures: list[str]) -> None:
