@@ -220,7 +220,7 @@ def test_stopping_the_sweep_leaves_no_worker_behind(tmp_path, how):
 
 def test_workers_above_the_core_count_are_capped_with_a_note(tmp_path, capsys):
     run_sweep(FAST[:2], tmp_path, workers=10_000, progress=True)
-    assert f"capped to the {os.cpu_count()} cores" in capsys.readouterr().err
+    assert f"capped to os.cpu_count() = {os.cpu_count()}" in capsys.readouterr().err
 
 
 def test_a_repeated_spec_runs_once(tmp_path):

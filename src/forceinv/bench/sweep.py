@@ -233,15 +233,15 @@ def folder_lock(out: FilePath):
         handle.close()
 
 
+PARENT_POLL = 1.0
+"""How often [s] a pool worker checks that the sweep that started it is still alive."""
+
+
 def _watch_parent(parent: int) -> None:
     while True:
         time.sleep(PARENT_POLL)
         if os.getppid() != parent:
             os._exit(1)
-
-
-PARENT_POLL = 1.0
-"""How often [s] a pool worker checks that the sweep that started it is still alive."""
 
 
 def _worker_init() -> None:
@@ -372,7 +372,7 @@ def _run_locked(specs, out, metrics_file, workers, resume, progress) -> list[dic
     cores = os.cpu_count() or 1
     if workers is not None and workers > cores:
         if progress:
-            print(f"note: --workers {workers} capped to the {cores} cores of this machine",
+            print(f"note: --workers {workers} capped to os.cpu_count() = {cores}",
                   file=sys.stderr)
         workers = cores
     workers = max(1, min(workers or cores, len(todo) or 1))
