@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench clean
+.PHONY: run test lint bench clean install quickstart
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -19,6 +19,13 @@ $(STAMP): $(BIN)/python pyproject.toml
 # An interrupted `make run` continues where it stopped; remove results/fidelity for a fresh one.
 run: $(STAMP)
 	$(BIN)/forceinv bench fidelity --plant mujoco --resume --report --out results/fidelity
+
+# One lap of the ellipse at 7 m/s with the curvature-feedback inverse: open
+# results/quickstart/xy_cte.png.
+quickstart: $(STAMP)
+	$(BIN)/forceinv run --controller curvature_feedback_inverse --path ellipse --speed 7 --out results/quickstart
+
+install: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
