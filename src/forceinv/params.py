@@ -69,6 +69,12 @@ _POSITIVE = {"accel_max", "steer_rate_max", "kinematic_switch_speed"}
 MAX_SPEED = 200.0
 """The highest speed [m/s] a run, a reference path or a manoeuvre may ask for (720 km/h)."""
 
+SPEED_LIMITS = {"accel_switch_speed": (0.01, MAX_SPEED, math.inf),
+                "speed_max": (0.01, MAX_SPEED, math.inf),
+                "speed_min": (-MAX_SPEED, 0.0, -math.inf)}
+"""The optional drive limits' speeds: name -> (low, high) accepted [m/s], and the infinite
+value that means "off" (stored as None; see :mod:`forceinv.vehicle.drive_limit`)."""
+
 
 def _check(condition: bool, name: str, value, requirement: str) -> None:
     if not condition:
@@ -105,7 +111,8 @@ def check_plausible(values: dict) -> None:
     get = values.get
     if "mass" in values:
         _check_range("mass", values["mass"], *MASS_RANGE, "kg")
-    for name in ("cg_to_front", "cg_to_rear", "wheelbase", "track_width", "cg_height"):
+    for name in ("cg_to_front", "cg_to_rear", "wheelbase", "track_width", "cg_height",
+                 "body_width", "body_length"):
         if name in values:
             _check_range(name, values[name], *LENGTH_RANGE, "m")
     mass, wheelbase = get("mass"), get("wheelbase")
@@ -190,6 +197,11 @@ class VehicleParams:
     steering time constant tau (0 disables the lag).  ``kinematic_switch_speed``
     is the speed below which the single-track model switches to kinematic
     (sec. 2.2.3).
+
+    CommonRoad / F1TENTH gym limits (None or an infinite speed: off; see
+    :mod:`forceinv.vehicle.drive_limit`): ``accel_switch_speed`` (``v_switch``),
+    ``speed_min`` and ``speed_max`` (``v_min``, ``v_max``).  ``body_width`` and
+    ``body_length`` are the body's outline (the gym's ``width``, ``length``).
     """
 
     mass: float
@@ -215,9 +227,17 @@ class VehicleParams:
     rolling_resistance: float = 0.0
     steer_lag: float = 0.05
     kinematic_switch_speed: float = 0.5
+    accel_switch_speed: float | None = None
+    speed_min: float | None = None
+    speed_max: float | None = None
+    body_width: float | None = None
+    body_length: float | None = None
     name: str = "custom"
 
     def __post_init__(self) -> None:
+        for name, (_, _, off) in SPEED_LIMITS.items():
+            if getattr(self, name) == off:
+                object.__setattr__(self, name, None)
         _check_finite(self)
         for name in ("mass", "yaw_inertia", "roll_inertia", "cg_to_front", "cg_to_rear",
                      "wheelbase", "track_width", "cg_height", "mu", "steer_max",
@@ -238,8 +258,12 @@ class VehicleParams:
             value = getattr(self, name)
             _check(value >= 0, name, value, "must be >= 0")
         _check(isinstance(self.tire, TireParams), "tire", self.tire, "must be a TireParams")
+        for name, (low, high, _) in SPEED_LIMITS.items():
+            value = getattr(self, name)
+            _check(value is None or low <= value <= high, name, value,
+                   f"must be None (no limit) or lie in [{low:g}, {high:g}] m/s")
         values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                  if f.name not in ("tire", "name")}
+                  if f.name not in ("tire", "name") and getattr(self, f.name) is not None}
         values.update(cornering_stiffness_front=self.tire.cornering_stiffness_front,
                       cornering_stiffness_rear=self.tire.cornering_stiffness_rear,
                       static_load_front=self.static_load_front,
@@ -290,9 +314,25 @@ class VehicleParams:
         tire = dataclasses.replace(self.tire, **tire_changes) if tire_changes else self.tire
         return dataclasses.replace(self, tire=tire, **changes)
 
+    @classmethod
+    def from_f1tenth(cls, gym_params, base="f1tenth", name=None) -> VehicleParams:
+        """An F1TENTH gym parameter dict -> parameters; delegates to
+        :func:`forceinv.adapters.f1tenth.params_from_f1tenth` (same arguments)."""
+        from forceinv.adapters.f1tenth import params_from_f1tenth
+
+        return params_from_f1tenth(gym_params, base=base, name=name)
+
+    def to_f1tenth(self) -> dict:
+        """The F1TENTH gym parameter dict of this car (the gym's 18 names); delegates to
+        :func:`forceinv.adapters.f1tenth.params_to_f1tenth`."""
+        from forceinv.adapters.f1tenth import params_to_f1tenth
+
+        return params_to_f1tenth(self)
+
     def to_dict(self) -> dict:
+        """The TOML layout (``name``, ``vehicle``, ``tire``); unset optional limits are left out."""
         vehicle = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                   if f.name not in ("tire", "name")}
+                   if f.name not in ("tire", "name") and getattr(self, f.name) is not None}
         return {"name": self.name, "vehicle": vehicle, "tire": dataclasses.asdict(self.tire)}
 
 
@@ -404,6 +444,7 @@ __all__ = [
     "MASS_RANGE",
     "LENGTH_RANGE",
     "MAX_SPEED",
+    "SPEED_LIMITS",
     "YAW_GYRATION_RANGE",
     "ROLL_GYRATION_RANGE",
     "STIFFNESS_PER_LOAD_RANGE",

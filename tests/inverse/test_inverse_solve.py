@@ -19,7 +19,7 @@ from forceinv.inverse import (
     solve,
 )
 from forceinv.vehicle import dynamic, enhanced, kinematic_body
-from forceinv.vehicle.parameter_vector import ModelConfig
+from forceinv.vehicle.parameter_vector import N_PARAMS, ModelConfig
 
 from .conftest import ENHANCED_CONFIGS, FREE_YAW, SEDAN, dynamic_state, enhanced_state
 
@@ -425,10 +425,10 @@ def _packed_with(index, value):
 # Issue 12, finding 8: a packed parameter vector is validated once, when a solver is built
 # (all-NaN parameters used to give u = NaN, all-zero ones a ZeroDivisionError).
 @pytest.mark.parametrize("params,match", [
-    (np.full(35, math.nan), "must be finite"),
-    (np.zeros(35), "mass"),
-    (np.zeros(34), "shape"),
-    (np.zeros(35, dtype=np.float32), "float64"),
+    (np.full(N_PARAMS, math.nan), "must be finite"),
+    (np.zeros(N_PARAMS), "mass"),
+    (np.zeros(N_PARAMS - 1), "shape"),
+    (np.zeros(N_PARAMS, dtype=np.float32), "float64"),
     (_packed_with(0, -1500.0), "mass=-1500.0"),
     (_packed_with(1, 1e-12), "yaw_inertia"),
     (_packed_with(8, 5.0), "mu=5.0"),

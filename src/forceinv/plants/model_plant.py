@@ -3,7 +3,9 @@
 Actuators saturate as the real car's would: the steer command is clipped to
 +-steer_max and passes a first-order lag tau (the enhanced model's own lag
 state, or a lag kept by the plant for models without one); the drive force is
-clipped to m * [accel_min, accel_max].  Optional process noise (seeded) adds
+clipped to m * [accel_min, accel_max], with the upper bound lowered above the
+preset's ``accel_switch_speed`` (:mod:`forceinv.vehicle.drive_limit`, evaluated
+at the speed v_x at the start of each step).  Optional process noise (seeded) adds
 white acceleration noise to v_x, v_y and r.
 """
 
@@ -18,6 +20,7 @@ from forceinv.errors import CommandError, ContractError, ObservationError, Optio
 from forceinv.interfaces import Command, Observation
 from forceinv.params import VehicleParams
 from forceinv.vehicle import dynamic, enhanced, integrators
+from forceinv.vehicle.drive_limit import limit_drive_force_packed
 from forceinv.vehicle.parameter_vector import ModelConfig
 
 PLANT_MODELS = {"enhanced": enhanced, "dynamic": dynamic}
@@ -138,10 +141,13 @@ class ModelPlant:
                            yaw_rate=s[5], steer=float(steer), roll=float(roll))
 
     def saturate(self, command: Command) -> tuple[float, float]:
-        """``command`` clipped to +-steer_max and m * [accel_min, accel_max]: (steer, force)."""
+        """``command`` clipped to +-steer_max and to the drive limit at the current v_x
+        (m [accel_min, accel_max], lowered above ``accel_switch_speed``): (steer, force)."""
         p = self.params
         steer = min(max(command.steer, -p.steer_max), p.steer_max)
-        force = min(max(command.drive_force, p.mass * p.accel_min), p.mass * p.accel_max)
+        force = command.drive_force
+        if not math.isnan(force):
+            force = limit_drive_force_packed(self.state[3], force, self._p)
         if not (math.isfinite(steer) and math.isfinite(force)):
             raise CommandError(f"non-finite command {command}")
         return steer, force

@@ -11,10 +11,12 @@ compiled ``derivatives_packed(state, command, p)`` next to the convenient
   It imports CasADi, so it is not imported here: ``import forceinv.vehicle.symbolic``.
 
 :func:`resistance_force` is the driving resistance (aero drag + rolling resistance)
-every model and plant uses.
+every model and plant uses; :func:`limit_drive_force` the drive limit (CommonRoad's
+acceleration constraints) of the single-track model and the plants.
 """
 
 from forceinv.vehicle import dynamic, enhanced, kinematic, single_track
+from forceinv.vehicle.drive_limit import limit_drive_force
 from forceinv.vehicle.parameter_vector import ModelConfig, pack
 from forceinv.vehicle.resistance import resistance_force
 
@@ -30,5 +32,5 @@ def get_model(name: str):
         raise ValueError(f"unknown model {name!r}; choose one of {', '.join(MODELS)}") from None
 
 
-__all__ = ["MODELS", "ModelConfig", "dynamic", "enhanced", "get_model", "kinematic", "pack",
-           "resistance_force", "single_track"]
+__all__ = ["MODELS", "ModelConfig", "dynamic", "enhanced", "get_model", "kinematic",
+           "limit_drive_force", "pack", "resistance_force", "single_track"]

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forceinv.errors import ParameterError
-from forceinv.params import GRAVITY, UPPER_LIMITS, VehicleParams, check_plausible
+from forceinv.params import GRAVITY, SPEED_LIMITS, UPPER_LIMITS, VehicleParams, check_plausible
 from forceinv.vehicle.tires import TIRE_MODELS
 
 (P_MASS, P_YAW_INERTIA, P_ROLL_INERTIA, P_CG_TO_FRONT, P_CG_TO_REAR, P_WHEELBASE,
@@ -25,8 +25,8 @@ from forceinv.vehicle.tires import TIRE_MODELS
  P_ROLLING_RESISTANCE, P_STEER_LAG, P_DRIVE_SPLIT, P_LOAD_FRONT, P_LOAD_REAR, P_GRAVITY,
  P_SWITCH_SPEED, P_STEER_MAX, P_STEER_RATE_MAX, P_ACCEL_MIN, P_ACCEL_MAX,
  P_TIRE_MODEL, P_LONGITUDINAL_TRANSFER, P_LATERAL_TRANSFER, P_ROLL, P_AERO,
- P_LAG, P_FRICTION_LIMITED) = range(35)
-N_PARAMS = 35
+ P_LAG, P_FRICTION_LIMITED, P_ACCEL_SWITCH_SPEED, P_SPEED_MIN, P_SPEED_MAX) = range(38)
+N_PARAMS = 38
 
 
 @dataclass(frozen=True)
@@ -100,6 +100,10 @@ def pack(params: VehicleParams, config: ModelConfig | None = None,
     # A lag layer with tau = 0 is no lag at all.
     p[P_LAG] = float(config.steering_lag and params.steer_lag > 0.0)
     p[P_FRICTION_LIMITED] = float(friction_limited)
+    # The optional CommonRoad drive limits; an unset one is infinite (never reached).
+    for index in _SPEED_LIMIT_ENTRIES:
+        value = getattr(params, NAMES[index])
+        p[index] = SPEED_LIMITS[NAMES[index]][2] if value is None else value
     return p
 
 
@@ -121,7 +125,7 @@ NAMES = ("mass", "yaw_inertia", "roll_inertia", "cg_to_front", "cg_to_rear", "wh
          "drive_split", "static_load_front", "static_load_rear", "gravity",
          "kinematic_switch_speed", "steer_max", "steer_rate_max", "accel_min", "accel_max",
          "tire_model", "longitudinal_load_transfer", "lateral_load_transfer", "roll", "aero",
-         "lag", "friction_limited")
+         "lag", "friction_limited", "accel_switch_speed", "speed_min", "speed_max")
 """The name of each entry of the packed vector, in ``P_*`` order."""
 
 _POSITIVE = (P_MASS, P_YAW_INERTIA, P_ROLL_INERTIA, P_CG_TO_FRONT, P_CG_TO_REAR, P_WHEELBASE,
@@ -132,6 +136,7 @@ _NON_NEGATIVE = (P_ROLL_STIFFNESS, P_ROLL_DAMPING, P_DRAG_FACTOR, P_ROLLING_RESI
                  P_STEER_LAG, P_LOAD_EXPONENT)
 _SWITCHES = (P_LONGITUDINAL_TRANSFER, P_LATERAL_TRANSFER, P_ROLL, P_AERO, P_LAG,
              P_FRICTION_LIMITED)
+_SPEED_LIMIT_ENTRIES = (P_ACCEL_SWITCH_SPEED, P_SPEED_MIN, P_SPEED_MAX)
 _MAX_DRAG_FACTOR = 0.5 * (UPPER_LIMITS["air_density"][0] * UPPER_LIMITS["drag_coefficient"][0]
                           * UPPER_LIMITS["frontal_area"][0])
 
@@ -147,7 +152,8 @@ def validate(p) -> np.ndarray:
     The kernels divide by the mass, the inertias and the lengths and never look
     at what they are given; a packed vector that did not come from :func:`pack`
     (or was edited) is checked here against the same rules
-    :class:`~forceinv.params.VehicleParams` enforces: finite entries, positive
+    :class:`~forceinv.params.VehicleParams` enforces: finite entries (an unset
+    speed limit of :mod:`forceinv.vehicle.drive_limit` is infinite), positive
     masses, inertias, lengths, loads and stiffnesses, ``0 < mu <= 3``, the
     actuator signs, the layer switches and the plausibility bounds of
     :func:`forceinv.params.check_plausible`.
@@ -173,7 +179,10 @@ def validate(p) -> np.ndarray:
         raise ParameterError(f"packed parameter vector must be float64 with shape "
                              f"({N_PARAMS},), got {kind}")
     values = p.tolist()
-    bad = [NAMES[i] for i, value in enumerate(values) if not math.isfinite(value)]
+    # An unset speed limit is infinite ("off"); every other entry must be finite.
+    unlimited = {index: SPEED_LIMITS[NAMES[index]][2] for index in _SPEED_LIMIT_ENTRIES}
+    bad = [NAMES[i] for i, value in enumerate(values)
+           if not math.isfinite(value) and unlimited.get(i) != value]
     if bad:
         raise ParameterError(f"packed parameter vector must be finite; not finite: "
                              f"{', '.join(bad)}")
@@ -207,6 +216,10 @@ def validate(p) -> np.ndarray:
     for i in _SWITCHES:
         if values[i] not in (0.0, 1.0):
             raise _bad(i, values[i], "a layer switch must be 0 or 1")
+    for i in _SPEED_LIMIT_ENTRIES:
+        low, high, off = SPEED_LIMITS[NAMES[i]]
+        if not (low <= values[i] <= high or values[i] == off):
+            raise _bad(i, values[i], f"must lie in [{low:g}, {high:g}] m/s or be {off} (off)")
     check_plausible({name: values[i] for i, name in enumerate(NAMES[:P_TIRE_MODEL])
                      if name not in ("drag_factor", "gravity")})
     return p

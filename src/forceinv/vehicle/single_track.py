@@ -5,9 +5,12 @@ centre of gravity and slip_angle beta; command (steer_rate, accel).  The
 cornering coefficients are C_S = C_alpha / (mu F_z0), so the model uses the
 same axle stiffnesses as the other models (for CommonRoad presets this is
 exactly CommonRoad's C_Sf, C_Sr).  Steering-rate and acceleration commands are
-limited to the parameter limits and the steer stops at +-steer_max.
+limited to the parameter limits (with CommonRoad's acceleration limit above
+``accel_switch_speed`` and its speed limits when the parameters set them) and
+the steer stops at +-steer_max.
 
-Below ``kinematic_switch_speed`` (thesis 0.5 m/s) the kinematic single track
+Below ``kinematic_switch_speed`` (thesis 0.5 m/s, as the F1TENTH gym; CommonRoad's
+``vehicle_dynamics_st`` switches at 0.1 m/s) the kinematic single track
 referenced at the centre of gravity is used: beta = atan(l_r tan(delta)/L),
 r = v cos(beta) tan(delta)/L, and the rates of beta and r follow by
 differentiating those relations.
@@ -22,6 +25,7 @@ from numba import njit
 
 from forceinv.vehicle import inputs
 from forceinv.vehicle import parameter_vector as pv
+from forceinv.vehicle.drive_limit import limit_acceleration_packed
 
 STATE = ("x", "y", "steer", "v", "yaw", "yaw_rate", "slip_angle")
 COMMAND = ("steer_rate", "accel")
@@ -34,13 +38,15 @@ def pack(params, config=None) -> np.ndarray:
 
 @njit(cache=True)
 def limited_commands(state, command, p):
-    """Steering-rate and acceleration limits (CommonRoad's steering/acceleration constraints)."""
+    """Steering-rate and acceleration limits (CommonRoad's steering/acceleration constraints;
+    the acceleration one, with its limit above ``accel_switch_speed``, is
+    :func:`forceinv.vehicle.drive_limit.limit_acceleration_packed`)."""
     rate_max = p[pv.P_STEER_RATE_MAX]
     rate = min(max(command[0], -rate_max), rate_max)
     steer_max = p[pv.P_STEER_MAX]
     if (state[STEER] >= steer_max and rate > 0.0) or (state[STEER] <= -steer_max and rate < 0.0):
         rate = 0.0
-    accel = min(max(command[1], p[pv.P_ACCEL_MIN]), p[pv.P_ACCEL_MAX])
+    accel = limit_acceleration_packed(state[V], command[1], p)
     return rate, accel
 
 

@@ -12,7 +12,9 @@ passes a first-order lag, then the two front steer servos are sent the exact
 Ackermann angles of the lagged bicycle angle.  The lag's time constant is
 ``steer_lag`` minus the servo's own mean delay 2/omega, so command-to-wheel has
 about the preset's ``steer_lag`` in total.  The drive force is clipped to
-m [accel_min, accel_max] and becomes wheel torques F R (``drive_split`` to the
+m [accel_min, accel_max] (the upper bound lowered above the preset's
+``accel_switch_speed``, :mod:`forceinv.vehicle.drive_limit`, at the v_x of the
+start of the step) and becomes wheel torques F R (``drive_split`` to the
 front axle, the rest to the rear, equal left/right: an open differential);
 negative forces brake through the same motors (and, as in ModelPlant, would
 reverse a stopped car).  Aero drag 0.5 rho C_d A v_x|v_x| and the preset's
@@ -79,6 +81,8 @@ from forceinv.interfaces import Command, Observation
 from forceinv.params import GRAVITY, VehicleParams
 from forceinv.plants.mujoco import mjcf
 from forceinv.plants.mujoco.mjcf import CORNERS, FRONT
+from forceinv.vehicle import parameter_vector
+from forceinv.vehicle.drive_limit import limit_drive_force_packed
 from forceinv.vehicle.resistance import resistance_force
 
 TIRE_MODELS = ("contact", "calibrated")
@@ -179,6 +183,7 @@ class MujocoPlant:
         self.geometry = geometry or mjcf.car_geometry(params)
         self.patches = mjcf.as_patches(patches)
         self._mu = float(mu)
+        self._limits = parameter_vector.pack(params)  # read by the drive limit only
         self.xml = mjcf.build_mjcf(params, mu=mu, patches=self.patches, timestep=self.timestep,
                                    geometry=self.geometry)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
@@ -296,9 +301,13 @@ class MujocoPlant:
 
     # ------------------------------------------------------------ interface
     def saturate(self, command: Command) -> tuple[float, float]:
+        """``command`` clipped to +-steer_max and to the drive limit at the current v_x
+        (m [accel_min, accel_max], lowered above ``accel_switch_speed``): (steer, force)."""
         p = self.params
         steer = min(max(command.steer, -p.steer_max), p.steer_max)
-        force = min(max(command.drive_force, p.mass * p.accel_min), p.mass * p.accel_max)
+        force = command.drive_force
+        if not math.isnan(force):
+            force = limit_drive_force_packed(self._chassis_state()[3], force, self._limits)
         if not (math.isfinite(steer) and math.isfinite(force)):
             raise CommandError(f"non-finite command {command}")
         return steer, force
