@@ -170,6 +170,14 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_arguments(rep)
     rep.set_defaults(func=report.run)
 
+    from forceinv.adapters import mjcf as mjcf_command
+
+    mjc = sub.add_parser("mjcf", help="print a preset's MuJoCo model (MJCF) for the viewer",
+                         description=mjcf_command.__doc__,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    mjcf_command.add_arguments(mjc)
+    mjc.set_defaults(func=mjcf_command.run)
+
     ctl = sub.add_parser("controllers", help="list the registered controllers")
     ctl.set_defaults(func=_cmd_controllers)
 
