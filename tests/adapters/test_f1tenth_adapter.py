@@ -15,10 +15,11 @@ from forceinv.adapters import (
     params_from_f1tenth,
     params_to_f1tenth,
 )
+from forceinv.adapters.mjcf import parse_patch
 from forceinv.errors import CommandError, ObservationError, OptionError, ParameterError
 from forceinv.interfaces import Command, Observation
 from forceinv.params import GRAVITY, VehicleParams
-from forceinv.vehicle import resistance_force
+from forceinv.vehicle import limit_drive_force, resistance_force
 
 F1TENTH = params.load_preset("f1tenth")
 
@@ -138,7 +139,7 @@ def _documented(function):
 
 @pytest.mark.parametrize("function", [params_from_f1tenth, params_to_f1tenth,
                                       observation_from_f1tenth, f1tenth_action,
-                                      adapters.export_mjcf])
+                                      adapters.export_mjcf, parse_patch, limit_drive_force])
 def test_public_functions_document_every_parameter(function):
     signature = [name for name in inspect.signature(function).parameters]
     assert sorted(_documented(function)) == sorted(signature)
