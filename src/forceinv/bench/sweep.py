@@ -51,6 +51,7 @@ from forceinv.bench.experiment import RunSpec, build_path, execute, make_control
 from forceinv.bench.metrics import METRIC_COLUMNS
 from forceinv.errors import OptionError, SweepError
 from forceinv.files import atomic_write, atomic_write_text
+from forceinv.progress import Progress, is_quiet
 
 EXTRA_COLUMNS = (
     "step_time_us_median",
@@ -305,6 +306,7 @@ def run_sweep(
     workers: int | None = None,
     resume: bool = False,
     progress: bool = True,
+    label: str = "sweep",
 ) -> list[dict]:
     """Run every spec (skipping finished ones with ``resume``); returns rows in spec order.
 
@@ -323,7 +325,12 @@ def run_sweep(
         are skipped, runs recorded as errors are retried, and rows of runs
         outside this grid are kept (and counted in a note).
     progress : bool, default True
-        A line per finished run on stderr.
+        Report on stderr: a :class:`~forceinv.progress.Progress` line (runs
+        done / total with rate and ETA; resumed runs count as done) and a
+        result line per finished run (silenced by
+        :func:`forceinv.progress.set_quiet`, as the progress is).
+    label : str, default "sweep"
+        What the progress line calls the sweep.
 
     Returns
     -------
@@ -346,10 +353,30 @@ def run_sweep(
     out.mkdir(parents=True, exist_ok=True)
     metrics_file = out / "metrics.csv"
     with folder_lock(out):
-        return _run_locked(specs, out, metrics_file, workers, resume, progress)
+        return _run_locked(specs, out, metrics_file, workers, resume, progress, label)
 
 
-def _run_locked(specs, out, metrics_file, workers, resume, progress) -> list[dict]:
+def _result_line(row: dict) -> str:
+    """One finished run's result for the log (its count and the timing are on the progress
+    line)."""
+    status = "DIVERGED" if row["diverged"] else row["stop_reason"]
+    mu = row.get("mu_assumed")
+    mu_text = f" mu={mu:g}" if isinstance(mu, float) and math.isfinite(mu) else ""
+    return (f"{row['controller']:<30} {row['internal_model'] or '-':<20} {row['path']:<8} "
+            f"{row['speed']:>4} {row['mode']:<8}{mu_text} rms_cte={row['rms_cte']:.3f} {status}")
+
+
+def _write_line(text: str) -> None:
+    """A line on stderr above a terminal progress bar (``tqdm.write`` keeps the bar whole)."""
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        print(text, file=sys.stderr, flush=True)
+    else:
+        tqdm.write(text, file=sys.stderr)
+
+
+def _run_locked(specs, out, metrics_file, workers, resume, progress, label) -> list[dict]:
     existing: list[dict] = []
     if metrics_file.exists():
         if not resume:
@@ -376,29 +403,27 @@ def _run_locked(specs, out, metrics_file, workers, resume, progress) -> list[dic
                   file=sys.stderr)
         workers = cores
     workers = max(1, min(workers or cores, len(todo) or 1))
-    start = time.perf_counter()
     new_file = not metrics_file.exists()
-    with open(metrics_file, "a", newline="") as handle, _stop_on_signals():
+    bar = (Progress(len(specs), label, unit="run", initial=len(specs) - len(todo))
+           if progress and todo else None)
+    with open(metrics_file, "a", newline="") as handle, _stop_on_signals(), \
+            contextlib.ExitStack() as closing:
+        if bar is not None:
+            closing.callback(bar.close)
         writer = csv.writer(handle)
         if new_file:
             writer.writerow(CSV_COLUMNS)
             handle.flush()
 
-        def record(row: dict, count: int) -> None:
+        def record(row: dict) -> None:
             writer.writerow([_format(row.get(c)) for c in CSV_COLUMNS])
             handle.flush()
             os.fsync(handle.fileno())
             done[row["run_id"]] = row
-            if progress:
-                elapsed = time.perf_counter() - start
-                status = "DIVERGED" if row["diverged"] else row["stop_reason"]
-                print(
-                    f"[{count}/{len(todo)}] {elapsed:6.1f}s {row['controller']:<30} "
-                    f"{row['internal_model'] or '-':<20} {row['path']:<8} {row['speed']:>4} "
-                    f"{row['mode']:<8} rms_cte={row['rms_cte']:.3f} {status}",
-                    file=sys.stderr,
-                    flush=True,
-                )
+            if bar is not None:
+                if not is_quiet():
+                    _write_line(_result_line(row))
+                bar.update(1)
 
         def stopped(why: str) -> SweepError:
             finished = sum(1 for spec in specs if spec.run_id() in done)
@@ -407,14 +432,14 @@ def _run_locked(specs, out, metrics_file, workers, resume, progress) -> list[dic
 
         try:
             if workers == 1:
-                for count, spec in enumerate(todo, start=1):
-                    record(_run_one(spec, str(out)), count)
+                for spec in todo:
+                    record(_run_one(spec, str(out)))
             else:
                 pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
                 try:
                     futures = [pool.submit(_run_one, spec, str(out)) for spec in todo]
-                    for count, future in enumerate(as_completed(futures), start=1):
-                        record(future.result(), count)
+                    for future in as_completed(futures):
+                        record(future.result())
                 except BaseException:
                     _terminate(pool)
                     raise

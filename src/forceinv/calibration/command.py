@@ -18,15 +18,18 @@ from pathlib import Path
 from forceinv import params as parameters
 from forceinv.calibration import pipeline
 from forceinv.errors import ForceinvError, OptionError
+from forceinv.progress import is_quiet
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plant", default="mujoco", choices=list(pipeline.PLANTS),
                         help="plant to calibrate against (default mujoco)")
-    parser.add_argument("--preset", default="thesis_sedan", help="vehicle preset or TOML file")
+    parser.add_argument("--preset", default="thesis_sedan",
+                        help="vehicle preset or TOML file (default %(default)s)")
     parser.add_argument("--out", type=Path, required=True, help="parameter file to write (.toml)")
     parser.add_argument("--tire", default=None, choices=list(pipeline.TIRES),
-                        help="MuJoCo tire mode (default contact; mujoco plant only)")
+                        help="MuJoCo tire mode (default contact on the mujoco plant; mujoco "
+                             "plant only)")
     parser.add_argument(
         "--plant-mu",
         type=float,
@@ -37,7 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="smaller, shorter manoeuvre set (quick check, less accurate)")
     parser.add_argument("--joint", action="store_true",
                         help="fit all parameters at once instead of the staged fit")
-    parser.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="no progress on stderr (results and errors still print)")
 
 
 def _check_out(out: Path) -> Path:
@@ -55,11 +59,12 @@ def run(args) -> int:
     preset_name = args.preset if args.preset in parameters.preset_names() else preset.name
 
     def progress(message: str) -> None:
-        if not args.quiet:
+        if not (args.quiet or is_quiet()):
             print(f"forceinv calibrate: {message}", file=sys.stderr)
 
     result = pipeline.calibrate(preset, args.plant, args.tire, args.plant_mu, reduced=args.reduced,
-                                staged=not args.joint, progress=progress)
+                                staged=not args.joint,
+                                progress=None if args.quiet else progress)
     text = pipeline.description(result, preset_name, str(out))
     parameters.save(result.params, out, description=text)
     parameters.load(out)  # the file must round-trip

@@ -19,7 +19,7 @@ import re
 from forceinv import params as parameters
 from forceinv.calibration.fit import DEFAULT_FITTED, CalibrationResult
 from forceinv.calibration.fit import fit as fit_model
-from forceinv.calibration.manoeuvres import default_manoeuvres, run_all
+from forceinv.calibration.manoeuvres import default_manoeuvres, run_all, run_manoeuvre
 from forceinv.errors import OptionError
 from forceinv.params import VehicleParams
 from forceinv.vehicle import enhanced
@@ -108,7 +108,10 @@ def calibrate(preset: str | VehicleParams, plant: str = "mujoco", tire: str | No
     """Run the default manoeuvres on the plant and fit the enhanced model.
 
     ``preset`` is a preset name, a TOML path or parameters.  ``progress`` is
-    an optional callable taking a message (e.g. print to stderr).
+    an optional callable taking a message (e.g. print to stderr); when it is
+    given, the manoeuvres' simulated time is also reported on stderr by a
+    :class:`~forceinv.progress.Progress` line (silenced by
+    :func:`forceinv.progress.set_quiet`).
     """
     base = parameters.resolve(preset)
     plant, tire, plant_mu, dt = check_settings(plant, tire, plant_mu, dt)
@@ -119,8 +122,11 @@ def calibrate(preset: str | VehicleParams, plant: str = "mujoco", tire: str | No
     say(f"running {len(train_specs)} training and {len(heldout_specs)} held-out manoeuvres "
         f"({sum(s.duration for s in train_specs + heldout_specs):.0f} s simulated) on "
         f"{plant_label(plant, tire, plant_mu, dt)}")
-    train = run_all(system, base, train_specs, dt)
-    heldout = run_all(system, base, heldout_specs, dt)
+    if progress is None:
+        train = run_all(system, base, train_specs, dt)
+        heldout = run_all(system, base, heldout_specs, dt)
+    else:
+        train, heldout = _run_counted(system, base, train_specs, heldout_specs, dt)
     say("fitting the enhanced model")
     result = fit_model(train, base, heldout, fitted=fitted, staged=staged, initial=initial,
                          config=enhanced.DEFAULT_CONFIG)
@@ -131,6 +137,21 @@ def calibrate(preset: str | VehicleParams, plant: str = "mujoco", tire: str | No
     result.train_logs, result.heldout_logs = train, heldout
     result.params = result.params.replace(name=f"{base.name}_{plant}_calibrated")
     return result
+
+
+def _run_counted(system, base: VehicleParams, train_specs, heldout_specs, dt: float):
+    """:func:`run_all` on both manoeuvre sets, counting their simulated seconds on a
+    :class:`~forceinv.progress.Progress` line."""
+    from forceinv.progress import Progress
+
+    total = sum(spec.duration for spec in train_specs + heldout_specs)
+    logs: dict[str, list] = {"train": [], "heldout": []}
+    with Progress(total, "calibrate: manoeuvres", unit="s") as bar:
+        for part, specs in (("train", train_specs), ("heldout", heldout_specs)):
+            for spec in specs:
+                logs[part].append(run_manoeuvre(system, base, spec, dt))
+                bar.update(spec.duration, note=f"{part} {spec.kind}")
+    return logs["train"], logs["heldout"]
 
 
 def command_line(result: CalibrationResult, preset_name: str, out: str = "FILE.toml") -> str:

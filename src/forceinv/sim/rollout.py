@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -55,6 +56,7 @@ def rollout(
     ignore_time: float = IGNORE_TIME,
     stop_on_divergence: bool = True,
     keep_info: bool = True,
+    progress: Callable[[float], None] | None = None,
 ) -> Trajectory:
     """Run ``controller`` on ``plant`` along ``path`` and log every step.
 
@@ -88,6 +90,10 @@ def rollout(
         Stop at the first divergence (else keep running and only flag it).
     keep_info : bool, default True
         Keep each step's controller diagnostics in ``Trajectory.info``.
+    progress : callable or None, default None
+        Called after every step with the simulated time [s] reached (e.g.
+        :meth:`forceinv.progress.Progress.set`); it is not part of the
+        measured step time.
 
     Returns
     -------
@@ -133,6 +139,8 @@ def rollout(
         except FloatingPointError:
             diverged, reason = True, "nonfinite_state"
             break
+        if progress is not None:
+            progress(observation.time)
         projection = projector.project(observation.x, observation.y, observation.yaw)
         travelled = projection.progress - start_progress
         if (abs(projection.cross_track_error) > divergence_threshold
