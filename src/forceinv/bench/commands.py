@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from forceinv import paths
 from forceinv.bench import suites
-from forceinv.bench.experiment import FIDELITY_LEVELS, INTERNAL_MODELS
+from forceinv.bench.experiment import FIDELITY_LEVELS, INTERNAL_MODELS, RunSpec
 from forceinv.bench.sweep import is_error_row, run_sweep
+from forceinv.cli_options import options_for, parse_assignments
 from forceinv.errors import OptionError
 from forceinv.params import MAX_SPEED
 
@@ -40,6 +43,28 @@ def _floats(text: str | None, name: str) -> list[float] | None:
     return values
 
 
+def with_options(specs: list[RunSpec], items) -> list[RunSpec]:
+    """``specs`` with the ``--set KEY=VALUE`` options of each spec's controller.
+
+    Every selected controller gets the keys it accepts, typed by its own
+    settings (:func:`forceinv.cli_options.options_for`); a key that no
+    selected controller accepts is an OptionError listing the valid keys, and
+    a note on stderr names the controllers a key does not apply to.
+    """
+    if not items:
+        return specs
+    controllers = list(dict.fromkeys(spec.controller for spec in specs))
+    chosen = options_for(controllers, items)
+    for key in dict.fromkeys(key for key, _ in parse_assignments(items)):
+        without = [name for name in controllers if key not in chosen[name]]
+        if without:
+            print(f"note: --set {key} applies to "
+                  f"{', '.join(n for n in controllers if key in chosen[n])}; not to "
+                  f"{', '.join(without)}", file=sys.stderr)
+    return [replace(spec, options={**dict(spec.options), **chosen[spec.controller]})
+            for spec in specs]
+
+
 class Suite:
     """One suite subcommand (an object with the add_arguments / run pair the CLI expects)."""
 
@@ -60,7 +85,8 @@ class Suite:
                 help=f"comma-separated internal models (any of {', '.join(INTERNAL_MODELS)})",
             )
         if self.name == "mu":
-            parser.add_argument("--mus", default="1.0,0.8,0.6,0.5", help="assumed mu values")
+            parser.add_argument("--mus", default="1.0,0.8,0.6,0.5",
+                                help="comma-separated assumed mu values of the internal model")
         if self.name == "circuits":
             parser.add_argument("--circuits", default=None,
                                 help="comma-separated circuit names (default: the bundled "
@@ -75,13 +101,13 @@ class Suite:
             parser.add_argument("--paths", default=";".join(suites.SPEED_PATHS),
                                 help="references, separated by ';'")
             parser.add_argument("--speeds", default=",".join(str(v) for v in suites.SPEED_SPEEDS),
-                                help="speeds [m/s]")
+                                help="comma-separated speeds [m/s]")
             parser.add_argument("--quick", action="store_true", help="two speeds only")
         elif self.name != "single":
-            parser.add_argument("--paths", default=",".join(suites.PATHS), help="references")
-            parser.add_argument(
-                "--speeds", default=",".join(str(v) for v in suites.SPEEDS), help="speeds [m/s]"
-            )
+            parser.add_argument("--paths", default=",".join(suites.PATHS),
+                                help="comma-separated references")
+            parser.add_argument("--speeds", default=",".join(str(v) for v in suites.SPEEDS),
+                                help="comma-separated speeds [m/s]")
             parser.add_argument(
                 "--quick", action="store_true", help="a small grid (2 paths x 2 speeds)"
             )
@@ -92,16 +118,25 @@ class Suite:
                             help="vehicle preset or TOML file (default %(default)s)")
         mode = parser.add_mutually_exclusive_group()
         mode.add_argument(
-            "--faithful", action="store_true", help="thesis protocol as written (no front end)"
+            "--faithful", action="store_true",
+            help="thesis protocol as written (no front end; default: the default mode only)"
         )
         mode.add_argument(
             "--both-modes", action="store_true", help="default and faithful side by side"
         )
         parser.add_argument(
-            "--workers", type=int, default=None, help="processes (default: all cores)"
+            "--set", dest="set_options", action="append", default=None, metavar="KEY=VALUE",
+            help="a controller option for every selected controller that takes it, typed by "
+                 "that controller (repeatable; keys: forceinv controllers NAME)",
         )
         parser.add_argument(
-            "--resume", action="store_true", help="continue an interrupted sweep in --out"
+            "--workers", type=int, default=None,
+            help="processes (default: all cores, os.cpu_count())"
+        )
+        parser.add_argument(
+            "--resume", action="store_true",
+            help="continue an interrupted sweep in --out: finished runs are kept, runs that "
+                 "raised are retried"
         )
         parser.add_argument(
             "--out", type=Path, default=Path(f"results/{self.name}"), help="output folder"
@@ -157,9 +192,10 @@ class Suite:
     def run(self, args) -> int:
         if args.workers is not None and args.workers < 1:
             raise OptionError("--workers must be >= 1")
-        specs = self.specs(args)
+        specs = with_options(self.specs(args), getattr(args, "set_options", None))
         start = time.perf_counter()
-        rows = run_sweep(specs, args.out, workers=args.workers, resume=args.resume)
+        rows = run_sweep(specs, args.out, workers=args.workers, resume=args.resume,
+                         label=f"{self.name} sweep")
         elapsed = time.perf_counter() - start
         print((args.out / "table.md").read_text())
         if self.name == "circuits":

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path as FilePath
 
@@ -31,7 +32,7 @@ from forceinv.interfaces import Plant
 from forceinv.internal_model import InternalModel, internal_model_names, resolve_internal_model
 from forceinv.params import VehicleParams
 from forceinv.plants import ModelPlant
-from forceinv.sim.rollout import rollout, start_observation
+from forceinv.sim.rollout import reference_time, rollout, start_observation
 
 MODES = ("default", "faithful")
 PLANTS = ("model", "mujoco")
@@ -80,6 +81,15 @@ class RunSpec:
                               f"[0, {parameters.MAX_SPEED:g}] m/s")
         if self.distance is not None and not (math.isfinite(self.distance) and self.distance > 0):
             raise OptionError(f"invalid distance={self.distance!r}: must be > 0 m")
+        # the controller's keyword options as sorted (key, value) pairs: part of the run's
+        # identity (run_id), so a resumed sweep never mixes runs with different options
+        items = self.options.items() if isinstance(self.options, Mapping) else self.options
+        try:
+            options = {str(key): value for key, value in items}
+        except (TypeError, ValueError):
+            raise OptionError(f"invalid options={self.options!r}: expected a mapping or "
+                              "(key, value) pairs") from None
+        object.__setattr__(self, "options", tuple(sorted(options.items(), key=lambda kv: kv[0])))
 
     def run_id(self) -> str:
         """A stable key identifying the run (used to resume sweeps)."""
@@ -235,6 +245,28 @@ def make_plant(spec: RunSpec, vehicle: VehicleParams) -> Plant:
     return ModelPlant(plant_params, seed=spec.seed)
 
 
+class _SimulatedTime:
+    """A run's simulated time on a :class:`~forceinv.progress.Progress` line, started at the
+    first step: the set-up before it (the controller's reset, compiling) is not part of the
+    rate, so the first ETA is not skewed by it."""
+
+    def __init__(self, total: float, label: str):
+        self.total, self.label = total, label
+        self.bar = None
+
+    def __call__(self, simulated_time: float) -> None:
+        if self.bar is None:
+            from forceinv.progress import Progress
+
+            self.bar = Progress(self.total, self.label, unit="s", initial=simulated_time)
+        else:
+            self.bar.set(simulated_time)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 @dataclass(frozen=True, eq=False)
 class ResolvedRun:
     """A :class:`RunSpec` resolved into the concrete objects its run needs."""
@@ -254,12 +286,23 @@ class ResolvedRun:
     plant: Plant
     """The plant, with its friction and seed."""
 
-    def execute(self):
-        """Run it; returns (metrics row, trajectory, prepared reference) as :func:`execute`."""
+    def execute(self, progress: bool = False):
+        """Run it; returns (metrics row, trajectory, prepared reference) as :func:`execute`.
+
+        ``progress``: report the simulated time against the time the tracked
+        profile takes (:func:`expected_duration`) on stderr, through
+        :class:`forceinv.progress.Progress`.
+        """
         spec, prepared = self.spec, self.prepared
         initial = start_observation(prepared.tracked, speed=spec.start_speed)
-        trajectory = rollout(self.plant, self.controller, prepared.tracked, self.vehicle,
-                             initial=initial)
+        bar = _SimulatedTime(expected_duration(prepared.tracked), run_label(spec)) \
+            if progress else None
+        try:
+            trajectory = rollout(self.plant, self.controller, prepared.tracked, self.vehicle,
+                                 initial=initial, progress=bar)
+        finally:
+            if bar is not None:
+                bar.close()
         row = compute_metrics(trajectory, self.original,
                               minimum_time=prepared.original_minimum_time, labels=spec.labels())
         step_us = trajectory.step_times * 1e6
@@ -308,6 +351,23 @@ def resolve(spec: RunSpec) -> ResolvedRun:
                        plant=make_plant(spec, vehicle))
 
 
-def execute(spec: RunSpec):
-    """Run one spec; returns (metrics row, trajectory, prepared reference)."""
-    return resolve(spec).execute()
+def execute(spec: RunSpec, progress: bool = False):
+    """Run one spec; returns (metrics row, trajectory, prepared reference).
+
+    ``progress``: report the simulated time on stderr while it runs (see
+    :meth:`ResolvedRun.execute`).
+    """
+    return resolve(spec).execute(progress=progress)
+
+
+def expected_duration(path: paths.Path) -> float:
+    """[s] The time a run along ``path`` should take: its reference speed profile's traverse
+    time (what a run's progress is measured against; the run itself may stop earlier or later).
+    """
+    return max(reference_time(path), 1e-3)
+
+
+def run_label(spec: RunSpec) -> str:
+    """A short name of a run for progress lines: controller, path (a file by its name), speed."""
+    where = FilePath(spec.path).name if ("/" in spec.path or "\\" in spec.path) else spec.path
+    return f"{spec.controller} on {where} at {spec.speed:g} m/s"

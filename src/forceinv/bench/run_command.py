@@ -8,20 +8,25 @@ import math
 from pathlib import Path
 
 from forceinv.bench.experiment import RunSpec, default_internal_model, execute
+from forceinv.cli_options import parse_set_options
 from forceinv.files import atomic_write_text, check_writable_folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--controller", required=True, help="controller name (see forceinv controllers)"
+        "--controller", required=True,
+        help="controller name (list: forceinv controllers; its --set keys: forceinv "
+             "controllers NAME)",
     )
     parser.add_argument(
         "--path", required=True,
-        help="ellipse, circle, figure8, slalom, a circuit (Monza, Silverstone, Spielberg, "
-             "chicane_circuit) or a track CSV",
+        help="ellipse, circle, figure8, slalom, a generator call such as 'circle(radius=100)', "
+             "a circuit (Monza, Silverstone, Spielberg, chicane_circuit) or a track CSV",
     )
     parser.add_argument("--speed", type=float, required=True, help="reference speed (cap) [m/s]")
-    parser.add_argument("--plant", default="model", choices=["model", "mujoco"])
+    parser.add_argument("--plant", default="model", choices=["model", "mujoco"],
+                        help="the simulated car: the enhanced model or MuJoCo (default "
+                             "%(default)s)")
     parser.add_argument(
         "--internal-model",
         default=None,
@@ -29,13 +34,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
              "file (default: the controller's own; on --plant mujoco enhanced_calibrated "
              "instead of enhanced)",
     )
-    parser.add_argument("--mu-assumed", type=float, default=None, help="mu of the internal model")
-    parser.add_argument("--preset", default="thesis_sedan", help="vehicle preset or TOML file")
+    parser.add_argument("--mu-assumed", type=float, default=None,
+                        help="mu of the internal model (default: the preset's)")
+    parser.add_argument("--preset", default="thesis_sedan",
+                        help="vehicle preset or TOML file (default %(default)s)")
     parser.add_argument(
-        "--faithful", action="store_true", help="thesis protocol: no feasibility front end"
+        "--faithful", action="store_true",
+        help="thesis protocol: no feasibility front end (default: the front end reshapes the "
+             "reference to the friction budget)",
     )
     parser.add_argument(
-        "--start-speed", type=float, default=0.0, help="initial speed [m/s] (thesis: 0)"
+        "--start-speed", type=float, default=0.0,
+        help="initial speed [m/s] (default %(default)s, as the thesis)",
+    )
+    parser.add_argument(
+        "--set", dest="set_options", action="append", default=None, metavar="KEY=VALUE",
+        help="a controller option, typed by the controller (repeatable; e.g. --set k=1.5 "
+             "--set solver=ipopt; keys: forceinv controllers NAME)",
     )
     parser.add_argument("--out", type=Path, required=True, help="output folder")
 
@@ -45,6 +60,7 @@ def run(args) -> int:
     # unknown controller names fail here with the list of controllers; the default internal
     # model is named in the output
     internal = args.internal_model or default_internal_model(args.controller, args.plant)
+    options = parse_set_options(args.controller, getattr(args, "set_options", None))
     spec = RunSpec(
         controller=args.controller,
         path=args.path,
@@ -55,8 +71,9 @@ def run(args) -> int:
         plant=args.plant,
         preset=args.preset,
         start_speed=args.start_speed,
+        options=options,
     )
-    row, trajectory, prepared = execute(spec)
+    row, trajectory, prepared = execute(spec, progress=True)
     out.mkdir(parents=True, exist_ok=True)
     trajectory.to_csv(out / "trajectory.csv")
     clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
