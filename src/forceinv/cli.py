@@ -3,7 +3,12 @@
 Every user mistake (unknown preset or name, impossible parameter, malformed
 file, NaN) raises a :class:`~forceinv.errors.ForceinvError` and ends with one
 ``forceinv: error: ...`` line on stderr and exit status 2, as does an OS error
-(a missing or unwritable file); nothing already written is removed.  Any
+(a missing or unwritable file) and a malformed command line (an unknown
+option, a missing argument, a value of the wrong type: one line naming the
+command's ``--help``, no usage block); nothing already written is removed.
+Results go to stdout (and files); progress of the long jobs (``run``,
+``calibrate``, the ``bench`` commands) goes to stderr through
+:class:`forceinv.progress.Progress`, silenced by ``-q/--quiet``.  Any
 other exception is a bug in forceinv: it ends with one
 ``forceinv: internal error: ...`` line asking for a report and exit status 3,
 or, with the environment variable ``FORCEINV_DEBUG=1``, keeps its traceback.
@@ -14,6 +19,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 
 from forceinv import params as parameters
@@ -100,6 +106,12 @@ def _cmd_simulate(args) -> int:
 def _cmd_controllers(args) -> int:
     from forceinv import control
 
+    if args.name is not None:
+        from forceinv.cli_options import describe_options
+
+        for line in describe_options(args.name):
+            print(line)
+        return 0
     for name in control.names():
         cls = control.controller_class(name)
         doc = (cls.__doc__ or "").strip().splitlines()[0]
@@ -124,62 +136,149 @@ def _bench_commands():
     return commands
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="forceinv", description=(
-        "Force-consistent inverse control of racing vehicles. ISO 8855 axes "
-        "(x forward, y left); SI units; angles in degrees at the command line where marked."))
-    sub = parser.add_subparsers(dest="command", required=True)
+def version() -> str:
+    """The installed forceinv version (``forceinv.__version__`` when it is not installed)."""
+    from importlib import metadata
 
-    sim = sub.add_parser("simulate", help="steer step on the enhanced model vs. linear theory")
+    try:
+        return metadata.version("forceinv")
+    except metadata.PackageNotFoundError:
+        from forceinv import __version__
+
+        return __version__
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Help that shows every option's default, unless its help already says it or the
+    default is nothing (None, off)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default" in text.lower() or action.default is None or action.default is False
+                or action.default == []):
+            return text
+        return super()._get_help_string(action)
+
+
+class RawDescriptionHelpFormatter(argparse.RawDescriptionHelpFormatter, HelpFormatter):
+    """:class:`HelpFormatter` keeping the description's line breaks (a module docstring)."""
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one ``forceinv: error: ...`` line (exit status 2),
+    with a pointer to the command's ``--help`` instead of the usage block."""
+
+    def error(self, message: str):
+        self.exit(2, f"forceinv: error: {message} (see {self.prog} --help)\n")
+
+    def parse_args(self, args=None, namespace=None):
+        parsed, extra = self.parse_known_args(args, namespace)
+        if extra:  # blame the subcommand that was being parsed, whose --help lists its options
+            owner = getattr(parsed, "command_parser", None) or self
+            owner.error(f"unrecognized arguments: {' '.join(extra)}")
+        return parsed
+
+
+def _first_line(doc: str | None, fallback: str) -> str:
+    """A docstring's first line as command help: reST markup and a leading
+    ``forceinv ...:`` name removed."""
+    from forceinv.cli_options import plain_text
+
+    line = plain_text((doc or fallback).strip().splitlines()[0]).strip()
+    return re.sub(r"^forceinv [\w |-]+:\s*", "", line).rstrip(".") or fallback
+
+
+def _command(sub, name: str, help_text: str, description: str | None = None,
+             raw: bool = False) -> argparse.ArgumentParser:
+    """A subcommand parser with the house formatter; it records itself for error messages."""
+    parser = sub.add_parser(name, help=help_text, description=description or help_text,
+                            formatter_class=RawDescriptionHelpFormatter if raw else HelpFormatter)
+    parser.set_defaults(command_parser=parser)
+    return parser
+
+
+LONG_JOBS = ("run", "calibrate", "bench")
+"""Subcommands whose progress goes to stderr (``-q/--quiet`` silences it)."""
+
+
+def _add_quiet(parser: argparse.ArgumentParser) -> None:
+    """``-q/--quiet`` on a long-job subcommand, unless it declares its own."""
+    if "--quiet" in parser._option_string_actions:
+        return
+    flags = ["--quiet"] if "-q" in parser._option_string_actions else ["-q", "--quiet"]
+    parser.add_argument(*flags, action="store_true",
+                        help="no progress on stderr (results and errors still print)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = ArgumentParser(prog="forceinv", formatter_class=HelpFormatter, description=(
+        "Force-consistent inverse control of racing vehicles. ISO 8855 axes "
+        "(x forward, y left); SI units; angles in degrees at the command line where marked. "
+        "Results go to stdout and files, progress and errors to stderr."))
+    parser.add_argument("--version", action="version", version=f"forceinv {version()}",
+                        help="print the version and exit")
+    parser.add_argument("-q", "--quiet", dest="quiet_all", action="store_true",
+                        help="no progress on stderr for any subcommand")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sim = _command(sub, "simulate", "steer step on the enhanced model vs. linear theory")
     sim.add_argument("--preset", default="thesis_sedan", help="preset name or TOML file")
-    sim.add_argument("--speed", type=float, default=15.0, help="speed [m/s] (default 15)")
-    sim.add_argument("--steer-deg", type=float, default=1.5, help="steer step [deg] (default 1.5)")
+    sim.add_argument("--speed", type=float, default=15.0, help="speed [m/s]")
+    sim.add_argument("--steer-deg", type=float, default=1.5, help="steer step [deg]")
     sim.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
-    sim.add_argument("--tire", default="pacejka", choices=["linear", "fiala", "pacejka", "dugoff"])
+    sim.add_argument("--tire", default="pacejka", choices=["linear", "fiala", "pacejka", "dugoff"],
+                     help="tire law")
     sim.add_argument("--no-load-transfer", action="store_true", help="switch load transfer off")
     sim.add_argument("--no-roll", action="store_true", help="switch roll dynamics off")
     sim.add_argument("--no-aero", action="store_true", help="switch aero drag off")
     sim.add_argument("--no-lag", action="store_true", help="switch steering lag off")
-    sim.add_argument("--out", default=None, help="write DIR/steer_step.csv")
+    sim.add_argument("--out", default=None, help="write DIR/steer_step.csv (default: no file)")
     sim.set_defaults(func=_cmd_simulate)
 
-    prm = sub.add_parser("params", help="list or show parameter presets")
-    prm_sub = prm.add_subparsers(dest="params_command", required=True)
-    prm_sub.add_parser("list", help="list shipped presets").set_defaults(func=_cmd_params_list)
-    show = prm_sub.add_parser("show", help="show a preset or parameter file")
+    prm = _command(sub, "params", "list or show parameter presets")
+    prm_sub = prm.add_subparsers(dest="params_command", required=True, metavar="ACTION")
+    _command(prm_sub, "list", "list shipped presets").set_defaults(func=_cmd_params_list)
+    show = _command(prm_sub, "show", "show a preset or parameter file")
     show.add_argument("name", help="preset name or TOML file")
     show.set_defaults(func=_cmd_params_show)
 
     from forceinv.bench import run_command
 
-    run = sub.add_parser("run", help="one closed-loop run: trajectory, metrics.json and a plot")
+    run = _command(sub, "run", "one closed-loop run: trajectory, metrics.json and a plot")
     run_command.add_arguments(run)
+    _add_quiet(run)
     run.set_defaults(func=run_command.run)
 
     from forceinv.calibration import command as calibration_command
 
-    cal = sub.add_parser(
-        "calibrate", help="fit the enhanced model's effective parameters to a plant"
-    )
+    cal = _command(sub, "calibrate", "fit the enhanced model's effective parameters to a plant")
     calibration_command.add_arguments(cal)
+    _add_quiet(cal)
     cal.set_defaults(func=calibration_command.run)
 
     from forceinv.bench import report
 
-    rep = sub.add_parser("report", help="render DIR/report.html from a results folder")
+    rep = _command(sub, "report", "render DIR/report.html from a results folder")
     report.add_arguments(rep)
     rep.set_defaults(func=report.run)
 
-    ctl = sub.add_parser("controllers", help="list the registered controllers")
+    ctl = _command(sub, "controllers", "list the registered controllers, or one controller's "
+                   "--set options")
+    ctl.add_argument("name", nargs="?", default=None,
+                     help="a controller: list its --set options with types and defaults "
+                          "(default: list every controller)")
     ctl.set_defaults(func=_cmd_controllers)
 
-    bench = sub.add_parser("bench", help="benchmarks")
-    bench_sub = bench.add_subparsers(dest="bench_command", required=True)
+    bench = _command(sub, "bench", "benchmarks: model speed, solvers and the sweep suites")
+    bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
     for name, (module, run_subcommand) in _bench_commands().items():
-        doc = (module.__doc__ or name).strip().splitlines()[0]
-        p = bench_sub.add_parser(name, help=doc, description=module.__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+        from forceinv.cli_options import plain_text
+
+        description = plain_text((module.__doc__ or name).strip())
+        p = _command(bench_sub, name, _first_line(module.__doc__, name),
+                     description=description, raw=True)
         module.add_arguments(p)
+        _add_quiet(p)
         p.set_defaults(func=run_subcommand)
     return parser
 
@@ -195,14 +294,23 @@ def main(argv: list[str] | None = None) -> int:
     Returns
     -------
     int
-        0 on success, 2 for a user error (one ``forceinv: error: ...`` line
-        on stderr), 3 for an internal error (a bug: one
+        0 on success (also for ``--help`` and ``--version``), 2 for a user
+        error (one ``forceinv: error: ...`` line on stderr, argument errors
+        included), 3 for an internal error (a bug: one
         ``forceinv: internal error: ...`` line; with ``FORCEINV_DEBUG=1`` in
         the environment the exception propagates with its traceback instead),
         130 when interrupted.
     """
+    from forceinv import progress
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or an argument error already printed
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    was_quiet = progress.is_quiet()
+    if args.quiet_all or getattr(args, "quiet", False):
+        progress.set_quiet(True)
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # output piped into head and closed: not an error
@@ -220,6 +328,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"forceinv: internal error: {what} (a bug in forceinv: please report it with the "
               f"command line; {DEBUG_ENV}=1 shows the traceback)", file=sys.stderr)
         return 3
+    finally:
+        progress.set_quiet(was_quiet)
 
 
 def _one_line(error: BaseException) -> str:
