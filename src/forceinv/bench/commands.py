@@ -82,7 +82,8 @@ class Suite:
             parser.add_argument(
                 "--internal-models",
                 default=",".join(FIDELITY_LEVELS),
-                help=f"comma-separated internal models (any of {', '.join(INTERNAL_MODELS)})",
+                help=f"comma-separated internal models, any of {', '.join(INTERNAL_MODELS)} "
+                     f"(default: {', '.join(FIDELITY_LEVELS)})",
             )
         if self.name == "mu":
             parser.add_argument("--mus", default="1.0,0.8,0.6,0.5",
@@ -119,7 +120,8 @@ class Suite:
         mode = parser.add_mutually_exclusive_group()
         mode.add_argument(
             "--faithful", action="store_true",
-            help="thesis protocol as written (no front end; default: the default mode only)"
+            help="thesis protocol as written, without the front end (default: the default "
+                 "mode, with it)"
         )
         mode.add_argument(
             "--both-modes", action="store_true", help="default and faithful side by side"

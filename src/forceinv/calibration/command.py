@@ -82,8 +82,10 @@ def run(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="forceinv calibrate", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    from forceinv.cli import ArgumentParser, RawDescriptionHelpFormatter
+
+    parser = ArgumentParser(prog="forceinv calibrate", description=__doc__,
+                            formatter_class=RawDescriptionHelpFormatter)
     add_arguments(parser)
     args = parser.parse_args(argv)
     try:
