@@ -68,3 +68,12 @@ def test_float_totals_for_simulated_time():
                                                (float("nan"), "?")])
 def test_format_duration(seconds, text):
     assert format_duration(seconds) == text
+
+
+def test_the_final_line_is_not_repeated():
+    stream = io.StringIO()
+    with Progress(2, "sweep", stream=stream, interval=0.0) as bar:
+        bar.update()
+        bar.update()
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 2 and lines[-1].startswith("sweep: 2/2")

@@ -83,6 +83,7 @@ class Progress:
         self._last_line = -math.inf
         self._closed = False
         self._bar = None
+        self._written_at = None  # the ``done`` of the last plain line
         self.enabled = not _QUIET
         if self.enabled and _is_terminal(self._stream):
             try:
@@ -112,7 +113,8 @@ class Progress:
         if self._bar is not None:
             if note:
                 self._bar.set_postfix_str(note, refresh=False)
-            self._bar.update(delta)
+            self._bar.update(int(delta) if float(delta).is_integer() and isinstance(
+                self._bar.total, int) else delta)
             return
         now = time.monotonic()
         if now - self._last_line >= self._interval:
@@ -148,6 +150,7 @@ class Progress:
         return f"{text} - {note}" if note else text
 
     def _write(self, note: str = "") -> None:
+        self._written_at = self.done
         try:
             print(self.line(note), file=self._stream, flush=True)
         except (OSError, ValueError):  # a closed stream must not stop the job
@@ -162,7 +165,7 @@ class Progress:
             return
         if self._bar is not None:
             self._bar.close()
-        else:
+        elif self._written_at != self.done:  # the last line already says where it ended
             self._write()
 
     def __enter__(self) -> Progress:
