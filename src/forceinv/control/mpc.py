@@ -93,9 +93,12 @@ are left (``fallback_reason="previous_plan"``), and otherwise hands over to a
 Stanley law (``"stanley"``), as it does below ``min_speed`` (``"low_speed"``:
 the tire model is ill-posed at walking pace).  Every emitted command is
 rate-limited against the previous one, so fallbacks respect the steer-rate
-bound too.  ``info`` carries ``solver_status``, ``solve_time_us`` /
-``solve_cpu_us`` (NaN on steps without a solve), ``iterations``, ``solved``,
-``fallback`` (bool), ``fallback_reason``, ``cost`` and ``step_time_us``.
+bound too.  ``info`` carries ``solver_status``, ``solve_time_us`` (the wall
+time of the whole re-plan: warm start, reference, NLP solve and unpacking),
+``nlp_time_us`` / ``solve_cpu_us`` (wall and CPU time of the NLP solve alone;
+all three NaN on steps without a re-plan), ``iterations``, ``solved`` (a
+re-plan this step), ``fallback`` (bool), ``fallback_reason``, ``cost`` and
+``step_time_us``.
 """
 
 from __future__ import annotations
@@ -238,7 +241,8 @@ class MPC(RecedingHorizonController):
         self.plan = None
 
     def base_info(self) -> dict:
-        return {"solved": False, "solve_time_us": math.nan, "iterations": math.nan,
+        return {"solved": False, "solve_time_us": math.nan, "nlp_time_us": math.nan,
+                "solve_cpu_us": math.nan, "iterations": math.nan,
                 "solver_status": self._last_status, "cost": math.nan,
                 "substeps": float(self.substeps_used)}
 
@@ -251,7 +255,9 @@ class MPC(RecedingHorizonController):
     def plan_step(self, observation: Observation, s0: float, info: dict):
         due = self.plan is None or observation.time - self.plan.time >= self.solve_period - 1e-9
         if due:
+            start = time.perf_counter()
             self._solve(observation, s0, info)
+            info["solve_time_us"] = (time.perf_counter() - start) * 1e6
         if self.plan is not None:
             age = observation.time - self.plan.time
             length = self.problem.dt * self.problem.horizon
@@ -318,7 +324,7 @@ class MPC(RecedingHorizonController):
         usable = bool(np.all(np.isfinite(w))) and (result["success"]
                                                    or result["gap"] < GAP_TOLERANCE)
         self._last_status = result["status"]
-        info.update(solved=True, solve_time_us=result["time"] * 1e6,
+        info.update(solved=True, nlp_time_us=result["time"] * 1e6,
                     solve_cpu_us=result.get("cpu_time", math.nan) * 1e6,
                     iterations=float(result["iterations"]),
                     solver_status=result["status"], cost=result["cost"], gap=result["gap"],

@@ -195,7 +195,8 @@ class MPPI(RecedingHorizonController):
       ``min_speed`` (0.7 m/s: Stanley below it), ``threads`` (1: the
       rollouts run in the calling thread; None: all of numba's threads).
 
-    ``info``: ``planned`` (a plan this step), ``plan_time_us``, ``ess``,
+    ``info``: ``planned`` (a plan this step), ``solve_time_us`` (wall time of the
+    re-plan, NaN on steps without one; ``plan_time_us`` is the same number), ``ess``,
     ``nominal_cost`` (before the update), ``min_cost``, ``substeps``,
     ``fallback``, ``fallback_reason``.
 
@@ -271,7 +272,8 @@ class MPPI(RecedingHorizonController):
         self.plan_time = None
 
     def base_info(self) -> dict:
-        return {"planned": False, "plan_time_us": math.nan, "ess": math.nan,
+        return {"planned": False, "solve_time_us": math.nan, "plan_time_us": math.nan,
+                "ess": math.nan,
                 "nominal_cost": math.nan, "min_cost": math.nan,
                 "substeps": float(self._last_substeps)}
 
@@ -355,7 +357,8 @@ class MPPI(RecedingHorizonController):
                                            self._mass, self.lag_used, state)))
         self.knots = knots
         self.plan_time = observation.time
-        info.update(planned=True, plan_time_us=(time.perf_counter() - start) * 1e6,
+        elapsed_us = (time.perf_counter() - start) * 1e6
+        info.update(planned=True, solve_time_us=elapsed_us, plan_time_us=elapsed_us,
                     plan_cpu_us=(time.process_time() - cpu_start) * 1e6, ess=ess,
                     nominal_cost=nominal_cost, min_cost=min_cost, substeps=float(substeps))
         return history

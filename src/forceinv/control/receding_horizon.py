@@ -7,7 +7,10 @@ delta]: drive acceleration F / m, steer command) against the reference of
 predicted track reaches, with the steady-state feedforward inputs), re-plan every
 ``solve_period`` seconds, apply the plan interpolated in time at the plant's step, fall
 back to Stanley below ``min_speed`` or without a usable plan, and rate-limit every
-command against the previous one.
+command against the previous one.  Both record in ``info`` the wall time of each re-plan,
+``solve_time_us`` (NaN on the steps that apply a plan without re-planning), beside the
+whole step's ``step_time_us``: a step that re-plans costs far more than one that
+interpolates, so the per-step median alone hides the re-plan cost.
 """
 
 from __future__ import annotations
@@ -53,7 +56,8 @@ class RecedingHorizonController(Controller):
     """What MPC and MPPI share: internal model, path-frame reference, fallback, rate-limited output.
 
     Subclasses implement :meth:`plan_step` (re-plan when due and return the
-    (accel, steer) to apply now, or None to fall back).
+    (accel, steer) to apply now, or None to fall back) and :meth:`base_info` (the
+    diagnostics of a step, ``solve_time_us`` NaN until a re-plan sets it).
     """
 
     uses_internal_model = True
@@ -228,7 +232,7 @@ class RecedingHorizonController(Controller):
 
     # ------------------------------------------------------------------ step
     def base_info(self) -> dict:
-        return {}
+        return {"solve_time_us": math.nan}
 
     def _step(self, observation: Observation):
         start = time.perf_counter()
