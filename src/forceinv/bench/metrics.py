@@ -12,6 +12,11 @@ inverse (N/A, not zero).  ``time_ratio_to_limit`` divides the traverse time by
 the point-mass minimum time on the original path under the demanded speed cap
 and the full friction budget.  A diverged run (|e| > 2 m after 0.5 s) keeps
 its numbers but is flagged; summaries must count it, not average it.
+``solve_time_us_median`` and ``solve_time_us_p95`` are the median and 95th
+percentile of the wall time of the controller's re-plans (the ``solve_time_us``
+of MPC and MPPI's ``info``, over every re-plan of the run, the first included),
+NaN for controllers that do not plan; like ``step_time_us_*`` they measure the
+machine, not the run.
 """
 
 from __future__ import annotations
@@ -27,11 +32,21 @@ from forceinv.sim.trajectory import Trajectory
 METRIC_COLUMNS = ("controller", "internal_model", "path", "speed", "mu_assumed", "mode", "diverged",
                   "rms_cte", "max_cte", "rms_cte_tracked", "heading_rmse_deg", "rms_speed_error",
                   "rms_speed_error_reshaped", "feasibility_rate", "mean_iters", "traverse_time",
-                  "time_ratio_to_limit")
+                  "time_ratio_to_limit", "solve_time_us_median", "solve_time_us_p95")
 
 
 def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(values ** 2))) if values.size else math.nan
+
+
+def solve_time_stats(trajectory: Trajectory) -> tuple[float, float]:
+    """Median and 95th percentile [us] of the re-plan wall times ``info["solve_time_us"]``
+    (the steps that re-planned; NaN, NaN when none did)."""
+    solve_us = trajectory.info_series("solve_time_us") if trajectory.info else np.zeros(0)
+    solve_us = solve_us[np.isfinite(solve_us)]
+    if not solve_us.size:
+        return math.nan, math.nan
+    return float(np.median(solve_us)), float(np.percentile(solve_us, 95))
 
 
 def project_on(path: Path, x: np.ndarray, y: np.ndarray, yaw: np.ndarray):
@@ -74,6 +89,7 @@ def compute_metrics(trajectory: Trajectory, original: Path, *, minimum_time: flo
         if trajectory.completed
         else math.nan
     )
+    solve_median, solve_p95 = solve_time_stats(trajectory)
     row = {name: None for name in METRIC_COLUMNS}
     row.update(labels or {})
     row.update(
@@ -93,6 +109,8 @@ def compute_metrics(trajectory: Trajectory, original: Path, *, minimum_time: flo
             else math.nan,
             "traverse_time": traverse,
             "time_ratio_to_limit": traverse / minimum_time if minimum_time > 0 else math.nan,
+            "solve_time_us_median": solve_median,
+            "solve_time_us_p95": solve_p95,
         }
     )
     return row

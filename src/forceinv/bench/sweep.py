@@ -19,11 +19,12 @@ No finished result is ever lost:
 
 When the sweep completes ``metrics.csv`` is rewritten in spec order (the grid's
 rows, then any kept from outside it), so a resumed sweep ends with the same
-rows as an uninterrupted one (all but the two wall-clock columns
-``step_time_us_*``, which are measurements of the machine, not results of the
-run).  ``summary.json`` and ``table.md`` aggregate per controller / internal
-model / mode / assumed mu, counting diverged and failed runs instead of
-averaging them.
+rows as an uninterrupted one (all but the wall-clock columns
+``step_time_us_*`` and ``solve_time_us_*``, which are measurements of the
+machine, not results of the run).  A ``metrics.csv`` written before a column of
+:data:`LATER_COLUMNS` existed resumes as it is: its rows read NaN there.
+``summary.json`` and ``table.md`` aggregate per controller / internal model /
+mode / assumed mu, counting diverged and failed runs instead of averaging them.
 """
 
 from __future__ import annotations
@@ -77,7 +78,11 @@ MEAN_KEYS = (
     "time_ratio_to_limit",
     "step_time_us_median",
     "step_time_us_p95",
+    "solve_time_us_median",
+    "solve_time_us_p95",
 )
+LATER_COLUMNS = ("solve_time_us_median", "solve_time_us_p95")
+"""Columns an older ``metrics.csv`` may lack: its rows read NaN there (not re-run)."""
 
 
 def _format(value) -> str:
@@ -120,11 +125,12 @@ def read_metrics(file, *, skip_partial: bool = False) -> list[dict]:
     missing = [c for c in ("run_id", "controller", "rms_cte") if c not in reader.fieldnames]
     if missing:
         raise OptionError(f"{file}: not a forceinv metrics file (missing columns {missing})")
+    later = {c: math.nan for c in LATER_COLUMNS if c not in reader.fieldnames}
     rows = []
     for number, row in enumerate(reader, start=2):
         if None in row or any(v is None for v in row.values()):
             raise OptionError(f"{file}, line {number}: wrong number of fields")
-        rows.append({k: _parse(k, v) for k, v in row.items()})
+        rows.append({**later, **{k: _parse(k, v) for k, v in row.items()}})
     return rows
 
 
@@ -485,9 +491,10 @@ def markdown_table(summary: list[dict]) -> str:
     header = (
         "| controller | internal model | mode | mu | runs | diverged | failed | mean RMS CTE [m] "
         "| mean RMS CTE tracked [m] | mean RMS speed err. [m/s] | mean speed err. reshaped [m/s] "
-        "| time ratio | step time median [us] |"
+        "| time ratio | step time median [us] | step time p95 [us] | solve time median [us] "
+        "| solve time p95 [us] |"
     )
-    lines = [header, "|" + "---|" * 13]
+    lines = [header, "|" + "---|" * 16]
     for e in summary:
         cells = [
             e["controller"],
@@ -505,9 +512,12 @@ def markdown_table(summary: list[dict]) -> str:
             "rms_speed_error_reshaped",
             "time_ratio_to_limit",
             "step_time_us_median",
+            "step_time_us_p95",
+            "solve_time_us_median",
+            "solve_time_us_p95",
         ):
             value = e[f"mean_{name}"]
-            digits = 0 if name.startswith("step_time") else 3
+            digits = 0 if name.endswith(("_median", "_p95")) else 3
             cells.append("N/A" if not math.isfinite(value) else f"{value:.{digits}f}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
