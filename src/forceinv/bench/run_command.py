@@ -1,10 +1,18 @@
-"""`forceinv run`: one closed-loop run with its trajectory, metrics and plot."""
+"""`forceinv run`: one closed-loop run with its trajectory, metrics and plot.
+
+The output folder gets ``trajectory.csv`` (the logged columns), ``trajectory.parquet``
+(the same columns, the step wall times and the controller's per-step diagnostics, with
+the run's description as metadata: :meth:`forceinv.sim.Trajectory.from_parquet` reads it
+back, ``forceinv export-mcap`` turns it into an MCAP file), ``metrics.json`` and
+``xy_cte.png``; every file is written atomically.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import shlex
 from pathlib import Path
 
 from forceinv.bench.experiment import RunSpec, default_internal_model, execute
@@ -59,6 +67,7 @@ def run(args) -> int:
     row, trajectory, prepared = execute(spec)
     out.mkdir(parents=True, exist_ok=True)
     trajectory.to_csv(out / "trajectory.csv")
+    trajectory.to_parquet(out / "trajectory.parquet", metadata=run_metadata(spec, args))
     clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
     atomic_write_text(out / "metrics.json", json.dumps(clean, indent=2))
     from forceinv.bench.plots import xy_and_cte
@@ -71,5 +80,27 @@ def run(args) -> int:
     for key, value in row.items():
         text = f"{value:.4f}" if isinstance(value, float) else str(value)
         print(f"{key:<{width}}  {text}")
-    print(f"wrote {out / 'trajectory.csv'}, {out / 'metrics.json'}, {out / 'xy_cte.png'}")
+    print(f"wrote {out / 'trajectory.csv'}, {out / 'trajectory.parquet'}, "
+          f"{out / 'metrics.json'}, {out / 'xy_cte.png'}")
     return 0
+
+
+def command_line(args) -> str:
+    """The ``forceinv run`` command line of ``args``, rebuilt from the parsed options
+    (defaults spelled out, unset options left out), quoted for a POSIX shell."""
+    words = ["forceinv", "run"]
+    for name, value in vars(args).items():
+        if name in ("command", "func") or value is None or value is False:
+            continue
+        option = "--" + name.replace("_", "-")
+        words += [option] if value is True else [option, str(value)]
+    return shlex.join(words)
+
+
+def run_metadata(spec: RunSpec, args) -> dict:
+    """What a run's ``trajectory.parquet`` records about it: controller, path, preset,
+    plant, mode, internal model, speed, start speed and the command line."""
+    return {"controller": spec.controller, "path": spec.path, "preset": spec.preset,
+            "plant": spec.plant, "mode": spec.mode, "internal_model": spec.internal_model or "",
+            "speed": spec.speed, "start_speed": spec.start_speed,
+            "command": command_line(args)}
