@@ -170,6 +170,12 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_arguments(rep)
     rep.set_defaults(func=report.run)
 
+    from forceinv.bench import mcap_export
+
+    mcap = sub.add_parser("export-mcap", help="write a run's trajectory.parquet as MCAP")
+    mcap_export.add_arguments(mcap)
+    mcap.set_defaults(func=mcap_export.run)
+
     ctl = sub.add_parser("controllers", help="list the registered controllers")
     ctl.set_defaults(func=_cmd_controllers)
 
