@@ -262,6 +262,12 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_arguments(rep)
     rep.set_defaults(func=report.run)
 
+    from forceinv.bench import mcap_export
+
+    mca = _command(sub, "export-mcap", "write a run's trajectory.parquet as MCAP (Foxglove)")
+    mcap_export.add_arguments(mca)
+    mca.set_defaults(func=mcap_export.run)
+
     from forceinv.adapters import mjcf as mjcf_command
     from forceinv.cli_options import plain_text
 
