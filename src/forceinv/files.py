@@ -45,6 +45,8 @@ def atomic_write(path, mode: str = "w", **open_options):
     descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
                                              dir=path.parent)
     try:
+        # mkstemp makes the file private (0600); a result file gets what open() would give
+        os.chmod(descriptor, 0o666 & ~_umask())
         with os.fdopen(descriptor, mode, **open_options) as handle:
             yield handle
             handle.flush()
@@ -54,6 +56,19 @@ def atomic_write(path, mode: str = "w", **open_options):
         with contextlib.suppress(OSError):
             os.unlink(temporary)
         raise
+
+
+def _umask() -> int:
+    """The process's file-creation mask (from /proc where it is readable, which changes
+    nothing; otherwise by setting it and restoring it at once)."""
+    with contextlib.suppress(OSError, ValueError):
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_text(path, text: str) -> Path:
