@@ -1,51 +1,70 @@
 """`forceinv report DIR`: a self-contained HTML report of a results folder.
 
-Reads ``metrics.csv`` and ``summary.json`` (and ``trajectories/`` when the
-sweep kept them), and writes ``DIR/report.html`` with the figures embedded:
-tables with divergence counts beside the non-diverged means, per-cell tables
-that mark infeasible cells with the reason (friction or steering limit),
-RMS CTE against internal-model level (Fig. 33), XY overlays (Fig. 30) and CTE
-time series (Fig. 31); for the circuits suite the per-circuit table and, per
-circuit, the laps overlaid on the track and their speed against distance
-beside the achievable profile the front end planned.
+Reads ``metrics.csv`` (and ``trajectories/`` when the sweep kept them) and
+writes ``DIR/report.html``, one file with its figures embedded as PNG and no
+link outside it.  From the top: a few sentences (runs, diverged and failed
+runs, the best controllers), grouped bars of mean RMS CTE per controller and
+internal-model level with the divergence count on each bar (thesis Fig. 29
+style), a groups x cells heat map of RMS CTE with diverged cells marked, for
+the circuits suite its per-circuit tables, then per reference the best few
+paths driven (Fig. 30 style), their cross-track error and the speed of the
+best run against distance beside the achievable profile the front end
+planned; last the summary and per-cell tables as HTML tables.  A folder
+whose sweep is still running, or with unreadable trajectory files, gives a
+report of what is there, with a note.
 """
 
 from __future__ import annotations
 
 import argparse
-import base64
+import fcntl
 import html
-import io
-import math
-import warnings
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from forceinv.bench.circuits_table import circuit_rows, circuits_table  # noqa: E402
-from forceinv.bench.sweep import markdown_table, read_metrics, summarize  # noqa: E402
+from forceinv.bench import report_data, report_figures
+from forceinv.bench.circuits_table import circuit_rows, circuits_table
+from forceinv.bench.sweep import LOCK_NAME, is_error_row, markdown_table, read_metrics, summarize
 from forceinv.errors import OptionError
 from forceinv.files import atomic_write_text
 
+BEST_COUNT = 3
+"""How many runs each reference's figures show (the best by RMS CTE)."""
 
-def _png(fig) -> str:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=100)
-    plt.close(fig)
-    return "<img src='data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode() + "'/>"
+STYLE = """
+body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1400px;padding:0 1em;
+     color:#222;line-height:1.4}
+h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.8em}
+table{border-collapse:collapse;margin:1em 0}
+td,th{border:1px solid #bbb;padding:3px 6px;font-size:12px;text-align:right}
+td:first-child,th:first-child,.t{text-align:left}
+th{background:#eee;position:sticky;top:0}
+td.div{background:#3b3b3b;color:#fff} td.fail{background:#8e5ea2;color:#fff}
+img{max-width:100%;height:auto;display:block;margin:.5em 0}
+.summary{background:#f4f7fb;border-left:4px solid #4a78b5;padding:.6em 1em}
+.note{color:#8a4b00} nav a{margin-right:1em} small{color:#555}
+"""
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return text in ("N/A", "-", "")
+    return True
 
 
 def _markdown_to_html(table: str) -> str:
+    """A markdown table as an HTML table; columns of numbers right-aligned, others left."""
     lines = [line for line in table.strip().splitlines() if not line.startswith("|---")]
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in lines]
+    text_columns = {j for j in range(len(rows[0]))
+                    if not all(_is_number(row[j]) for row in rows[1:] if j < len(row))}
     out = ["<table>"]
-    for i, line in enumerate(lines):
-        cells = [c.strip() for c in line.strip("|").split("|")]
+    for i, cells in enumerate(rows):
         tag = "th" if i == 0 else "td"
-        out.append("<tr>" + "".join(f"<{tag}>{html.escape(c)}</{tag}>" for c in cells) + "</tr>")
+        out.append("<tr>" + "".join(
+            f"<{tag}{' class=t' if j in text_columns else ''}>{html.escape(c)}</{tag}>"
+            for j, c in enumerate(cells)) + "</tr>")
     out.append("</table>")
     return "\n".join(out)
 
@@ -55,187 +74,207 @@ def _markdown_tables_to_html(text: str) -> str:
     return "\n".join(_markdown_to_html(block) for block in text.strip().split("\n\n") if block)
 
 
-def _cell_table(rows: list[dict]) -> str:
-    """RMS CTE per (path, speed) cell for each controller/model/mode, infeasible cells marked."""
-    cells = sorted({(r["path"], r["speed"]) for r in rows})
-    keys = sorted({(r["controller"], r["internal_model"], r["mode"]) for r in rows})
-    head = "<tr><th>controller</th><th>model</th><th>mode</th>" + "".join(
-        f"<th>{html.escape(p)} {v:g}</th>" for p, v in cells) + "</tr>"
+def _cell_table(grid: report_data.HeatMap) -> str:
+    """The heat map as a table: RMS CTE per group and cell, diverged and failed cells marked,
+    infeasible cells with their reason."""
+    head = "<tr><th>controller / internal model</th>" + "".join(
+        f"<th>{html.escape(c)}</th>" for c in grid.cells) + "</tr>"
     body = []
-    for key in keys:
+    for i, group in enumerate(grid.groups):
         tds = []
-        for cell in cells:
-            match = [r for r in rows if (r["controller"], r["internal_model"], r["mode"]) == key
-                     and (r["path"], r["speed"]) == cell]
-            if not match:
+        for j in range(len(grid.cells)):
+            status, reason = grid.status[i, j], grid.infeasible[i, j]
+            mark = f" <small>({html.escape(reason)})</small>" if reason else ""
+            if status == "diverged":
+                tds.append(f"<td class='div'>div.{mark}</td>")
+            elif status == "failed":
+                tds.append(f"<td class='fail'>fail{mark}</td>")
+            elif status == "ok":
+                tds.append(f"<td>{grid.values[i, j]:.3f}{mark}</td>")
+            else:
                 tds.append("<td></td>")
-                continue
-            r = match[0]
-            text = (
-                "div."
-                if r["diverged"]
-                else ("fail" if not r["completed"] else f"{r['rms_cte']:.3f}")
-            )
-            mark = (
-                f" <small>({html.escape(r['infeasible'])})</small>" if r.get("infeasible") else ""
-            )
-            tds.append(f"<td>{text}{mark}</td>")
-        body.append(f"<tr><td>{html.escape(key[0])}</td><td>{html.escape(key[1] or '-')}</td>"
-                    f"<td>{key[2]}</td>" + "".join(tds) + "</tr>")
+        body.append(f"<tr><td>{html.escape(group)}</td>" + "".join(tds) + "</tr>")
     return "<table>" + head + "".join(body) + "</table>"
 
 
-def _fidelity_figure(summary: list[dict]) -> str:
-    levels = [
-        m
-        for m in ("kinematic", "kinematic_friction", "dynamic", "enhanced", "enhanced_calibrated")
-        if any(e["internal_model"] == m for e in summary)
-    ]
-    if not levels:
-        return ""
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for name in sorted({e["controller"] for e in summary}):
-        mine = [e for e in summary if e["controller"] == name and e["mode"] == "default"] or \
-               [e for e in summary if e["controller"] == name]
-        by_level = {e["internal_model"]: e for e in mine}
-        if "" in by_level:
-            values = [by_level[""]["mean_rms_cte"]] * len(levels)
-        else:
-            values = [by_level.get(level, {}).get("mean_rms_cte", math.nan) for level in levels]
-        values = [math.nan if v is None else v for v in values]
-        ax.plot(range(len(levels)), values, marker="o", label=name)
-    ax.set_xticks(range(len(levels)), levels, rotation=15)
-    ax.set_ylabel("mean RMS CTE of non-diverged runs [m]")
-    ax.set_title("RMS CTE vs internal-model level (Fig. 33)")
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    return _png(fig)
-
-
-def _read_trajectory(file: Path, skipped: list[str]):
-    """A kept trajectory's columns, or None (its name added to ``skipped``) when the file
-    is empty, cut short or not a trajectory CSV."""
+def _sweep_running(folder: Path) -> bool:
+    """True while a sweep holds the folder's lock (its metrics.csv is still growing)."""
+    lock = folder / LOCK_NAME
+    if not lock.is_file():
+        return False
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            data = np.genfromtxt(file, delimiter=",", names=True)
-        if data.size < 2 or not {"x", "y", "time", "cte"} <= set(data.dtype.names or ()):
-            raise ValueError("no trajectory rows")
-    except (OSError, ValueError, IndexError, TypeError) as exc:
-        skipped.append(f"{file.relative_to(file.parents[1])} ({exc})")
-        return None
-    return data
+        with open(lock) as handle:
+            try:
+                fcntl.flock(handle.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return True
+    except OSError:
+        return False
+    return False
 
 
-def _skipped_note(skipped: list[str]) -> str:
-    if not skipped:
+def _count(number: int, what: str) -> str:
+    return f"{number} {what}" + ("" if number == 1 else "s")
+
+
+def _best_sentence(summary: list[dict], mode: str, with_mode: bool) -> str:
+    ranked = [e for e in report_data.ranking(summary) if e["mode"] == mode]
+    if not ranked:
         return ""
-    return ("<p><b>Skipped unreadable trajectory files:</b> "
-            + html.escape("; ".join(skipped)) + "</p>")
+
+    def describe(entry: dict) -> str:
+        mean = report_data.finite_or_nan(entry.get("mean_rms_cte"))
+        mean_text = "no completed run" if mean != mean else f"mean RMS CTE {mean:.3f} m"
+        return (f"<b>{html.escape(report_data.group_label(entry))}</b> ({mean_text}, "
+                f"{entry['n_diverged']}/{entry['n_runs']} diverged"
+                + (f", {entry['n_failed']} failed" if entry["n_failed"] else "") + ")")
+
+    head = f"In {mode} mode the best" if with_mode else "The best"
+    runners_up: dict[str, dict] = {}  # each other controller at its best internal model
+    for entry in ranked[1:]:
+        if entry["controller"] != ranked[0]["controller"]:
+            runners_up.setdefault(entry["controller"], entry)
+    runners_up = list(runners_up.values())
+    others = ("; the next controllers are " + "; ".join(
+        describe(e) for e in runners_up[:BEST_COUNT - 1])) if runners_up else ""
+    return f"<li>{head} is {describe(ranked[0])}{others}.</li>"
 
 
-def _trajectory_figures(folder: Path) -> str:
-    files = (
-        sorted((folder / "trajectories").glob("*.csv"))
-        if (folder / "trajectories").is_dir()
-        else []
-    )
+def _summary_block(rows: list[dict], summary: list[dict], running: bool) -> str:
+    modes = sorted({r["mode"] for r in rows})
+    diverged = sum(bool(r["diverged"]) for r in rows)
+    failed = sum(not r["diverged"] and not r.get("completed", True) for r in rows)
+    errors = sum(is_error_row(r) for r in rows)
+    cells = {report_data.cell_label(r) for r in rows}
+    plants = sorted({str(r.get("plant") or "?") for r in rows})
+    presets = sorted({str(r.get("preset") or "?") for r in rows})
+    items = [
+        f"<li>{_count(len(rows), 'run')}: {_count(len(summary), 'controller group')} on "
+        f"{_count(len(cells), 'cell')} (reference and speed, or circuit), plant "
+        f"{html.escape(', '.join(plants))}, preset {html.escape(', '.join(presets))}, "
+        f"mode {', '.join(modes)}.</li>",
+        f"<li><b>{diverged} diverged</b> (|e| &gt; 2 m after 0.5 s) and {failed} failed"
+        + (f" ({errors} raised an error)" if errors else "")
+        + "; means are over the completed runs only, never over diverged ones.</li>",
+    ]
+    items += [_best_sentence(summary, mode, len(modes) > 1) for mode in modes]
+    note = ("<p class='note'><b>A sweep is still writing this folder:</b> this report shows "
+            "the runs finished so far.</p>" if running else "")
+    return ("<div class='summary'><ul>" + "".join(items) + "</ul><p><small>Best = fewest "
+            "diverged or failed runs, then the lowest mean RMS CTE.</small></p></div>" + note)
+
+
+def _bars_section(summary: list[dict], modes: list[str]) -> str:
+    parts = ["<h2 id='bars'>Mean RMS CTE per controller</h2><p>One bar per controller and "
+             "internal-model level (a controller without an internal model has one grey bar); "
+             "the count of diverged runs out of all is written above each bar.</p>"]
+    for mode in modes:
+        bars = report_data.bar_data(summary, mode)
+        if bars:
+            parts.append(report_figures.bars_figure(bars, f"Mean RMS CTE, {mode} mode"))
+    return "".join(parts)
+
+
+def _trajectory_section(folder: Path, rows: list[dict]) -> str:
     skipped: list[str] = []
-    loaded = [(file, _read_trajectory(file, skipped)) for file in files]
-    loaded = [(file, data) for file, data in loaded if data is not None]
-    if not loaded:
-        return "<p>No trajectories kept in this folder.</p>" + _skipped_note(skipped)
-    fig_xy, ax_xy = plt.subplots(figsize=(7, 5))
-    fig_cte, ax_cte = plt.subplots(figsize=(9, 4))
-    for file, data in loaded:
-        label = file.stem.replace("__", " / ")
-        ax_xy.plot(data["x"], data["y"], lw=1, label=label)
-        ax_cte.plot(data["time"], data["cte"], lw=1, label=label)
-    ax_xy.set_aspect("equal")
-    ax_xy.set_title("XY overlay, ellipse at 7 m/s (Fig. 30)")
-    ax_xy.legend(fontsize=6)
-    ax_cte.set_title("CTE time series (Fig. 31)")
-    ax_cte.set_xlabel("time [s]")
-    ax_cte.set_ylabel("CTE [m]")
-    ax_cte.legend(fontsize=6, ncol=2)
-    fig_xy.tight_layout()
-    fig_cte.tight_layout()
-    return _png(fig_xy) + _png(fig_cte) + _skipped_note(skipped)
-
-
-def _circuit_figures(folder: Path) -> str:
-    root = folder / "trajectories" / "circuits"
-    circuits = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
-    parts, skipped = [], []
-    for circuit in circuits:
-        loaded = [(file, _read_trajectory(file, skipped)) for file in sorted(circuit.glob("*.csv"))]
-        loaded = [(file, data) for file, data in loaded if data is not None]
-        if not loaded:
-            continue
-        fig, (ax_xy, ax_v) = plt.subplots(1, 2, figsize=(13, 5),
-                                         gridspec_kw={"width_ratios": [1, 1.4]})
-        profile_drawn = False
-        for file, data in loaded:
-            label = file.stem.replace("__", " / ")
-            ax_xy.plot(data["x"], data["y"], lw=1, label=label)
-            if not profile_drawn:
-                ax_v.plot(data["progress"], data["speed_ref"], "k--", lw=1,
-                          label="achievable profile (tracked reference)")
-                profile_drawn = True
-            ax_v.plot(data["progress"], data["v_x"], lw=1, label=label)
-        ax_xy.set_aspect("equal")
-        ax_xy.set_title(f"{circuit.name}: laps (CG)")
-        ax_xy.legend(fontsize=6)
-        ax_v.set_xlabel("distance along the lap [m]")
-        ax_v.set_ylabel("speed v_x [m/s]")
-        ax_v.set_title("speed profile")
-        ax_v.legend(fontsize=6)
-        fig.tight_layout()
-        parts.append(f"<h3>{html.escape(circuit.name)}</h3>" + _png(fig))
-    return "".join(parts) + _skipped_note(skipped)
+    references = report_data.kept_runs(folder, rows, skipped)
+    parts = ["<h2 id='paths'>Paths driven</h2>"]
+    if not references:
+        parts.append("<p>No trajectories kept in this folder (the sweep keeps the ellipse at "
+                     "7 m/s and every circuit lap).</p>")
+    else:
+        parts.append(f"<p>Per reference the {BEST_COUNT} best of the kept runs by RMS CTE "
+                     "(completed runs first; one run per controller, at its best internal "
+                     "model; the RMS CTE against the original reference is in each legend). "
+                     "On a long circuit the paths overlap at this scale: read the "
+                     "cross-track error below.</p>")
+        parts.append(report_figures.paths_figure(references, BEST_COUNT))
+        for reference in references:
+            parts.append(f"<h3>{html.escape(reference.name)}</h3>")
+            if reference.note:
+                parts.append(f"<p class='note'>{html.escape(reference.note)}</p>")
+            parts.append(report_figures.profiles_figure(reference, BEST_COUNT)
+                         or "<p>These trajectories have no distance column.</p>")
+    if skipped:
+        parts.append("<p class='note'><b>Skipped unreadable trajectory files:</b> "
+                     + html.escape("; ".join(skipped)) + "</p>")
+    return "".join(parts)
 
 
 def write_report(folder) -> Path:
+    """Render ``folder/report.html`` from the results in ``folder``.
+
+    Parameters
+    ----------
+    folder : path-like
+        A results folder of a ``forceinv bench`` suite (``metrics.csv``, and
+        ``trajectories/`` where the sweep kept them); it may still be written
+        by a running sweep.
+
+    Returns
+    -------
+    pathlib.Path
+        The report written (atomically).
+
+    Raises
+    ------
+    OptionError
+        When ``folder`` has no ``metrics.csv`` or it is not a metrics file.
+    """
     folder = Path(folder)
     metrics = folder / "metrics.csv"
     if not metrics.is_file():
         raise OptionError(
             f"{folder} has no metrics.csv (run a forceinv bench command with --out {folder})"
         )
-    rows = read_metrics(metrics)
-    summary = summarize(rows)
-    modes = sorted({r["mode"] for r in rows})
+    running = _sweep_running(folder)
+    rows = read_metrics(metrics, skip_partial=True)
     command = (
         (folder / "command.txt").read_text().strip()
         if (folder / "command.txt").is_file()
         else "(unknown)"
     )
+    title = f"forceinv benchmark report: {html.escape(folder.name)}"
     parts = [
-        "<!doctype html><html><head><meta charset='utf-8'><title>forceinv report</title>",
-        "<style>body{font-family:sans-serif;margin:2em}"
-        " table{border-collapse:collapse;margin:1em 0}"
-        " td,th{border:1px solid #bbb;padding:3px 6px;font-size:12px} th{background:#eee}"
-        "</style></head><body>",
-        f"<h1>forceinv benchmark report: {html.escape(folder.name)}</h1>",
-        f"<p>Produced by: <code>{html.escape(command)}</code>. Modes: {', '.join(modes)} "
-        "(default = feasibility front end on; faithful = thesis protocol as written). "
-        "Means are over non-diverged, completed runs; read the divergence count beside them.</p>",
-        "<h2>Summary</h2>",
-        _markdown_to_html(markdown_table(summary)),
-        "<h2>RMS CTE per cell</h2><p>div. = |e| &gt; 2 m; (friction)/(steering) marks "
-        "cells whose demand exceeds the friction budget or the steering limit.</p>",
-        _cell_table(rows),
+        f"<!doctype html><html><head><meta charset='utf-8'><title>{title}</title>",
+        f"<style>{STYLE}</style></head><body>", f"<h1>{title}</h1>",
+        f"<p>Produced by: <code>{html.escape(command)}</code>. Default mode = feasibility "
+        "front end on; faithful = the thesis protocol as written.</p>",
     ]
+    if not rows:
+        parts += ["<p class='note'>metrics.csv has no finished run yet.</p>", "</body></html>"]
+        out = folder / "report.html"
+        atomic_write_text(out, "\n".join(parts))
+        return out
+    summary = summarize(rows)
+    modes = sorted({r["mode"] for r in rows})
+    grid = report_data.heat_map_data(rows, summary)
     laps = circuit_rows(rows)
+    nav = [("bars", "bars"), ("cells", "heat map"), ("circuits", "circuits"),
+           ("paths", "paths driven"), ("tables", "tables")]
+    parts += [
+        _summary_block(rows, summary, running),
+        "<nav>" + "".join(f"<a href='#{a}'>{t}</a>" for a, t in nav
+                          if a != "circuits" or laps) + "</nav>",
+        _bars_section(summary, modes),
+        "<h2 id='cells'>RMS CTE per cell</h2><p>Rows best first; a dark hatched cell diverged "
+        "(|e| &gt; 2 m), a purple one failed; (friction)/(steering) under a column marks a "
+        "demand beyond the friction budget or the steering limit.</p>",
+        report_figures.heat_map_figure(grid, "RMS CTE per controller and cell")
+        if len(grid.cells) > 1 else "<p>One cell only: the bars above show it.</p>",
+    ]
     if laps:
-        parts += ["<h2>Circuits</h2><p>One lap per circuit and controller at the "
-                  "friction-limited speed; RMS speed error against the achievable profile; "
-                  "lap time against the point-mass bound on the original centre line.</p>",
-                  _markdown_tables_to_html(circuits_table(laps)), _circuit_figures(folder)]
-    if len(laps) < len(rows):
-        parts += ["<h2>Model fidelity</h2>", _fidelity_figure(summary),
-                  "<h2>Trajectories</h2>", _trajectory_figures(folder)]
-    parts.append("</body></html>")
+        parts += ["<a id='circuits'></a><h2>Circuits</h2><p>One lap per circuit and controller at "
+                  "the friction-limited speed; RMS speed error against the achievable "
+                  "profile; lap time against the point-mass bound on the original centre "
+                  "line.</p>", _markdown_tables_to_html(circuits_table(laps))]
+    parts += [
+        _trajectory_section(folder, rows),
+        "<h2 id='tables'>Tables</h2><h3>Summary per controller group</h3><p>Means over "
+        "completed, non-diverged runs; read the divergence count beside them.</p>",
+        _markdown_to_html(markdown_table(report_data.ranking(summary))),
+        "<h3>RMS CTE per cell [m]</h3>", _cell_table(grid), "</body></html>",
+    ]
     out = folder / "report.html"
     atomic_write_text(out, "\n".join(parts))
     return out
