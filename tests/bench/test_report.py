@@ -14,7 +14,7 @@ from forceinv import cli
 from forceinv.bench.experiment import RunSpec, build_path
 from forceinv.bench.report import write_report
 from forceinv.bench.report_data import bar_data, heat_map_data, kept_runs
-from forceinv.bench.sweep import CSV_COLUMNS, _trajectory_file, folder_lock, summarize
+from forceinv.bench.sweep import CSV_COLUMNS, _trajectory_file, folder_lock, read_metrics, summarize
 from forceinv.errors import OptionError
 from forceinv.sim.trajectory import COLUMNS, Trajectory
 
@@ -67,12 +67,13 @@ def _trajectory(spec: RunSpec, offset: float, fraction: float = 1.0) -> Trajecto
     return Trajectory(columns=columns, completed=fraction == 1.0, diverged=fraction < 1.0)
 
 
-def write_folder(folder, runs=RUNS, keep=True) -> list[dict]:
+def write_folder(folder, runs=RUNS, keep=True, modes=("default",)) -> list[dict]:
     """A results folder: metrics.csv for ``runs`` and the trajectories a sweep keeps."""
     folder.mkdir(exist_ok=True)
     rows = []
-    for controller, model, (path, speed), rms, diverged, completed in runs:
-        spec = RunSpec(controller, path, speed, internal_model=model)
+    for mode, (controller, model, (path, speed), rms, diverged, completed) in (
+            (mode, run) for mode in modes for run in runs):
+        spec = RunSpec(controller, path, speed, internal_model=model, mode=mode)
         rows.append(_row(spec, rms, diverged, completed))
         if keep and path in ("ellipse", "chicane_circuit") and speed in (7.0, 60.0):
             _trajectory(spec, rms, 0.4 if diverged else 1.0).to_csv(
@@ -196,4 +197,31 @@ def test_a_trajectory_no_row_names_is_shown_under_its_folder(tmp_path):
     unmatched = [r for r in references if r.name.startswith("unmatched")]
     assert len(unmatched) == 1 and unmatched[0].runs[0].row is None
     assert unmatched[0].runs[0].rms_cte == pytest.approx(0.3)
+    assert "unmatched: trajectories" in write_report(tmp_path).read_text()
+
+
+def test_both_modes_get_their_own_bars_heat_map_and_references(tmp_path):
+    rows = write_folder(tmp_path, modes=("default", "faithful"))
+    references = kept_runs(tmp_path, rows, [])
+    assert [r.name for r in references] == ["ellipse @ 7 m/s, default mode",
+                                            "ellipse @ 7 m/s, faithful mode"]
+    assert references[0].tracked is not None and references[1].tracked is None
+    assert {run.row["mode"] for run in references[1].runs} == {"faithful"}
+    text = write_report(tmp_path).read_text()
+    for mode in ("default", "faithful"):
+        assert f"In {mode} mode the best is <b>map / enhanced</b>" in text
+        assert f"<h3>RMS CTE per cell [m], {mode} mode</h3>" in text
+    assert len(_images(text)) == 2 + 2 + 1 + 2  # bars and heat map per mode, paths, profiles
+
+
+def test_a_row_from_another_version_still_shows_its_trajectory(tmp_path):
+    """A run_id this version cannot rebuild a spec from: the file is shown, unmatched."""
+    write_folder(tmp_path)
+    metrics = tmp_path / "metrics.csv"
+    legacy = metrics.read_text().replace('{""controller""', '{""legacy"": 1, ""controller""')
+    metrics.write_text(legacy)
+    rows = read_metrics(metrics)
+    references = kept_runs(tmp_path, rows, [])
+    assert [r.name for r in references] == ["unmatched: trajectories"]
+    assert len(references[0].runs) == 4 and references[0].path is None
     assert "unmatched: trajectories" in write_report(tmp_path).read_text()

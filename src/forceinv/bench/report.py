@@ -90,7 +90,7 @@ def _cell_table(grid: report_data.HeatMap) -> str:
             elif status == "failed":
                 tds.append(f"<td class='fail'>fail{mark}</td>")
             elif status == "ok":
-                tds.append(f"<td>{grid.values[i, j]:.3f}{mark}</td>")
+                tds.append(f"<td>{report_data.metres(grid.values[i, j])}{mark}</td>")
             else:
                 tds.append("<td></td>")
         body.append(f"<tr><td>{html.escape(group)}</td>" + "".join(tds) + "</tr>")
@@ -124,7 +124,8 @@ def _best_sentence(summary: list[dict], mode: str, with_mode: bool) -> str:
 
     def describe(entry: dict) -> str:
         mean = report_data.finite_or_nan(entry.get("mean_rms_cte"))
-        mean_text = "no completed run" if mean != mean else f"mean RMS CTE {mean:.3f} m"
+        mean_text = ("no completed run" if mean != mean
+                     else f"mean RMS CTE {report_data.metres(mean)} m")
         return (f"<b>{html.escape(report_data.group_label(entry))}</b> ({mean_text}, "
                 f"{entry['n_diverged']}/{entry['n_runs']} diverged"
                 + (f", {entry['n_failed']} failed" if entry["n_failed"] else "") + ")")
@@ -201,6 +202,19 @@ def _trajectory_section(folder: Path, rows: list[dict]) -> str:
     return "".join(parts)
 
 
+def _cells_section(grids: dict[str, report_data.HeatMap]) -> str:
+    parts = ["<h2 id='cells'>RMS CTE per cell</h2>"]
+    if all(len(grid.cells) < 2 for grid in grids.values()):
+        return parts[0] + "<p>One cell only: the bars above show it (table below).</p>"
+    parts.append("<p>Rows best first; a dark hatched cell diverged (|e| &gt; 2 m), a purple "
+                 "one failed; (friction)/(steering) under a column marks a demand beyond the "
+                 "friction budget or the steering limit.</p>")
+    for mode, grid in grids.items():
+        title = "RMS CTE per controller and cell" + (f", {mode} mode" if len(grids) > 1 else "")
+        parts.append(report_figures.heat_map_figure(grid, title))
+    return "".join(parts)
+
+
 def write_report(folder) -> Path:
     """Render ``folder/report.html`` from the results in ``folder``.
 
@@ -241,14 +255,14 @@ def write_report(folder) -> Path:
         f"<p>Produced by: <code>{html.escape(command)}</code>. Default mode = feasibility "
         "front end on; faithful = the thesis protocol as written.</p>",
     ]
+    out = folder / "report.html"
     if not rows:
         parts += ["<p class='note'>metrics.csv has no finished run yet.</p>", "</body></html>"]
-        out = folder / "report.html"
         atomic_write_text(out, "\n".join(parts))
         return out
     summary = summarize(rows)
     modes = sorted({r["mode"] for r in rows})
-    grid = report_data.heat_map_data(rows, summary)
+    grids = {mode: report_data.heat_map_data(rows, summary, mode) for mode in modes}
     laps = circuit_rows(rows)
     nav = [("bars", "bars"), ("cells", "heat map"), ("circuits", "circuits"),
            ("paths", "paths driven"), ("tables", "tables")]
@@ -257,11 +271,7 @@ def write_report(folder) -> Path:
         "<nav>" + "".join(f"<a href='#{a}'>{t}</a>" for a, t in nav
                           if a != "circuits" or laps) + "</nav>",
         _bars_section(summary, modes),
-        "<h2 id='cells'>RMS CTE per cell</h2><p>Rows best first; a dark hatched cell diverged "
-        "(|e| &gt; 2 m), a purple one failed; (friction)/(steering) under a column marks a "
-        "demand beyond the friction budget or the steering limit.</p>",
-        report_figures.heat_map_figure(grid, "RMS CTE per controller and cell")
-        if len(grid.cells) > 1 else "<p>One cell only: the bars above show it.</p>",
+        _cells_section(grids),
     ]
     if laps:
         parts += ["<a id='circuits'></a><h2>Circuits</h2><p>One lap per circuit and controller at "
@@ -273,9 +283,11 @@ def write_report(folder) -> Path:
         "<h2 id='tables'>Tables</h2><h3>Summary per controller group</h3><p>Means over "
         "completed, non-diverged runs; read the divergence count beside them.</p>",
         _markdown_to_html(markdown_table(report_data.ranking(summary))),
-        "<h3>RMS CTE per cell [m]</h3>", _cell_table(grid), "</body></html>",
     ]
-    out = folder / "report.html"
+    for mode, grid in grids.items():
+        parts += [f"<h3>RMS CTE per cell [m]{f', {mode} mode' if len(modes) > 1 else ''}</h3>",
+                  _cell_table(grid)]
+    parts.append("</body></html>")
     atomic_write_text(out, "\n".join(parts))
     return out
 

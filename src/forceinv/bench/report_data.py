@@ -23,7 +23,7 @@ from forceinv.bench.sweep import _trajectory_file, is_error_row, keep_trajectory
 from forceinv.errors import ForceinvError
 
 __all__ = ["Bar", "HeatMap", "KeptRun", "Reference", "bar_data", "cell_label", "finite_or_nan",
-           "group_label", "heat_map_data", "kept_runs", "ranking", "read_trajectory",
+           "group_label", "heat_map_data", "kept_runs", "metres", "ranking", "read_trajectory",
            "row_status"]
 
 LEVELS = ("kinematic", "kinematic_friction", "dynamic", "enhanced", "enhanced_calibrated")
@@ -44,6 +44,15 @@ def group_label(entry: dict, *, with_mode: bool = False) -> str:
     extras = [entry.get("internal_model") or "", _mu_text(entry.get("mu_assumed"))]
     label = entry["controller"] + "".join(f" / {e}" for e in extras if e)
     return label + (f" [{entry['mode']}]" if with_mode else "")
+
+
+def metres(value: float) -> str:
+    """A length in metres for the report: three decimals, two significant digits below 1 cm."""
+    if not math.isfinite(value):
+        return "N/A"
+    if abs(value) >= 0.01 or value == 0:
+        return f"{value:.3f}"
+    return np.format_float_positional(value, precision=2, fractional=False, trim="-")
 
 
 def finite_or_nan(value) -> float:
@@ -157,7 +166,7 @@ class HeatMap:
     infeasible: np.ndarray
 
 
-def heat_map_data(rows: list[dict], summary: list[dict]) -> HeatMap:
+def heat_map_data(rows: list[dict], summary: list[dict], mode: str | None = None) -> HeatMap:
     """The groups x cells grid of RMS CTE, groups ordered as :func:`ranking` orders them.
 
     Parameters
@@ -166,6 +175,9 @@ def heat_map_data(rows: list[dict], summary: list[dict]) -> HeatMap:
         The rows of ``metrics.csv``.
     summary : list of dict
         Their :func:`forceinv.bench.sweep.summarize` entries (the row order).
+    mode : str or None, default None
+        Only the rows and groups of this mode (None: all, each group's label
+        naming its mode where there are several).
 
     Returns
     -------
@@ -173,6 +185,9 @@ def heat_map_data(rows: list[dict], summary: list[dict]) -> HeatMap:
         A diverged or failed cell keeps NaN as its value and says so in
         ``status``; a cell with several runs shows the last one.
     """
+    if mode is not None:
+        rows = [r for r in rows if r["mode"] == mode]
+        summary = [e for e in summary if e["mode"] == mode]
     with_mode = len({r["mode"] for r in rows}) > 1
     groups = [group_label(e, with_mode=with_mode) for e in ranking(summary)]
     seen = {}
@@ -285,7 +300,8 @@ def _reference_paths(spec: RunSpec, front_end: bool):
 def kept_runs(folder, rows: list[dict], skipped: list[str]) -> list[Reference]:
     """The readable trajectories under ``folder/trajectories``, grouped per reference.
 
-    A file is matched to the row whose spec names it (``row`` None for a file
+    With both modes in ``rows``, each mode's runs on a path form their own
+    reference.  A file is matched to the row whose spec names it (``row`` None for a file
     no row names: it is shown under its folder's name, ranked by the RMS of
     its own CTE column); unreadable files, and the files of kept runs that are
     not there, are added to ``skipped``.
@@ -306,6 +322,9 @@ def kept_runs(folder, rows: list[dict], skipped: list[str]) -> list[Reference]:
     """
     root = FilePath(folder) / "trajectories"
     with_mode = len({r["mode"] for r in rows}) > 1
+
+    def reference_name(row: dict) -> str:  # with both modes, one reference per mode
+        return cell_label(row) + (f", {row['mode']} mode" if with_mode else "")
     owners: dict[FilePath, tuple[RunSpec, dict]] = {}
     for row in rows:
         spec = _spec(row)
@@ -317,7 +336,7 @@ def kept_runs(folder, rows: list[dict], skipped: list[str]) -> list[Reference]:
     references: dict[str, Reference] = {}
     specs: dict[str, RunSpec] = {}
     for spec, row in owners.values():
-        name = cell_label(row)
+        name = reference_name(row)
         references.setdefault(name, Reference(name))
         specs.setdefault(name, spec)
     files = sorted(root.glob("*.csv")) + sorted(root.glob("circuits/*/*.csv"))
@@ -331,8 +350,8 @@ def kept_runs(folder, rows: list[dict], skipped: list[str]) -> list[Reference]:
             run = KeptRun(file, file.stem.replace("__", " / "), data, None,
                           float(np.sqrt(np.mean(data["cte"] ** 2))), "ok")
         else:
-            name = cell_label(row)
-            run = KeptRun(file, group_label(row, with_mode=with_mode), data, row,
+            name = reference_name(row)
+            run = KeptRun(file, group_label(row), data, row,
                           finite_or_nan(row.get("rms_cte")), row_status(row))
         references.setdefault(name, Reference(name)).runs.append(run)
     kept = [ref for ref in references.values() if ref.runs]

@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm, Normalize  # noqa: E402
 from matplotlib.patches import Patch, Rectangle  # noqa: E402
 
-from forceinv.bench.report_data import LEVELS, Bar, HeatMap, Reference  # noqa: E402
+from forceinv.bench.report_data import LEVELS, Bar, HeatMap, Reference, metres  # noqa: E402
 
 __all__ = ["bars_figure", "heat_map_figure", "paths_figure", "profiles_figure"]
 
@@ -94,6 +94,7 @@ def bars_figure(bars: list[Bar], title: str) -> str:
     ax.set_title(title)
     ax.grid(axis="y", lw=0.4, alpha=0.5)
     ax.set_axisbelow(True)
+    mu = any("mu " in b.series for b in bars)
     handles = [Patch(facecolor=colour, edgecolor="black", linewidth=0.4,
                      label=series or "no internal model")
                for series, colour in colours.items() if any(b.series == series for b in bars)]
@@ -101,8 +102,8 @@ def bars_figure(bars: list[Bar], title: str) -> str:
                               label="every run diverged or failed (no mean)"))
     fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),
                ncol=min(len(handles), 6), fontsize=8, frameon=False,
-               title="bar colour: internal model; above each bar: diverged / runs "
-                     "(+ failed), red when not zero", title_fontsize=8)
+               title=f"bar colour: internal model{', assumed mu' if mu else ''}; above each "
+                     "bar: diverged / runs (+ failed), red when not zero", title_fontsize=8)
     fig.tight_layout()
     return embed(fig, title)
 
@@ -112,7 +113,16 @@ def heat_map_figure(grid: HeatMap, title: str) -> str:
     diverged cells dark and hatched with an x, failed cells purple, values written in
     the cells when the grid is small enough."""
     rows, cols = grid.values.shape
-    fig, ax = plt.subplots(figsize=(min(15.0, 3.5 + 1.1 * cols), 1.6 + 0.27 * rows))
+    rotate = cols > 3
+    labels = []
+    for j, cell in enumerate(grid.cells):
+        reasons = {r for r in grid.infeasible[:, j] if r}
+        labels.append(cell + (f"\n({', '.join(sorted(reasons))})" if reasons else ""))
+    longest = max(len(line) for label in labels for line in label.split("\n"))
+    below = 0.5 + (0.045 * longest if rotate else 0.15 * max(lab.count("\n") + 1
+                                                              for lab in labels))
+    fig, ax = plt.subplots(figsize=(min(15.0, 3.5 + 1.1 * cols),
+                                    max(2.0, 0.3 * rows + 0.8) + below))
     finite = grid.values[np.isfinite(grid.values) & (grid.values > 0)]
     if finite.size and finite.max() / finite.min() > 10:
         norm = LogNorm(finite.min(), finite.max())
@@ -135,14 +145,10 @@ def heat_map_figure(grid: HeatMap, title: str) -> str:
             elif status == "ok" and annotate and np.isfinite(grid.values[i, j]):
                 value = grid.values[i, j]
                 dark = norm(value) > 0.6
-                ax.text(j, i, f"{value:.3f}", ha="center", va="center", fontsize=7,
+                ax.text(j, i, metres(value), ha="center", va="center", fontsize=7,
                         color="white" if dark else "black")
-    labels = []
-    for j, cell in enumerate(grid.cells):
-        reasons = {r for r in grid.infeasible[:, j] if r}
-        labels.append(cell + (f"\n({', '.join(sorted(reasons))})" if reasons else ""))
-    ax.set_xticks(range(cols), labels, rotation=30 if cols > 3 else 0,
-                  ha="right" if cols > 3 else "center", fontsize=8)
+    ax.set_xticks(range(cols), labels, rotation=30 if rotate else 0,
+                  ha="right" if rotate else "center", fontsize=8)
     ax.set_yticks(range(rows), grid.groups, fontsize=8)
     ax.tick_params(top=False, bottom=True)
     ax.set_xticks(np.arange(-0.5, cols, 1), minor=True)
@@ -152,7 +158,8 @@ def heat_map_figure(grid: HeatMap, title: str) -> str:
     ax.set_title(title)
     bar = fig.colorbar(image, ax=ax, fraction=0.04, pad=0.02)
     if isinstance(norm, LogNorm):
-        ticks = [m * 10.0 ** e for e in range(-4, 3) for m in (1, 2, 5)
+        decades = math.log10(norm.vmax / norm.vmin)
+        ticks = [m * 10.0 ** e for e in range(-6, 3) for m in ((1, 2, 5) if decades < 2.5 else (1,))
                  if norm.vmin <= m * 10.0 ** e <= norm.vmax]
         bar.set_ticks(ticks, labels=[f"{t:g}" for t in ticks])
         bar.minorticks_off()
@@ -171,7 +178,7 @@ def heat_map_figure(grid: HeatMap, title: str) -> str:
 def _run_label(run) -> str:
     if run.status != "ok":
         return f"{run.label} ({run.status})"
-    return f"{run.label} ({run.rms_cte:.3f} m)" if math.isfinite(run.rms_cte) else run.label
+    return f"{run.label} ({metres(run.rms_cte)} m)" if math.isfinite(run.rms_cte) else run.label
 
 
 def _limits(ax, reference: Reference, runs) -> None:
@@ -205,7 +212,7 @@ def paths_figure(references: list[Reference], count: int = 3) -> str:
                     label="tracked (front end, default mode)", zorder=1)
         for k, run in enumerate(best):
             ax.plot(run.data["x"], run.data["y"], color=f"C{k}", lw=1.3, alpha=0.85,
-                    label=_run_label(run))
+                    label=_run_label(run), zorder=3 + len(best) - k)  # the best on top
             if run.status != "ok":  # where it stopped
                 ax.plot(run.data["x"][-1], run.data["y"][-1], marker="X", color=f"C{k}",
                         markersize=9, markeredgecolor="black", linestyle="")
@@ -235,7 +242,7 @@ def profiles_figure(reference: Reference, count: int = 3) -> str:
     fig, (ax_cte, ax_v) = plt.subplots(1, 2, figsize=(13, 3.8))
     for k, run in enumerate(best):
         ax_cte.plot(run.data["progress"], run.data["cte"], color=f"C{k}", lw=1.0,
-                    label=_run_label(run))
+                    label=_run_label(run), zorder=3 + len(best) - k)
     ax_cte.axhline(0.0, color="black", lw=0.5)
     ax_cte.set_xlabel("distance along the path [m]")
     ax_cte.set_ylabel("CTE to the tracked path [m]")
