@@ -198,6 +198,10 @@ def test_a_trajectory_no_row_names_is_shown_under_its_folder(tmp_path):
     assert len(unmatched) == 1 and unmatched[0].runs[0].row is None
     assert unmatched[0].runs[0].rms_cte == pytest.approx(0.3)
     assert "unmatched: trajectories" in write_report(tmp_path).read_text()
+    with folder_lock(tmp_path):  # a sweep running: the file of a run whose row is not yet in
+        text = write_report(tmp_path).read_text()
+    assert "unmatched" not in text
+    assert "stanley_from_an_older_version.csv (no row in metrics.csv yet)" in text
 
 
 def test_both_modes_get_their_own_bars_heat_map_and_references(tmp_path):

@@ -176,9 +176,9 @@ def _bars_section(summary: list[dict], modes: list[str]) -> str:
     return "".join(parts)
 
 
-def _trajectory_section(folder: Path, rows: list[dict]) -> str:
+def _trajectory_section(folder: Path, rows: list[dict], running: bool) -> str:
     skipped: list[str] = []
-    references = report_data.kept_runs(folder, rows, skipped)
+    references = report_data.kept_runs(folder, rows, skipped, unmatched=not running)
     parts = ["<h2 id='paths'>Paths driven</h2>"]
     if not references:
         parts.append("<p>No trajectories kept in this folder (the sweep keeps the ellipse at "
@@ -279,7 +279,7 @@ def write_report(folder) -> Path:
                   "profile; lap time against the point-mass bound on the original centre "
                   "line.</p>", _markdown_tables_to_html(circuits_table(laps))]
     parts += [
-        _trajectory_section(folder, rows),
+        _trajectory_section(folder, rows, running),
         "<h2 id='tables'>Tables</h2><h3>Summary per controller group</h3><p>Means over "
         "completed, non-diverged runs; read the divergence count beside them.</p>",
         _markdown_to_html(markdown_table(report_data.ranking(summary))),

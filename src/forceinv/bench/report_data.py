@@ -297,7 +297,8 @@ def _reference_paths(spec: RunSpec, front_end: bool):
     return original, tracked if changed else None, ""
 
 
-def kept_runs(folder, rows: list[dict], skipped: list[str]) -> list[Reference]:
+def kept_runs(folder, rows: list[dict], skipped: list[str], *,
+              unmatched: bool = True) -> list[Reference]:
     """The readable trajectories under ``folder/trajectories``, grouped per reference.
 
     With both modes in ``rows``, each mode's runs on a path form their own
@@ -314,6 +315,9 @@ def kept_runs(folder, rows: list[dict], skipped: list[str]) -> list[Reference]:
         Its ``metrics.csv`` rows.
     skipped : list of str
         Gets one ``"file (reason)"`` entry per file that cannot be read or is missing.
+    unmatched : bool, default True
+        Show the files no row names; False skips them into ``skipped`` (while
+        a sweep runs, such a file is a finished run whose row is not yet in).
 
     Returns
     -------
@@ -345,6 +349,9 @@ def kept_runs(folder, rows: list[dict], skipped: list[str]) -> list[Reference]:
         if data is None:
             continue
         spec, row = owners.get(file.resolve(), (None, None))
+        if row is None and not unmatched:
+            skipped.append(f"{file.relative_to(root)} (no row in metrics.csv yet)")
+            continue
         if row is None:
             name = ("unmatched: " + (file.parent.name if file.parent != root else "trajectories"))
             run = KeptRun(file, file.stem.replace("__", " / "), data, None,

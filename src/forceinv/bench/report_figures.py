@@ -11,6 +11,7 @@ the axes so they cover neither the data nor the titles.
 from __future__ import annotations
 
 import base64
+import html
 import io
 import math
 
@@ -43,7 +44,7 @@ def embed(fig, alt: str) -> str:
     fig.savefig(buffer, format="png", dpi=100, bbox_inches="tight")
     plt.close(fig)
     data = base64.b64encode(buffer.getvalue()).decode()
-    return f"<img alt='{alt}' src='data:image/png;base64,{data}'/>"
+    return f"<img alt='{html.escape(alt)}' src='data:image/png;base64,{data}'/>"
 
 
 def _series_colours(bars: list[Bar]) -> dict[str, str]:
