@@ -34,6 +34,8 @@ HATCH_COLOUR = "#8c8c8c"
 BELOW = 4.5
 """Gap between an axes and the legend under it, in legend font sizes (clears the tick labels
 and the axis label whatever the axes' height)."""
+TALL = 15
+"""A heat map with more rows than this repeats its column names above the grid."""
 ANNOTATE_LIMIT = 600
 """The most heat-map cells annotated with their value."""
 
@@ -151,16 +153,22 @@ def heat_map_figure(grid: HeatMap, title: str) -> str:
     ax.set_xticks(range(cols), labels, rotation=30 if rotate else 0,
                   ha="right" if rotate else "center", fontsize=8)
     ax.set_yticks(range(rows), grid.groups, fontsize=8)
-    ax.tick_params(top=False, bottom=True)
+    if rows > TALL:  # the column names above the grid too, not only a long scroll away
+        ax.tick_params(top=True, labeltop=True)
+        for tick in ax.xaxis.get_major_ticks():
+            tick.label2.set(rotation=30 if rotate else 0, ha="left" if rotate else "center",
+                            fontsize=8)
     ax.set_xticks(np.arange(-0.5, cols, 1), minor=True)
     ax.set_yticks(np.arange(-0.5, rows, 1), minor=True)
     ax.grid(which="minor", color="white", linewidth=1)
     ax.tick_params(which="minor", length=0)
     ax.set_title(title)
-    bar = fig.colorbar(image, ax=ax, fraction=0.04, pad=0.02)
+    bar = fig.colorbar(image, ax=ax, fraction=0.04, pad=0.02, anchor=(0.0, 1.0),
+                       shrink=min(1.0, 12.0 / max(rows, 1)))
     if isinstance(norm, LogNorm):
         decades = math.log10(norm.vmax / norm.vmin)
-        ticks = [m * 10.0 ** e for e in range(-6, 3) for m in ((1, 2, 5) if decades < 2.5 else (1,))
+        steps = (1, 2, 5) if decades <= 1.5 else ((1, 3) if decades <= 3.5 else (1,))
+        ticks = [m * 10.0 ** e for e in range(-6, 3) for m in steps
                  if norm.vmin <= m * 10.0 ** e <= norm.vmax]
         bar.set_ticks(ticks, labels=[f"{t:g}" for t in ticks])
         bar.minorticks_off()
@@ -200,7 +208,9 @@ def paths_figure(references: list[Reference], count: int = 3) -> str:
     below it."""
     ncols = min(3, len(references))
     nrows = math.ceil(len(references) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 4.9 * nrows), squeeze=False)
+    size = 6.5 if len(references) == 1 else 4.6
+    fig, axes = plt.subplots(nrows, ncols, figsize=(size * ncols, (size + 0.3) * nrows),
+                             squeeze=False)
     for ax in axes.flat[len(references):]:
         ax.set_visible(False)
     for ax, reference in zip(axes.flat, references, strict=False):
