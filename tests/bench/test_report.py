@@ -229,3 +229,19 @@ def test_a_row_from_another_version_still_shows_its_trajectory(tmp_path):
     assert [r.name for r in references] == ["unmatched: trajectories"]
     assert len(references[0].runs) == 4 and references[0].path is None
     assert "unmatched: trajectories" in write_report(tmp_path).read_text()
+
+
+def test_every_reference_at_the_kept_speed_gets_its_own_paths_panel(tmp_path):
+    from forceinv.bench.sweep import keep_trajectory
+
+    circle = RunSpec("stanley", "circle", 7.0)
+    assert keep_trajectory(circle) and not keep_trajectory(RunSpec("stanley", "circle", 5.5))
+    # the ellipse keeps the top-level name it always had; the other references a folder each
+    assert _trajectory_file(circle, tmp_path).parent.name == "circle"
+    assert _trajectory_file(RunSpec("stanley", "ellipse", 7.0), tmp_path).parent.name == \
+        "trajectories"
+    runs = RUNS + [("stanley", None, ("circle", 7.0), 0.03, False, True)]
+    rows = write_folder(tmp_path, runs=runs)
+    _trajectory(circle, 0.03).to_csv(_trajectory_file(circle, tmp_path))
+    names = [reference.name for reference in kept_runs(tmp_path, rows, [])]
+    assert names.count("circle @ 7 m/s") == 1 and "ellipse @ 7 m/s" in names

@@ -343,7 +343,12 @@ def kept_runs(folder, rows: list[dict], skipped: list[str], *,
         name = reference_name(row)
         references.setdefault(name, Reference(name))
         specs.setdefault(name, spec)
-    files = sorted(root.glob("*.csv")) + sorted(root.glob("circuits/*/*.csv"))
+    # the ellipse at the top level (its name since the first sweeps), the other references in
+    # a folder each, circuit laps under circuits/
+    references_folders = sorted(p for p in root.glob("*") if p.is_dir() and p.name != "circuits")
+    files = (sorted(root.glob("*.csv"))
+             + [f for folder in references_folders for f in sorted(folder.glob("*.csv"))]
+             + sorted(root.glob("circuits/*/*.csv")))
     for file in files:
         data = read_trajectory(file, skipped)
         if data is None:

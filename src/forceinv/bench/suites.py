@@ -30,7 +30,7 @@ PATHS = ("ellipse", "circle", "figure8", "slalom")
 SPEEDS = (4.0, 5.5, 7.0, 8.5)
 MUS = (1.0, 0.8, 0.6, 0.5)
 QUICK_PATHS = ("ellipse", "slalom")
-QUICK_SPEEDS = (5.5, 8.5)
+QUICK_SPEEDS = (7.0, 8.5)
 OPTIMISATION = ("mpc", "mppi")
 SPEED_CONTROLLERS = (
     "stanley",

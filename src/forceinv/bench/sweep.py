@@ -52,6 +52,7 @@ from forceinv.bench.experiment import RunSpec, build_path, execute, make_control
 from forceinv.bench.metrics import METRIC_COLUMNS
 from forceinv.errors import OptionError, SweepError
 from forceinv.files import atomic_write, atomic_write_text
+from forceinv.paths import generators
 from forceinv.progress import Progress, is_quiet
 
 EXTRA_COLUMNS = (
@@ -135,10 +136,16 @@ def read_metrics(file, *, skip_partial: bool = False) -> list[dict]:
     return rows
 
 
+KEPT_SPEED = 7.0
+"""The grid speed whose trajectories a sweep keeps for its report (thesis Table 11's)."""
+
+
 def keep_trajectory(spec: RunSpec) -> bool:
-    """Trajectories kept for the report: the Table 11 condition (ellipse at 7 m/s) and
-    every circuit lap (the lap plots with their speed profiles)."""
-    return (spec.path == "ellipse" and spec.speed == 7.0) or is_circuit_path(spec.path)
+    """Trajectories kept for the report: every sec. 8.1 reference at ``KEPT_SPEED`` (the
+    report's paths driven, per reference) and every circuit lap (the lap plots with their
+    speed profiles)."""
+    return ((spec.path in generators.names() and spec.speed == KEPT_SPEED)
+            or is_circuit_path(spec.path))
 
 
 def _trajectory_file(spec: RunSpec, folder: FilePath) -> FilePath:
@@ -148,7 +155,15 @@ def _trajectory_file(spec: RunSpec, folder: FilePath) -> FilePath:
         name = "__".join(p for p in parts if p)
         return folder / "trajectories" / "circuits" / circuit_label(spec.path) / f"{name}.csv"
     name = "__".join(parts).rstrip("_")
-    return folder / "trajectories" / f"{name}.csv"
+    if spec.path == "ellipse":  # the name it always had (folders written before keep it)
+        return folder / "trajectories" / f"{name}.csv"
+    return folder / "trajectories" / spec.path / f"{name}.csv"
+
+
+def _started_from_the_command_line() -> bool:
+    """True when this process is the ``forceinv`` command (or ``python -m forceinv.cli``)."""
+    program = FilePath(sys.argv[0]) if sys.argv and sys.argv[0] else FilePath("")
+    return program.name == "forceinv" or program.parts[-2:] == ("forceinv", "cli.py")
 
 
 def is_error_row(row: dict) -> bool:
@@ -393,7 +408,7 @@ def _run_locked(specs, out, metrics_file, workers, resume, progress, label) -> l
         existing = read_metrics(metrics_file, skip_partial=True)
         _rewrite_in_order(metrics_file, existing)  # drop a cut-off last line, keep every row
     atomic_write_text(out / "command.txt", "forceinv " + " ".join(sys.argv[1:]) + "\n"
-                      if FilePath(sys.argv[0]).name == "forceinv"
+                      if _started_from_the_command_line()
                       else "run_sweep(...) from Python\n")
     done = {row["run_id"]: row for row in existing if not is_error_row(row)}
     grid = {spec.run_id() for spec in specs}
