@@ -204,3 +204,60 @@ def test_monza_lap_time_bound(sedan, tracks_dir):
     # The capped reference (default 5 m/s) is below the grip limit everywhere.
     assert minimum_lap_time(monza, sedan) == pytest.approx(monza.length / 5.0, rel=1e-9)
     assert math.sqrt(0.9 * sedan.mu * GRAVITY / np.abs(monza.curvature).max()) < profile.max()
+
+
+def test_the_profile_plans_with_the_drive_limit_above_the_switching_speed():
+    """The F1TENTH car (v_switch 7.319 m/s, v_max 20 m/s) accelerates at most
+    a_max v_switch / v above v_switch on a straight, and never past v_max."""
+    import numpy as np
+
+    from forceinv.params import load_preset
+    from forceinv.paths import Path
+    from forceinv.planning.speed_profile import achievable_speed_profile
+
+    params = load_preset("f1tenth")
+    straight = Path.from_waypoints(np.linspace(0.0, 400.0, 81), np.zeros(81), closed=False,
+                                   v_ref=40.0)
+    v = achievable_speed_profile(straight, params, start_speed=0.0, margin=1.0)
+    ds = np.diff(straight.s)
+    accel = (v[1:] ** 2 - v[:-1] ** 2) / (2.0 * ds)
+    fast = v[1:] > params.accel_switch_speed * 1.05
+    assert fast.any() and v.max() <= params.speed_max + 1e-9
+    assert np.isclose(v.max(), params.speed_max)
+    allowed = params.accel_max * params.accel_switch_speed / v[1:][fast]
+    assert np.all(accel[fast] <= allowed * (1 + 1e-6))
+    # the limit binds: well above v_switch the car gets close to it, not to accel_max
+    band = (v[1:] > 1.5 * params.accel_switch_speed) & (v[1:] < 0.95 * params.speed_max)
+    assert band.any()
+    assert np.all(accel[band] < 0.7 * params.accel_max)  # a_max v_switch / v < 0.67 a_max
+    # ... and uses all of it: acceleration plus drag and rolling resistance meet the limit
+    from forceinv.params import GRAVITY
+
+    resist = (params.rolling_resistance * GRAVITY
+              + params.drag_factor / params.mass * v[1:] ** 2)
+    limit = params.accel_max * params.accel_switch_speed / v[1:]
+    assert np.allclose(accel[band] + resist[band], limit[band], rtol=1e-6)
+
+
+def test_presets_without_the_switch_plan_as_before():
+    """Without accel_switch_speed the actuator share is the plain accel_max."""
+    import numpy as np
+
+    from forceinv.params import load_preset
+    from forceinv.paths import Path
+    from forceinv.planning.speed_profile import achievable_speed_profile
+
+    params = load_preset("thesis_sedan")
+    assert params.accel_switch_speed is None
+    straight = Path.from_waypoints(np.linspace(0.0, 400.0, 81), np.zeros(81), closed=False,
+                                   v_ref=30.0)
+    v = achievable_speed_profile(straight, params, start_speed=0.0, margin=1.0,
+                                 longitudinal_margin=0.85)
+    accel = (v[1:] ** 2 - v[:-1] ** 2) / (2.0 * np.diff(straight.s))
+    driving = v[1:] < 29.0
+    from forceinv.params import GRAVITY
+
+    resist = (params.rolling_resistance * GRAVITY
+              + params.drag_factor / params.mass * v[1:] ** 2)
+    expected = min(0.85 * params.accel_max, params.mu * GRAVITY) - resist
+    assert np.allclose(accel[driving], expected[driving], rtol=1e-6, atol=1e-6)

@@ -11,7 +11,9 @@ demands ``a_y``, the longitudinal tire demand lies inside the friction ellipse
 
     (a_x / a_x_max)^2 + (a_y / a_y_max)^2 <= 1,   a_y_max = margin mu g,
 
-with ``a_x_max = min(accel_max, margin mu g)`` when driving and
+with ``a_x_max = min(accel_max, margin mu g)`` when driving (``accel_max``
+lowered to ``accel_max v_switch / v`` above a preset's ``accel_switch_speed``,
+as the plants apply it, and the speed capped at its ``speed_max``) and
 ``min(-accel_min, margin mu g)`` when braking (``envelope="ellipse"``, the
 default). Because ``a_x_max <= a_y_max`` this ellipse lies inside the friction
 circle ``sqrt(a_x^2 + a_y^2) <= margin mu g``. ``envelope="circle"`` uses the
@@ -65,20 +67,36 @@ def _longitudinal_limit(lateral, longitudinal_max, lateral_max, circle):
 
 
 @njit(cache=True)
-def _steady_ok(u, kappa, drive_max, lateral_max, resist_const, resist_quad, circle):
+def _drive_max(u, drive_actuator, switch_sq, lateral_max):
+    """Largest planned drive acceleration at speed^2 ``u``: the actuator's share, lowered
+    as a_max v_switch / v above the switching speed (``switch_sq`` = v_switch^2, inf when
+    the car has none; :mod:`forceinv.vehicle.drive_limit`), and never above the grip."""
+    actuator = drive_actuator
+    if u > switch_sq:
+        actuator = drive_actuator * math.sqrt(switch_sq / u)
+    return min(actuator, lateral_max)
+
+
+@njit(cache=True)
+def _steady_ok(u, kappa, drive_actuator, switch_sq, lateral_max, resist_const, resist_quad,
+               circle):
     """Can the tires hold speed^2 ``u`` on curvature ``kappa`` against drag and rolling
     resistance?
     """
+    drive_max = _drive_max(u, drive_actuator, switch_sq, lateral_max)
     limit = _longitudinal_limit(u * kappa, drive_max, lateral_max, circle)
     return limit >= 0.0 and resist_const + resist_quad * u <= limit
 
 
 @njit(cache=True)
 def _accelerate_ok(
-    w, u, kappa_from, kappa_to, ds, drive_max, lateral_max, resist_const, resist_quad, circle
+    w, u, kappa_from, kappa_to, ds, drive_actuator, switch_sq, lateral_max, resist_const,
+    resist_quad, circle
 ):
-    """Segment from speed^2 ``w`` up to ``u`` (>= w): tire drive demand inside the envelope?"""
+    """Segment from speed^2 ``w`` up to ``u`` (>= w): tire drive demand inside the envelope?
+    (The drive limit is taken at the segment's higher end speed.)"""
     lateral = max(w * kappa_from, u * kappa_to)
+    drive_max = _drive_max(u, drive_actuator, switch_sq, lateral_max)
     limit = _longitudinal_limit(lateral, drive_max, lateral_max, circle)
     demand = (u - w) / (2.0 * ds) + resist_const + resist_quad * u
     return limit >= 0.0 and demand <= limit
@@ -100,7 +118,8 @@ def _speed_squared_profile(
     ds,
     cap_sq,
     lateral_max,
-    drive_max,
+    drive_actuator,
+    switch_sq,
     brake_max,
     resist_const,
     resist_quad,
@@ -113,14 +132,16 @@ def _speed_squared_profile(
     limit_sq = np.empty(n)
     for i in range(n):  # steady-state limit: cap, lateral grip, drag
         hi = cap_sq[i]
-        if _steady_ok(hi, abs_kappa[i], drive_max, lateral_max, resist_const, resist_quad, circle):
+        if _steady_ok(hi, abs_kappa[i], drive_actuator, switch_sq, lateral_max, resist_const,
+                      resist_quad, circle):
             limit_sq[i] = hi
             continue
         lo = 0.0
         for _ in range(_BISECTION_STEPS):
             mid = 0.5 * (lo + hi)
             if _steady_ok(
-                mid, abs_kappa[i], drive_max, lateral_max, resist_const, resist_quad, circle
+                mid, abs_kappa[i], drive_actuator, switch_sq, lateral_max, resist_const,
+                resist_quad, circle
             ):
                 lo = mid
             else:
@@ -152,7 +173,8 @@ def _speed_squared_profile(
             abs_kappa[a],
             abs_kappa[b],
             seg,
-            drive_max,
+            drive_actuator,
+            switch_sq,
             lateral_max,
             resist_const,
             resist_quad,
@@ -165,7 +187,8 @@ def _speed_squared_profile(
             abs_kappa[a],
             abs_kappa[b],
             seg,
-            drive_max,
+            drive_actuator,
+            switch_sq,
             lateral_max,
             resist_const,
             resist_quad,
@@ -182,7 +205,8 @@ def _speed_squared_profile(
                     abs_kappa[a],
                     abs_kappa[b],
                     seg,
-                    drive_max,
+                    drive_actuator,
+                    switch_sq,
                     lateral_max,
                     resist_const,
                     resist_quad,
@@ -261,7 +285,11 @@ def achievable_speed_profile(
     grip = margin * params.mu * GRAVITY
     if transition_length > 0.0:
         cap = np.minimum(cap, _transition_cap(path, transition_length, grip))
-    drive_max = min(longitudinal_margin * params.accel_max, grip)
+    drive_actuator = longitudinal_margin * params.accel_max
+    switch = params.accel_switch_speed
+    switch_sq = math.inf if switch is None or not math.isfinite(switch) else switch**2
+    if params.speed_max is not None and math.isfinite(params.speed_max):
+        cap = np.minimum(cap, params.speed_max)  # the drive stops pushing there
     brake_max = min(-longitudinal_margin * params.accel_min, grip)
     resist_quad = params.drag_factor / params.mass
     resist_const = params.rolling_resistance * GRAVITY
@@ -272,7 +300,8 @@ def achievable_speed_profile(
         segment_lengths(path),
         cap**2,
         grip,
-        drive_max,
+        drive_actuator,
+        switch_sq,
         brake_max,
         resist_const,
         resist_quad,
