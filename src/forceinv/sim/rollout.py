@@ -4,8 +4,10 @@ Stopping rule: a closed path ends after one lap (arc-length progress of the
 centre of gravity >= path length); an open path (the slalom) ends when the
 car passes the last point.  A run also stops when |CTE| exceeds the
 divergence threshold (2 m, sec. 8.1) after the first ``ignore_time`` (0.5 s),
-when the plant state becomes non-finite, or at ``max_time`` (default: three
-times the time the path takes at its reference speed, plus 10 s).
+when a plant with an arena reports a boundary contact (sec. 8.1: "or the
+simulation contacts a boundary"; ``plant.boundary_contact``), when the plant
+state becomes non-finite, or at ``max_time`` (default: three times the time
+the path takes at its reference speed, plus 10 s).
 """
 
 from __future__ import annotations
@@ -87,7 +89,8 @@ def rollout(
     ignore_time : float, default IGNORE_TIME
         [s] Start-up time during which the divergence test is off.
     stop_on_divergence : bool, default True
-        Stop at the first divergence (else keep running and only flag it).
+        Stop at the first divergence, a boundary contact included (else keep
+        running and only flag it).
     keep_info : bool, default True
         Keep each step's controller diagnostics in ``Trajectory.info``.
     progress : callable or None, default None
@@ -143,6 +146,11 @@ def rollout(
             progress(observation.time)
         projection = projector.project(observation.x, observation.y, observation.yaw)
         travelled = projection.progress - start_progress
+        if getattr(plant, "boundary_contact", False):
+            diverged = True
+            if stop_on_divergence:
+                reason = "boundary_contact"
+                break
         if (abs(projection.cross_track_error) > divergence_threshold
                 and observation.time > ignore_time):
             diverged = True

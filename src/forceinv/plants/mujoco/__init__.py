@@ -6,7 +6,13 @@
     observation = plant.step(Command(steer=0.05, drive_force=500.0))
 
 :mod:`.mjcf` builds the model text (``build_mjcf``; needs no MuJoCo);
-:mod:`.plant` steps it.  ``MujocoPlant`` and ``TIRE_MODELS`` are loaded on
+:mod:`.plant` steps it.  :mod:`.sensors` (IMUs, magnetometer, wheel speeds),
+:mod:`.lidar`, :mod:`.camera` and :mod:`.apriltags` are the car's sensors,
+:mod:`.arena` its walls and tag boards:
+
+    plant = MujocoPlant(params, sensors=SensorConfig(seed=1), arena=("room", 10, 6))
+    plant.step(command); readings = plant.sensors.pop()  # .imu, .lidar, ... with ground truth
+  ``MujocoPlant`` and ``TIRE_MODELS`` are loaded on
 first access, so importing this package does not import ``mujoco``.
 """
 
@@ -14,6 +20,10 @@ from __future__ import annotations
 
 import importlib
 
+from forceinv.plants.mujoco.apriltags import TagBoard
+from forceinv.plants.mujoco.arena import Arena, as_arena
+from forceinv.plants.mujoco.camera import CameraConfig, CameraFrame, RenderingUnavailable
+from forceinv.plants.mujoco.lidar import LidarConfig, LidarScan
 from forceinv.plants.mujoco.mjcf import (
     CORNERS,
     CarGeometry,
@@ -24,10 +34,23 @@ from forceinv.plants.mujoco.mjcf import (
     car_geometry,
     composite_inertia,
 )
+from forceinv.plants.mujoco.sensors import (
+    ChannelNoise,
+    GroundTruth,
+    ImuConfig,
+    ImuReading,
+    MagnetometerConfig,
+    SensorConfig,
+    SensorReadings,
+    WheelSpeedConfig,
+)
 
-__all__ = ["CORNERS", "TIRE_MODELS", "CarGeometry", "FrictionPatch", "MujocoPlant",
-           "ackermann_angles", "bicycle_from_ackermann", "build_mjcf", "car_geometry",
-           "composite_inertia"]
+__all__ = ["CORNERS", "TIRE_MODELS", "Arena", "CameraConfig", "CameraFrame", "CarGeometry",
+           "ChannelNoise", "FrictionPatch", "GroundTruth", "ImuConfig", "ImuReading",
+           "LidarConfig", "LidarScan", "MagnetometerConfig", "MujocoPlant",
+           "RenderingUnavailable", "SensorConfig", "SensorReadings", "TagBoard",
+           "WheelSpeedConfig", "ackermann_angles", "as_arena", "bicycle_from_ackermann",
+           "build_mjcf", "car_geometry", "composite_inertia"]
 
 _LAZY_ATTRIBUTES = {"MujocoPlant": "forceinv.plants.mujoco.plant",
                     "TIRE_MODELS": "forceinv.plants.mujoco.plant"}

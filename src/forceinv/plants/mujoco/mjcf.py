@@ -336,6 +336,8 @@ def build_mjcf(
     patches=None,
     timestep: float = TIMESTEP,
     geometry: CarGeometry | None = None,
+    sensors=None,
+    arena=None,
 ) -> str:
     """The MJCF text of the car on a flat ground with sliding friction ``mu``.
 
@@ -344,6 +346,9 @@ def build_mjcf(
     The file loads on its own (``mujoco.MjModel.from_xml_string``) with
     MuJoCo's default soft tangential contact; :class:`MujocoPlant` adds the
     run-time parts (tire law, patch friction, drive, Ackermann targets).
+    ``sensors`` (a :class:`~forceinv.plants.mujoco.sensors.SensorConfig`) and
+    ``arena`` (an :class:`~forceinv.plants.mujoco.arena.Arena`) add the parts
+    listed in :mod:`forceinv.plants.mujoco.scene`.
     """
     if not (0.0 < mu <= 3.0 and math.isfinite(mu)):
         raise OptionError(f"invalid mu={mu!r}: must lie in (0, 3]")
@@ -377,6 +382,9 @@ def build_mjcf(
     body_size = (0.5 * length, 0.5 * params.track_width, 0.25 * params.cg_height)
     ixx, iyy, izz = np.diag(chassis_inertia)
     ixy, ixz, iyz = chassis_inertia[0, 1], chassis_inertia[0, 2], chassis_inertia[1, 2]
+    from forceinv.plants.mujoco.scene import scene_parts
+
+    scene = scene_parts(params, g, sensors, arena)
 
     out = []
     add = out.append
@@ -385,7 +393,8 @@ def build_mjcf(
     add(
         f'  <option timestep="{_f(timestep)}" gravity="0 0 {_f(-GRAVITY)}"'
         ' integrator="implicitfast"'
-        ' cone="elliptic" solver="Newton" iterations="50" tolerance="1e-10"/>'
+        ' cone="elliptic" solver="Newton" iterations="50" tolerance="1e-10"'
+        f'{scene["option"]}/>'
     )
     add('  <visual><global offwidth="1280" offheight="720"/></visual>')
     add("  <asset>")
@@ -395,6 +404,7 @@ def build_mjcf(
         ' width="512" height="512"/>'
     )
     add('    <material name="ground" texture="grid" texrepeat="1 1" texuniform="true"/>')
+    out += scene["asset"]
     add("  </asset>")
     add("  <worldbody>")
     add('    <light name="sun" pos="0 0 50" dir="0 0 -1" directional="true"/>')
@@ -409,6 +419,7 @@ def build_mjcf(
             f' size="{_v((0.5 * patch.size_x, 0.5 * patch.size_y, 0.0005))}" rgba="{colour}"'
             ' contype="0" conaffinity="0"/>'
         )
+    out += scene["world"]
     add(f'    <body name="chassis" pos="0 0 {_f(params.cg_height)}">')
     add('      <freejoint name="chassis_free"/>')
     add(
@@ -416,9 +427,11 @@ def build_mjcf(
         f' fullinertia="{_v((ixx, iyy, izz, ixy, ixz, iyz))}"/>'
     )
     add('      <site name="cg" pos="0 0 0" size="0.02"/>')
+    out += scene["chassis"]
     add(
         f'      <geom name="chassis_shell" type="box" pos="0 0 {_f(0.1 * params.cg_height)}"'
-        f' size="{_v(body_size)}" rgba="0.8 0.1 0.1 0.5" contype="0" conaffinity="0" mass="0"/>'
+        f' size="{_v(body_size)}" rgba="0.8 0.1 0.1 0.5" contype="0" conaffinity="0" mass="0"'
+        ' group="2"/>'
     )
     for corner in CORNERS:
         spring_ref = -(loads[corner] - g.wheel_mass * GRAVITY) / k
@@ -441,7 +454,7 @@ def build_mjcf(
         add(
             f'        <geom name="{tire_name(corner)}" type="ellipsoid"'
             f' size="{_v((R, 0.5 * w, R))}"'
-            ' rgba="0.1 0.1 0.1 1" contype="0" conaffinity="0" mass="0"/>'
+            ' rgba="0.1 0.1 0.1 1" contype="0" conaffinity="0" mass="0" group="2"/>'
         )
         add("      </body>")
     add("    </body>")
@@ -479,6 +492,7 @@ def build_mjcf(
             f' joint="{joint_name("suspension", corner)}"/>'
         )
         add(f'    <jointvel name="spin_{corner}_rate" joint="{joint_name("spin", corner)}"/>')
+    out += scene["sensor"]
     add("  </sensor>")
     add("</mujoco>")
     return "\n".join(out) + "\n"

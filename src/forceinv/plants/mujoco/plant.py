@@ -79,7 +79,9 @@ import numpy as np
 from forceinv.errors import CommandError, ContractError, ObservationError, OptionError
 from forceinv.interfaces import Command, Observation
 from forceinv.params import GRAVITY, VehicleParams
-from forceinv.plants.mujoco import mjcf
+from forceinv.plants.mujoco import arena as arena_module
+from forceinv.plants.mujoco import mjcf, scene
+from forceinv.plants.mujoco import sensors as sensor_module
 from forceinv.plants.mujoco.mjcf import CORNERS, FRONT
 from forceinv.vehicle import parameter_vector
 from forceinv.vehicle.drive_limit import limit_drive_force_packed
@@ -131,12 +133,16 @@ class MujocoPlant:
     ``patches`` are low-friction rectangles ``(name, x, y, size_x, size_y, mu)``
     (full side lengths, see :class:`~forceinv.plants.mujoco.mjcf.FrictionPatch`);
     ``dt`` is the control interval and ``dt / substeps`` the MuJoCo timestep;
-    ``tire`` is ``"contact"`` or ``"calibrated"`` (module docstring).
+    ``tire`` is ``"contact"`` or ``"calibrated"`` (module docstring);
+    ``sensors`` and ``arena`` add the sensors of :mod:`.sensors` (read with
+    ``plant.sensors.pop()``) and the walls of :mod:`.arena`;
+    ``boundary_contact`` is True once the car has touched a wall since reset.
     """
 
     def __init__(self, params: VehicleParams, mu: float = 1.0, dt: float = 0.004,
                  patches=None, substeps: int = 1, *, tire: str = "contact",
-                 load_sensitive: bool = True, geometry: mjcf.CarGeometry | None = None):
+                 load_sensitive: bool = True, geometry: mjcf.CarGeometry | None = None,
+                 sensors=None, arena=None):
         """Build the MJCF car for ``params`` and load it into MuJoCo.
 
         Parameters
@@ -162,11 +168,20 @@ class MujocoPlant:
         geometry : CarGeometry or None, default None
             Wheels, suspension, servos and contact settings beyond the preset;
             None derives them from ``params``.
+        sensors : SensorConfig, mapping, True or None, default None
+            The sensors to carry (:mod:`forceinv.plants.mujoco.sensors`; True:
+            the defaults); read them with ``plant.sensors.pop()`` after a step.
+        arena : Arena, track, list of polygons, ("room", length, width) or None
+            Walls and tag boards (:mod:`forceinv.plants.mujoco.arena`); touching
+            one sets :attr:`boundary_contact`.
 
         Raises
         ------
         OptionError
-            When ``dt``, ``substeps``, ``tire``, ``mu`` or a patch is invalid.
+            When ``dt``, ``substeps``, ``tire``, ``mu``, a patch, a sensor option
+            or an arena polygon is invalid.
+        PathError
+            When ``arena`` is a track without boundary widths.
         """
         if not (dt > 0 and math.isfinite(dt)):
             raise OptionError(f"invalid dt={dt!r}: must be a positive number of seconds")
@@ -184,12 +199,25 @@ class MujocoPlant:
         self.patches = mjcf.as_patches(patches)
         self._mu = float(mu)
         self._limits = parameter_vector.pack(params)  # read by the drive limit only
+        self.arena = arena_module.as_arena(arena)
+        sensor_config = (None if sensors is None or sensors is False
+                         else sensor_module.SensorConfig.from_options(sensors))
+        self.tag_height = scene.tag_height(sensor_config, params)
         self.xml = mjcf.build_mjcf(params, mu=mu, patches=self.patches, timestep=self.timestep,
-                                   geometry=self.geometry)
+                                   geometry=self.geometry, sensors=sensor_config,
+                                   arena=self.arena)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self._bind_names()
         self._derive_constants()
+        self.boundary_contact = False
+        self._touch = None
+        if self.arena is not None:
+            self.arena.upload_textures(self.model)
+            touch = _lookup(self.model, mujoco.mjtObj.mjOBJ_SENSOR, "bumper_touch")
+            self._touch = int(self.model.sensor_adr[touch])
+        self.sensors = (None if sensor_config is None
+                        else sensor_module.SensorSuite(self, sensor_config))
         self.steer = 0.0  # lagged bicycle steer angle (plant-side lag state)
         self.time = 0.0
         self._ready = False
@@ -380,6 +408,9 @@ class MujocoPlant:
         self._update_tires()
         mujoco.mj_forward(m, d)
         self._read_contact_forces()
+        self.boundary_contact = bool(self._touch is not None and d.sensordata[self._touch] > 0.0)
+        if self.sensors is not None:
+            self.sensors.reset(initial.time)
         self._ready = True
         return self.observe()
 
@@ -431,7 +462,12 @@ class MujocoPlant:
             self._apply_resistance()
             if self.tire == "calibrated":
                 self._compensate_bias()
+            state_time = d.time
             mujoco.mj_step2(m, d)
+            if self._touch is not None and d.sensordata[self._touch] > 0.0:
+                self.boundary_contact = True  # the bumper touches a wall or a tag board
+            if self.sensors is not None:  # every sensor value now belongs to state_time
+                self.sensors.sample(state_time)
             if self._tires_need_state:
                 self._read_contact_forces()
                 self._update_tires()
