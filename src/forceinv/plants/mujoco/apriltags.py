@@ -17,8 +17,8 @@ OpenCV's: x right, y down, z along the optical axis.
 Detection uses the optional ``pupil-apriltags`` package
 (``pip install forceinv[vision]``); its pose solver gives the camera->tag
 transform (``R``, ``t``).  With the board's known world pose this gives the
-camera's and so the car's world pose; several tags are fused by a circular
-mean of yaw and a mean of positions (:func:`triangulate`).
+camera's and so the car's world pose (:func:`car_pose_from_tag`); two or more
+tags are fused by a least-squares fit of their centres (:func:`triangulate`).
 """
 
 from __future__ import annotations
@@ -146,7 +146,7 @@ class TagBoard:
     def rotation(self) -> np.ndarray:
         """World <- tag-frame rotation (columns: tag x right, y down, z into the tag)."""
         c, s = math.cos(self.yaw), math.sin(self.yaw)
-        return np.array([[s, 0.0, -c], [-c, 0.0, -s], [0.0, -1.0, 0.0]])
+        return np.array([[-s, 0.0, -c], [c, 0.0, -s], [0.0, -1.0, 0.0]])
 
 
 def detector_available() -> tuple[bool, str]:
@@ -237,11 +237,39 @@ def car_pose_from_tag(detection: TagDetection, board: TagBoard, r_car_cam: np.nd
     return float(p_wb[0]), float(p_wb[1]), math.atan2(r_wb[1, 0], r_wb[0, 0])
 
 
-def triangulate(poses) -> tuple[float, float, float] | None:
-    """Fuse per-tag car poses: mean position, circular mean of yaw (None for no pose)."""
-    poses = list(poses)
-    if not poses:
+def triangulate(points_car, points_world) -> tuple[float, float, float]:
+    """The planar car pose (x, y, yaw) that maps tag centres seen from the car onto the map.
+
+    Least squares over the rigid 2-D transforms (Procrustes): ``points_car``
+    are the tag centres in the chassis frame (from the camera's translation
+    estimates, which are far more accurate than a small tag's orientation),
+    ``points_world`` the boards' known centres; needs at least two tags.
+    """
+    a = np.asarray(points_car, float)[:, :2]
+    b = np.asarray(points_world, float)[:, :2]
+    if len(a) < 2:
+        raise OptionError("triangulate needs at least two tags")
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    u, v = a - ca, b - cb
+    yaw = math.atan2(np.sum(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]),
+                     np.sum(u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]))
+    c, s = math.cos(yaw), math.sin(yaw)
+    x = cb[0] - (c * ca[0] - s * ca[1])
+    y = cb[1] - (s * ca[0] + c * ca[1])
+    return float(x), float(y), yaw
+
+
+def car_pose(detections, boards, r_car_cam: np.ndarray, p_car_cam: np.ndarray):
+    """The car pose from the detections of known ``boards`` (a dict id -> TagBoard), or None.
+
+    Two or more tags: :func:`triangulate` on their centres; one tag: its full
+    pose (:func:`car_pose_from_tag`).
+    """
+    found = [d for d in detections if d.tag_id in boards]
+    if not found:
         return None
-    arr = np.asarray(poses, float)
-    yaw = math.atan2(np.sin(arr[:, 2]).mean(), np.cos(arr[:, 2]).mean())
-    return float(arr[:, 0].mean()), float(arr[:, 1].mean()), yaw
+    if len(found) == 1:
+        return car_pose_from_tag(found[0], boards[found[0].tag_id], r_car_cam, p_car_cam)
+    seen = [r_car_cam @ d.t + p_car_cam for d in found]
+    known = [(boards[d.tag_id].x, boards[d.tag_id].y) for d in found]
+    return triangulate(seen, known)

@@ -35,6 +35,8 @@ from forceinv.plants.mujoco.apriltags import TagBoard, tag36h11, tag_image
 
 WALL_CONTACT_GROUP = 2
 """contype/conaffinity bit shared by the walls (conaffinity) and the car's bumper (contype)."""
+BOARD_THICKNESS = 0.01
+"""[m] Thickness of a tag board."""
 TEXELS_PER_CELL = 16
 """Texture pixels per tag cell (nearest-looking edges without a filter setting)."""
 
@@ -236,9 +238,12 @@ class Arena:
         for tag in self.tags:
             half = 0.5 * tag.size * family.total_width / family.width_at_border
             z = float(tag.z if tag.z is not None else tag_height)
+            # the printed face (the box's +x face) lies at the tag's (x, y)
+            x = tag.x - 0.5 * BOARD_THICKNESS * math.cos(tag.yaw)
+            y = tag.y - 0.5 * BOARD_THICKNESS * math.sin(tag.yaw)
             lines.append(
                 f'    <geom name="tag_board_{tag.tag_id}" type="box"'
-                f' pos="{tag.x!r} {tag.y!r} {z!r}" size="0.005 {half!r} {half!r}"'
+                f' pos="{x!r} {y!r} {z!r}" size="{0.5 * BOARD_THICKNESS!r} {half!r} {half!r}"'
                 f' euler="0 0 {tag.yaw!r}" material="tag_{tag.tag_id}" contype="0"'
                 f' conaffinity="{group}"/>')
         return lines
@@ -255,7 +260,7 @@ class Arena:
 
         for tag in self.tags:
             index = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TEXTURE, f"tag_{tag.tag_id}")
-            cells = tag_image(tag.tag_id)[:, ::-1]  # MuJoCo maps a box face's u mirrored
+            cells = tag_image(tag.tag_id)
             pixels = np.kron(cells, np.ones((TEXELS_PER_CELL, TEXELS_PER_CELL), np.uint8))
             channels = int(model.tex_nchannel[index])
             adr = int(model.tex_adr[index])

@@ -31,9 +31,8 @@ import numpy as np
 from forceinv.errors import ForceinvError, OptionError
 from forceinv.plants.mujoco.apriltags import (
     TagDetector,
-    car_pose_from_tag,
+    car_pose,
     detector_available,
-    triangulate,
 )
 from forceinv.plants.mujoco.lidar import _finite, _position, check_options
 
@@ -232,9 +231,7 @@ class Camera:
             return (), None
         found = [d for d in self._detector.detect(image) if d.tag_id in self.boards]
         mount = np.asarray(self.config.mount(self.params), float)
-        rotation = self.config.mount_rotation()
-        poses = [car_pose_from_tag(d, self.boards[d.tag_id], rotation, mount) for d in found]
-        return tuple(found), triangulate(poses)
+        return tuple(found), car_pose(found, self.boards, self.config.mount_rotation(), mount)
 
     def capture(self, time: float, truth=None) -> CameraFrame:
         """Render, detect and triangulate at ``time`` (the current state)."""
