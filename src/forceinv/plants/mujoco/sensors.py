@@ -124,6 +124,9 @@ class NoiseStack:
         self._clips = bool(np.isfinite(self.full_scale).any())
         self._quantised = self.resolution > 0.0
         self._quantises = bool(self._quantised.any())
+        self._all_quantised = bool(self._quantised.all())
+        self._step = np.where(self._quantised, self.resolution, 1.0)
+        self._inverse_step = 1.0 / self._step
         self.bias = np.zeros(self.size)
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -142,10 +145,15 @@ class NoiseStack:
         if self._noisy:
             out += self.noise * rng.standard_normal(self.size)
         if self._clips:
-            np.clip(out, -self.full_scale, self.full_scale, out=out)
-        if self._quantises:
+            np.minimum(out, self.full_scale, out=out)
+            np.maximum(out, -self.full_scale, out=out)
+        if self._all_quantised:
+            out *= self._inverse_step
+            np.rint(out, out=out)  # round half to even, as np.round
+            out *= self._step
+        elif self._quantises:
             q = self._quantised
-            out[q] = np.round(out[q] / self.resolution[q]) * self.resolution[q]
+            out[q] = np.rint(out[q] * self._inverse_step[q]) * self._step[q]
         return out
 
 
@@ -331,8 +339,7 @@ class GroundTruth(NamedTuple):
         return (self.x, self.y, self.yaw)
 
 
-@dataclass(frozen=True, eq=False, slots=True)
-class ImuReading:
+class ImuReading(NamedTuple):
     """One IMU sample: ``accel`` [m/s^2] and ``gyro`` [rad/s] in the chassis axes."""
 
     time: float
@@ -344,8 +351,7 @@ class ImuReading:
     truth: GroundTruth
 
 
-@dataclass(frozen=True, eq=False, slots=True)
-class MagnetometerReading:
+class MagnetometerReading(NamedTuple):
     """One magnetometer sample [T] in the chassis axes."""
 
     time: float
@@ -354,8 +360,7 @@ class MagnetometerReading:
     truth: GroundTruth
 
 
-@dataclass(frozen=True, eq=False, slots=True)
-class WheelSpeedReading:
+class WheelSpeedReading(NamedTuple):
     """The four spin rates [rad/s] (fl, fr, rl, rr), positive rolling forward."""
 
     time: float
@@ -429,8 +434,8 @@ class SensorSuite:
                 raise RuntimeError(f"MuJoCo model has no site named {name!r}")
             return index
 
-        self._pos, self._quat = sensor("cg_pos"), sensor("cg_quat")
-        self._vel, self._gyro = sensor("cg_vel"), sensor("cg_gyro")
+        truth = [sensor(name) for name in ("cg_pos", "cg_quat", "cg_vel", "cg_gyro")]
+        self._truth_index = np.concatenate([np.arange(t.start, t.stop) for t in truth])
         if config.imu is not None:
             index = []
             for name in ("front", "rear"):
@@ -447,7 +452,7 @@ class SensorSuite:
         if config.wheel_speeds is not None:
             from forceinv.plants.mujoco.mjcf import CORNERS
 
-            self._wheels = [sensor(f"spin_{c}_rate") for c in CORNERS]
+            self._wheels = np.array([sensor(f"spin_{c}_rate").start for c in CORNERS])
             self._wheel_clock = _Clock(config.wheel_speeds.rate)
         self.lidar = None
         if config.lidar is not None:
@@ -484,21 +489,17 @@ class SensorSuite:
 
     def truth(self, time: float) -> GroundTruth:
         """Ground truth of the state now in ``data`` (stamped ``time``)."""
-        sd = self.data.sensordata
-        x, y, _ = sd[self._pos]
-        w, qx, qy, qz = sd[self._quat]
+        x, y, _, w, qx, qy, qz, vb0, vb1, vb2, wb0, wb1, wb2 = (
+            self.data.sensordata[self._truth_index].tolist())
         r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - w * qz), 2 * (qx * qz + w * qy)
         r10, r11, r12 = 2 * (qx * qy + w * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - w * qx)
         r20, r21, r22 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)
-        vb = sd[self._vel]
-        wb = sd[self._gyro]
-        vx_w = r00 * vb[0] + r01 * vb[1] + r02 * vb[2]
-        vy_w = r10 * vb[0] + r11 * vb[1] + r12 * vb[2]
+        vx_w = r00 * vb0 + r01 * vb1 + r02 * vb2
+        vy_w = r10 * vb0 + r11 * vb1 + r12 * vb2
         yaw = math.atan2(r10, r00)
         c, s = math.cos(yaw), math.sin(yaw)
-        return GroundTruth(float(time), float(x), float(y), yaw, float(c * vx_w + s * vy_w),
-                           float(-s * vx_w + c * vy_w),
-                           float(r20 * wb[0] + r21 * wb[1] + r22 * wb[2]))
+        return GroundTruth(float(time), x, y, yaw, c * vx_w + s * vy_w, -s * vx_w + c * vy_w,
+                           r20 * wb0 + r21 * wb1 + r22 * wb2)
 
     def sample(self, time: float) -> None:
         """Take every reading that is due at ``time`` (the plant calls this after mj_step2)."""
@@ -525,10 +526,10 @@ class SensorSuite:
         if c.wheel_speeds is not None and self._wheel_clock.due(time):
             truth = truth or self.truth(time)
             w = c.wheel_speeds
-            true = np.array([sd[s][0] for s in self._wheels])
+            true = sd[self._wheels]
             value = true + w.noise * rng.standard_normal(4) if w.noise > 0 else true.copy()
             if w.resolution > 0:
-                value = np.round(value / w.resolution) * w.resolution
+                value = np.rint(value / w.resolution) * w.resolution
             self._readings.wheel_speeds.append(WheelSpeedReading(time, value, true, truth))
         if self.lidar is not None and self._lidar_clock.due(time):
             truth = truth or self.truth(time)
