@@ -199,6 +199,7 @@ def test_sensors_and_arena_leave_the_plain_scene_unchanged():
     plain = MujocoPlant(SEDAN)
     assert plain.sensors is None and plain.arena is None and not plain.boundary_contact
     assert "front_camera" not in plain.xml and "wall_" not in plain.xml
+    assert "group=" not in plain.xml  # the plain MJCF (and so its calibration hash) is as it was
 
 
 @pytest.mark.parametrize("spec, error, field", [

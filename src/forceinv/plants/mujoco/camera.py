@@ -34,7 +34,9 @@ from forceinv.plants.mujoco.apriltags import (
     car_pose,
     detector_available,
 )
-from forceinv.plants.mujoco.lidar import _finite, _position, check_options
+from forceinv.plants.mujoco.options import check_options
+from forceinv.plants.mujoco.options import finite_option as _finite
+from forceinv.plants.mujoco.options import position_option as _position
 
 MAX_WIDTH, MAX_HEIGHT = 1280, 720
 """The offscreen buffer of the generated MJCF (``<visual><global offwidth offheight>``)."""

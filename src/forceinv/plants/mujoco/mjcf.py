@@ -385,6 +385,7 @@ def build_mjcf(
     from forceinv.plants.mujoco.scene import scene_parts
 
     scene = scene_parts(params, g, sensors, arena)
+    car_group = scene["car_group"]  # empty for the plain car: its MJCF (and hash) stays as it was
 
     out = []
     add = out.append
@@ -431,7 +432,7 @@ def build_mjcf(
     add(
         f'      <geom name="chassis_shell" type="box" pos="0 0 {_f(0.1 * params.cg_height)}"'
         f' size="{_v(body_size)}" rgba="0.8 0.1 0.1 0.5" contype="0" conaffinity="0" mass="0"'
-        ' group="2"/>'
+        f'{car_group}/>'
     )
     for corner in CORNERS:
         spring_ref = -(loads[corner] - g.wheel_mass * GRAVITY) / k
@@ -454,7 +455,7 @@ def build_mjcf(
         add(
             f'        <geom name="{tire_name(corner)}" type="ellipsoid"'
             f' size="{_v((R, 0.5 * w, R))}"'
-            ' rgba="0.1 0.1 0.1 1" contype="0" conaffinity="0" mass="0" group="2"/>'
+            f' rgba="0.1 0.1 0.1 1" contype="0" conaffinity="0" mass="0"{car_group}/>'
         )
         add("      </body>")
     add("    </body>")

@@ -7,7 +7,8 @@ that collides with walls.  Sensors: ``imu_<name>_accel`` / ``imu_<name>_gyro``
 (MuJoCo ``accelerometer`` / ``gyro``), ``magnetometer`` and, with an arena,
 ``bumper_touch`` (a ``touch`` sensor: > 0 while the bumper touches a wall).  In the world: the
 arena's walls ``wall_<i>`` and boards ``tag_board_<id>``.  The car's own geoms
-are in geom group 2 (:data:`.lidar.CAR_GEOM_GROUP`) so the LiDAR does not see them.
+are then in geom group 2 (:data:`.lidar.CAR_GEOM_GROUP`) so the LiDAR does not see them;
+the plain car's MJCF is left exactly as it was (calibrations are keyed by its hash).
 """
 
 from __future__ import annotations
@@ -30,10 +31,12 @@ def tag_height(sensors, params) -> float:
 
 
 def scene_parts(params, geometry, sensors=None, arena=None) -> dict:
-    """The fragments: ``option`` (attribute text), ``asset``, ``world``, ``chassis``, ``sensor``."""
-    parts = {"option": "", "asset": [], "world": [], "chassis": [], "sensor": []}
+    """The fragments: ``option`` and ``car_group`` (attribute text), ``asset``, ``world``,
+    ``chassis`` and ``sensor`` (lists of lines); all empty without sensors and arena."""
+    parts = {"option": "", "asset": [], "world": [], "chassis": [], "sensor": [], "car_group": ""}
     if sensors is None and arena is None:
         return parts
+    parts["car_group"] = f' group="{CAR_GEOM_GROUP}"'
     chassis, sensor = parts["chassis"], parts["sensor"]
     if sensors is not None:
         if sensors.imu is not None:
