@@ -152,7 +152,24 @@ class Arena:
     @classmethod
     def room(cls, length: float, width: float, *, thickness: float = 0.1,
              height: float | None = None, tags=()) -> Arena:
-        """A ``length`` x ``width`` rectangle centred on the origin, aligned with x."""
+        """A ``length`` x ``width`` rectangle centred on the origin, aligned with x.
+
+        Parameters
+        ----------
+        length, width : float
+            [m] Inside dimensions along x and y (the walls' inner faces).
+        thickness : float, default 0.1
+            [m] Wall thickness (the walls stand outside the rectangle).
+        height : float or None, default None
+            [m] Wall height; None: three CG heights of the car.
+        tags : sequence, default ()
+            :class:`TagBoard` objects or ``(tag_id, x, y, yaw[, size[, z]])`` tuples.
+
+        Raises
+        ------
+        OptionError
+            When a size is not a finite number > 0 or a board is invalid.
+        """
         length, width = _positive("room length", length), _positive("room width", width)
         thickness = _positive("thickness", thickness)
         hx, hy = 0.5 * length, 0.5 * width
@@ -163,7 +180,26 @@ class Arena:
     @classmethod
     def from_polygons(cls, polygons, *, thickness: float = 0.1, height: float | None = None,
                       tags=()) -> Arena:
-        """Closed wall polygons, each a list of (x, y) vertices; every edge is a wall."""
+        """Closed wall polygons, each a list of (x, y) vertices; every edge is a wall.
+
+        Parameters
+        ----------
+        polygons : sequence
+            Polygons of at least 3 (x, y) vertices each; the last vertex joins
+            the first (repeating the first vertex at the end is allowed).
+        thickness : float, default 0.1
+            [m] Wall thickness, centred on each edge.
+        height : float or None, default None
+            [m] Wall height; None: three CG heights of the car.
+        tags : sequence, default ()
+            Tag boards, as for :meth:`room`.
+
+        Raises
+        ------
+        OptionError
+            When the list is empty, a polygon has fewer than 3 vertices or a
+            non-finite coordinate (the message names the polygon and vertex).
+        """
         if isinstance(polygons, np.ndarray):
             polygons = [polygons] if polygons.ndim == 2 else list(polygons)
         try:
@@ -185,6 +221,19 @@ class Arena:
     def from_track(cls, track, *, thickness: float = 0.2, height: float | None = None,
                    tolerance: float = 0.02, tags=()) -> Arena:
         """Walls on both boundaries of a track (a Path, a TUMFTM file or a circuit name).
+
+        Parameters
+        ----------
+        track : Path, str or os.PathLike
+            A path with ``width_left/right``, a track file or a bundled circuit name.
+        thickness : float, default 0.2
+            [m] Wall thickness, outside the boundary.
+        height : float or None, default None
+            [m] Wall height; None: three CG heights of the car.
+        tolerance : float, default 0.02
+            [m] Douglas-Peucker tolerance of the boundary polylines (0: keep every point).
+        tags : sequence, default ()
+            Tag boards, as for :meth:`room`.
 
         Raises
         ------
@@ -284,6 +333,13 @@ def _load_track(track):
 
 def as_arena(spec, *, tags=()) -> Arena | None:
     """An :class:`Arena` from any accepted spec (module docstring); None stays None.
+
+    Parameters
+    ----------
+    spec : Arena, Path, str, os.PathLike, sequence or None
+        An arena, a track, a list of wall polygons or ``("room", length, width)``.
+    tags : sequence, default ()
+        Tag boards added to an arena built here.
 
     Raises
     ------
