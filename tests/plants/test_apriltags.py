@@ -22,6 +22,7 @@ from forceinv.plants.mujoco import (
 )
 from forceinv.plants.mujoco.apriltags import (
     TagDetection,
+    TagDetector,
     car_pose_from_tag,
     detector_available,
     tag36h11,
@@ -64,13 +65,22 @@ def test_tag_image_layout():
 @needs_detector
 @pytest.mark.parametrize("tag_id", [0, 1, 42, 586])
 def test_the_detector_reads_our_tag_images(tag_id):
-    import pupil_apriltags
-
     big = np.kron(tag_image(tag_id), np.ones((12, 12), np.uint8))
     big = np.pad(big, 40, constant_values=255)
-    found = pupil_apriltags.Detector(families="tag36h11").detect(big)
+    found = TagDetector((500.0, 500.0, 100.0, 100.0), 0.1).detect(big)
     assert [f.tag_id for f in found] == [tag_id]
     assert found[0].hamming == 0
+
+
+@needs_detector
+def test_detectors_are_freed_safely():
+    import gc
+
+    for _ in range(20):  # the package's own destructor order could crash the process
+        detector = TagDetector((500.0, 500.0, 100.0, 100.0), 0.1)
+        detector.detect(np.full((64, 64), 255, np.uint8))
+        del detector
+        gc.collect()
 
 
 def test_pose_algebra_recovers_a_known_car_pose():

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import math
+import weakref
 from dataclasses import dataclass
 from importlib import resources
 
@@ -170,6 +171,7 @@ class TagDetection:
     t: np.ndarray
     decision_margin: float
     pose_error: float
+    hamming: int = 0
 
     @property
     def distance(self) -> float:
@@ -188,6 +190,7 @@ class TagDetector:
         self.intrinsics = tuple(float(v) for v in intrinsics)
         self.tag_size = tag_size
         self._detector = pupil_apriltags.Detector(families="tag36h11", quad_decimate=decimate)
+        weakref.finalize(self, _release, self._detector)
 
     def detect(self, image: np.ndarray) -> list[TagDetection]:
         """Detect tags in an RGB or grey uint8 image, with a pose for each tag of known size."""
@@ -209,8 +212,27 @@ class TagDetector:
                 detections.append(TagDetection(
                     int(f.tag_id), np.asarray(f.corners), np.asarray(f.center),
                     np.asarray(f.pose_R), np.asarray(f.pose_t).ravel(),
-                    float(f.decision_margin), float(f.pose_err)))
+                    float(f.decision_margin), float(f.pose_err), int(f.hamming)))
         return detections
+
+
+def _release(detector) -> None:
+    """Free a ``pupil_apriltags.Detector``: the detector first, then its families.
+
+    The package's own ``__del__`` frees the families first, after which the
+    detector's destructor still reads them (a use-after-free that can crash
+    the process); freeing in this order and clearing the pointer avoids it.
+    """
+    libc, pointer = detector.libc, detector.tag_detector_ptr
+    if pointer is None:
+        return
+    detector.tag_detector_ptr = None  # the package's __del__ then does nothing
+    libc.apriltag_detector_destroy.restype = None
+    libc.apriltag_detector_destroy(pointer)
+    for name, family in detector.tag_families.items():
+        destroy = getattr(libc, f"{name}_destroy")
+        destroy.restype = None
+        destroy(family)
 
 
 def camera_world_pose(detection: TagDetection, board: TagBoard):
