@@ -5,13 +5,14 @@ Usage::
     python benchmarks/bench_sensors.py [--steps 2000] [--rounds 5] [--preset f1tenth]
                                        [--arena room|monza] [--beams 360]
 
-Each configuration drives the car on a gentle circle in the arena (steer
-0.05 rad, a speed loop) for ``--steps`` plant steps of 4 ms and reads the
-sensors after every step (``plant.sensors.pop()``), as a gym environment
-would.  The configurations are interleaved over ``--rounds`` rounds and the
-fastest round of each is kept (CPU time of this thread, so other processes on
-the machine matter less).  Reported: microseconds per plant step, the
-overhead over the bare plant, and the plant steps per second that leaves.
+Each configuration drives the car with a speed loop, on a gentle circle in
+the room (steer 0.05 rad) or down Monza's main straight, for ``--steps``
+plant steps of 4 ms and reads the sensors after every step
+(``plant.sensors.pop()``), as a gym environment would.  The configurations
+are interleaved over ``--rounds`` rounds and the fastest round of each is
+kept (CPU time of this thread, so other processes on the machine matter
+less).  Reported: microseconds per plant step, the overhead over the bare
+plant, and the plant steps per second that leaves.
 No rendering.
 """
 
@@ -49,7 +50,7 @@ def _configs(beams: int) -> dict:
     }
 
 
-def _run(plant, steps: int, speed: float, start) -> float:
+def _run(plant, steps: int, speed: float, start, steer: float) -> float:
     p = plant.params
     x, y, yaw = start
     observation = plant.reset(Observation(time=0.0, x=x, y=y, yaw=yaw, v_x=speed))
@@ -57,7 +58,7 @@ def _run(plant, steps: int, speed: float, start) -> float:
     started = time.thread_time_ns()
     for _ in range(steps):
         force = p.mass * 2.0 * (speed - observation.v_x)
-        observation = plant.step(Command(0.05, force))
+        observation = plant.step(Command(steer, force))
         if sensors is not None:
             sensors.pop()
     return (time.thread_time_ns() - started) / 1e3 / steps
@@ -76,18 +77,20 @@ def main() -> None:
     if args.arena == "room":
         size = 40.0 * params.cg_height  # a few car lengths
         arena, speed, start = ("room", 2.0 * size, size), 0.5 * math.sqrt(size), (0.0, 0.0, 0.0)
+        steer = 0.05
     else:
         from forceinv.paths import load_circuit
 
         path = load_circuit("Monza")
         arena, speed, start = "Monza", 10.0, (path.x[0], path.y[0], path.heading[0])
+        steer = 0.0  # down the main straight, clear of the walls
     plants = {}
     for name, (sensors, with_arena) in _configs(args.beams).items():
         plants[name] = MujocoPlant(params, sensors=sensors, arena=arena if with_arena else None)
     best = dict.fromkeys(plants, math.inf)
     for _ in range(args.rounds):
         for name, plant in plants.items():
-            best[name] = min(best[name], _run(plant, args.steps, speed, start))
+            best[name] = min(best[name], _run(plant, args.steps, speed, start, steer))
     bare = best["bare plant"]
     walls = len(plants["arena only"].arena.walls)
     print(f"{args.preset}, arena {args.arena} ({walls} walls), {args.steps} steps x "
