@@ -8,8 +8,8 @@ boards.  Three ways to make one, also accepted by :func:`as_arena` (and so by
   TUMFTM track file (``x_m, y_m, w_tr_right_m, w_tr_left_m``) or a bundled
   circuit name.  Each boundary (centre line +- width along the left normal)
   becomes a chain of walls whose inner face lies on the boundary; the chain
-  is first thinned with Douglas-Peucker (``tolerance``), so a 5 km circuit
-  stays a few hundred boxes;
+  is first thinned with Douglas-Peucker (``tolerance``), so a straight is
+  one box, however densely the file samples it;
 * a list of wall polygons, each a list of (x, y) vertices: every polygon is
   closed (its last vertex joins its first) and each edge is a wall centred
   on it;
