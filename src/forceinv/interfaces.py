@@ -17,17 +17,19 @@ counter-clockwise), SI units, radians.
 from __future__ import annotations
 
 import math
+import numbers
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar, Protocol, runtime_checkable
 
-from forceinv.errors import ContractError, ObservationError
+from forceinv.errors import CommandError, ContractError, ObservationError
 
 if TYPE_CHECKING:  # annotations only: the contracts import no layer above them
     from forceinv.params import VehicleParams
     from forceinv.paths import Path
 
-__all__ = ["Command", "Controller", "Observation", "Plant", "check_controller", "check_plant"]
+__all__ = ["Command", "Controller", "Observation", "Plant", "check_channel", "check_controller",
+           "check_plant"]
 
 
 @dataclass(frozen=True)
@@ -67,17 +69,59 @@ class Command:
 
     ``steer``: road-wheel steer command [rad] (positive = left turn);
     ``drive_force``: longitudinal drive force at the wheels [N] (negative
-    brakes through the drivetrain).  Further actuation channels (brake,
-    handbrake) are added as keyword fields with a default that means "not
-    used", so ``Command(steer, drive_force)`` keeps its meaning for every
-    caller and plant.
+    brakes through the drivetrain); ``brake``: service brake, a fraction 0..1
+    of the car's ``brake_force_max`` (split front/rear by its ``brake_bias``);
+    ``handbrake``: rear-axle handbrake, a fraction 0..1 of its
+    ``handbrake_torque`` (:mod:`forceinv.vehicle.longitudinal`).  Both default
+    to 0 ("not used"), so ``Command(steer, drive_force)`` keeps its meaning for
+    every caller and plant.
+
+    Raises
+    ------
+    CommandError
+        When ``brake`` or ``handbrake`` is not a number in [0, 1] (NaN included).
     """
 
     steer: float
     drive_force: float
+    brake: float = 0.0
+    handbrake: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("brake", "handbrake"):
+            check_channel(name, getattr(self, name))
 
     def is_finite(self) -> bool:
         return all(math.isfinite(getattr(self, name)) for name in self.__dataclass_fields__)
+
+
+def check_channel(name: str, value) -> float:
+    """``value`` of the brake or handbrake channel as a float in [0, 1].
+
+    Parameters
+    ----------
+    name : str
+        The channel (``"brake"`` or ``"handbrake"``), for the message.
+    value : float
+        Its value.
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+
+    Raises
+    ------
+    CommandError
+        When ``value`` is not a real number in [0, 1] (NaN and infinity included).
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise CommandError(f"command {name}={value!r} must be a number in [0, 1]")
+    value = float(value)
+    if not 0.0 <= value <= 1.0:
+        raise CommandError(f"command {name}={value!r} must lie in [0, 1] (a fraction of the "
+                           f"car's maximum {'brake force' if name == 'brake' else 'handbrake'})")
+    return value
 
 
 @runtime_checkable
@@ -109,7 +153,8 @@ class Controller(ABC):
     diagnostics, and passes them through :meth:`finalize`, the single exit
     every command takes: non-finite values are replaced by a safe command
     and the command is clipped to the vehicle limits (|steer| <= steer_max,
-    drive force within m * [accel_min, accel_max]), so no controller ever
+    drive force within m * [accel_min, accel_max]; brake and handbrake pass
+    through, a :class:`Command` holds them in [0, 1]), so no controller ever
     emits NaN or an out-of-limit command.
     """
 
@@ -152,7 +197,8 @@ class Controller(ABC):
         force_limited = min(max(drive_force, force_min), force_max)
         info["steer_saturated"] = steer_limited != steer
         info["force_saturated"] = force_limited != drive_force
-        limited = Command(steer_limited, force_limited)
+        limited = Command(steer_limited, force_limited, getattr(command, "brake", 0.0),
+                          getattr(command, "handbrake", 0.0))
         self._last_command = limited
         return limited, info
 

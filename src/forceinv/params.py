@@ -75,6 +75,31 @@ SPEED_LIMITS = {"accel_switch_speed": (0.01, MAX_SPEED, math.inf),
 """The optional drive limits' speeds: name -> (low, high) accepted [m/s], and the infinite
 value that means "off" (stored as None; see :mod:`forceinv.vehicle.drive_limit`)."""
 
+WHEEL_RADIUS_PER_CG_HEIGHT = 0.6
+"""The wheel radius forceinv's cars are built with, as a fraction of the CG height (thesis
+sedan 0.30 m, F1TENTH 0.044 m): the MuJoCo car's default wheels
+(:func:`forceinv.plants.mujoco.mjcf.car_geometry`) and the radius the model turns the
+handbrake torque into a force at the contact with (:attr:`VehicleParams.wheel_radius`)."""
+
+ACTUATION_FIELDS = ("brake_force_max", "brake_bias", "handbrake_torque")
+"""The fields of the brake and handbrake channels (:mod:`forceinv.vehicle.longitudinal`).
+With ``Command.brake = Command.handbrake = 0`` they change nothing, so a calibration's
+fingerprint leaves them out (:func:`forceinv.calibration.pipeline.fingerprint`)."""
+
+BRAKE_DECEL_RANGE = (0.0, 5.0)
+"""Accepted ``brake_force_max / (mass g)``: no service brake to a 5 g racing brake."""
+
+HANDBRAKE_RANGE = (0.0, 20.0)
+"""Accepted ``handbrake_torque / (mass g wheel_radius)``: the handbrake as the rear-axle
+friction force it could hold, in multiples of the car's weight."""
+
+DEFAULT_BRAKE_DECEL = 1.0
+"""``brake_force_max`` of a car that does not set it, as a multiple of its weight m g."""
+
+DEFAULT_HANDBRAKE_LOCK = 2.0
+"""``handbrake_torque`` of a car that does not set it, as a multiple of the torque that locks
+its rear axle on dry road, mu F_zr0 wheel_radius."""
+
 
 def _check(condition: bool, name: str, value, requirement: str) -> None:
     if not condition:
@@ -92,7 +117,9 @@ def check_plausible(values: dict) -> None:
     fields are present in ``values``: the mass (:data:`MASS_RANGE`), the lengths
     (:data:`LENGTH_RANGE`), the radii of gyration (:data:`YAW_GYRATION_RANGE`,
     :data:`ROLL_GYRATION_RANGE`), the cornering stiffness per static axle load
-    (:data:`STIFFNESS_PER_LOAD_RANGE`) and the :data:`UPPER_LIMITS`.  Every
+    (:data:`STIFFNESS_PER_LOAD_RANGE`), the brake force per weight
+    (:data:`BRAKE_DECEL_RANGE`), the handbrake torque per weight and wheel radius
+    (:data:`HANDBRAKE_RANGE`) and the :data:`UPPER_LIMITS`.  Every
     shipped and calibrated preset lies well inside them.
 
     Parameters
@@ -143,6 +170,20 @@ def check_plausible(values: dict) -> None:
             low = "(0" if name in _POSITIVE else "[0"
             _check(values[name] <= limit, name, values[name],
                    f"must lie in {low}, {limit:g}] {unit}".rstrip())
+    weight = mass * GRAVITY if mass else None
+    if weight and get("brake_force_max") is not None:
+        low, high = BRAKE_DECEL_RANGE
+        _check(low * weight <= values["brake_force_max"] <= high * weight, "brake_force_max",
+               values["brake_force_max"],
+               f"per vehicle weight ({weight:.4g} N) it must lie in [{low:g}, {high:g}], i.e. "
+               f"[{low * weight:.4g}, {high * weight:.4g}] N")
+    if weight and get("cg_height") and get("handbrake_torque") is not None:
+        scale = weight * WHEEL_RADIUS_PER_CG_HEIGHT * values["cg_height"]
+        low, high = HANDBRAKE_RANGE
+        _check(low * scale <= values["handbrake_torque"] <= high * scale, "handbrake_torque",
+               values["handbrake_torque"],
+               f"per vehicle weight x wheel radius ({scale:.4g} N m) it must lie in "
+               f"[{low:g}, {high:g}], i.e. [{low * scale:.4g}, {high * scale:.4g}] N m")
     if "accel_min" in values:
         limit = UPPER_LIMITS["accel_max"][0]
         _check(values["accel_min"] >= -limit, "accel_min", values["accel_min"],
@@ -202,6 +243,13 @@ class VehicleParams:
     :mod:`forceinv.vehicle.drive_limit`): ``accel_switch_speed`` (``v_switch``),
     ``speed_min`` and ``speed_max`` (``v_min``, ``v_max``).  ``body_width`` and
     ``body_length`` are the body's outline (the gym's ``width``, ``length``).
+
+    Brake and handbrake channels (:mod:`forceinv.vehicle.longitudinal`):
+    ``brake_force_max`` [N] is the total service-brake force at ``Command.brake =
+    1`` (None: :data:`DEFAULT_BRAKE_DECEL` m g), ``brake_bias`` its front share
+    (0..1), ``handbrake_torque`` [N m] the rear-axle torque at ``Command.handbrake
+    = 1`` (both rear wheels together; None: :data:`DEFAULT_HANDBRAKE_LOCK` times
+    the torque that locks the rear axle, mu F_zr0 :attr:`wheel_radius`).
     """
 
     mass: float
@@ -232,6 +280,9 @@ class VehicleParams:
     speed_max: float | None = None
     body_width: float | None = None
     body_length: float | None = None
+    brake_force_max: float | None = None
+    brake_bias: float = 0.6
+    handbrake_torque: float | None = None
     name: str = "custom"
 
     def __post_init__(self) -> None:
@@ -258,6 +309,11 @@ class VehicleParams:
             value = getattr(self, name)
             _check(value >= 0, name, value, "must be >= 0")
         _check(isinstance(self.tire, TireParams), "tire", self.tire, "must be a TireParams")
+        _check(0.0 <= self.brake_bias <= 1.0, "brake_bias", self.brake_bias,
+               "must lie in [0, 1] (the front axle's share of the brake force)")
+        for name in ("brake_force_max", "handbrake_torque"):
+            value = getattr(self, name)
+            _check(value is None or value >= 0, name, value, "must be None (default) or >= 0")
         for name, (low, high, _) in SPEED_LIMITS.items():
             value = getattr(self, name)
             _check(value is None or low <= value <= high, name, value,
@@ -284,6 +340,27 @@ class VehicleParams:
     def static_load_rear(self) -> float:
         """Static rear axle normal load F_zr0 = m g a / L [N]."""
         return self.mass * GRAVITY * self.cg_to_front / self.wheelbase
+
+    @property
+    def wheel_radius(self) -> float:
+        """Wheel radius R_w = :data:`WHEEL_RADIUS_PER_CG_HEIGHT` cg_height [m]."""
+        return WHEEL_RADIUS_PER_CG_HEIGHT * self.cg_height
+
+    @property
+    def brake_force_limit(self) -> float:
+        """The service-brake force at full brake [N]: ``brake_force_max``, or
+        :data:`DEFAULT_BRAKE_DECEL` m g when it is None."""
+        if self.brake_force_max is not None:
+            return self.brake_force_max
+        return DEFAULT_BRAKE_DECEL * self.mass * GRAVITY
+
+    @property
+    def handbrake_torque_limit(self) -> float:
+        """The rear-axle handbrake torque at full handbrake [N m]: ``handbrake_torque``, or
+        :data:`DEFAULT_HANDBRAKE_LOCK` mu F_zr0 R_w when it is None."""
+        if self.handbrake_torque is not None:
+            return self.handbrake_torque
+        return DEFAULT_HANDBRAKE_LOCK * self.mu * self.static_load_rear * self.wheel_radius
 
     @property
     def drag_factor(self) -> float:
@@ -445,6 +522,12 @@ __all__ = [
     "LENGTH_RANGE",
     "MAX_SPEED",
     "SPEED_LIMITS",
+    "ACTUATION_FIELDS",
+    "BRAKE_DECEL_RANGE",
+    "DEFAULT_BRAKE_DECEL",
+    "DEFAULT_HANDBRAKE_LOCK",
+    "HANDBRAKE_RANGE",
+    "WHEEL_RADIUS_PER_CG_HEIGHT",
     "YAW_GYRATION_RANGE",
     "ROLL_GYRATION_RANGE",
     "STIFFNESS_PER_LOAD_RANGE",

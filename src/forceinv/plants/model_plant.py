@@ -5,8 +5,11 @@ Actuators saturate as the real car's would: the steer command is clipped to
 state, or a lag kept by the plant for models without one); the drive force is
 clipped to m * [accel_min, accel_max], with the upper bound lowered above the
 preset's ``accel_switch_speed`` (:mod:`forceinv.vehicle.drive_limit`, evaluated
-at the speed v_x at the start of each step).  Optional process noise (seeded) adds
-white acceleration noise to v_x, v_y and r.
+at the speed v_x at the start of each step).  The brake and handbrake channels
+(fractions 0..1, :mod:`forceinv.vehicle.longitudinal`) pass to the model's
+four-channel kernel; with both 0 the plant integrates the two-channel kernel as
+before.  Optional process noise (seeded) adds white acceleration noise to v_x,
+v_y and r.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import numbers
 import numpy as np
 
 from forceinv.errors import CommandError, ContractError, ObservationError, OptionError
-from forceinv.interfaces import Command, Observation
+from forceinv.interfaces import Command, Observation, check_channel
 from forceinv.params import VehicleParams
 from forceinv.vehicle import dynamic, enhanced, integrators
 from forceinv.vehicle.drive_limit import limit_drive_force_packed
@@ -152,6 +155,19 @@ class ModelPlant:
             raise CommandError(f"non-finite command {command}")
         return steer, force
 
+    @staticmethod
+    def brakes(command: Command) -> tuple[float, float]:
+        """``command``'s (brake, handbrake), each checked to lie in [0, 1]; a command
+        without them (a duck-typed two-channel one) has (0, 0).
+
+        Raises
+        ------
+        CommandError
+            When either is not a number in [0, 1] (NaN included).
+        """
+        return (check_channel("brake", getattr(command, "brake", 0.0)),
+                check_channel("handbrake", getattr(command, "handbrake", 0.0)))
+
     def step(self, command: Command, dt: float | None = None) -> Observation:
         """Apply ``command`` for ``dt`` seconds and return the new observation.
 
@@ -159,7 +175,8 @@ class ModelPlant:
         ----------
         command : Command
             Steer command [rad] and drive force [N]; both are saturated to the
-            car's limits, the steer then passes the steering lag.
+            car's limits, the steer then passes the steering lag.  Brake and
+            handbrake (0..1) act through the model's longitudinal layer.
         dt : float or None, default None
             [s] Duration of the step; None uses the plant's ``dt``.
 
@@ -173,7 +190,8 @@ class ModelPlant:
         ContractError
             When called before :meth:`reset`.
         CommandError
-            When ``command`` has a non-finite field.
+            When ``command`` has a non-finite field or a brake or handbrake
+            outside [0, 1].
         OptionError
             When ``dt`` is not a positive finite number.
         FloatingPointError
@@ -185,6 +203,9 @@ class ModelPlant:
         if not (isinstance(dt, numbers.Real) and dt > 0 and math.isfinite(dt)):
             raise OptionError(f"invalid dt={dt!r}: must be a positive number of seconds")
         steer_cmd, force = self.saturate(command)
+        brake, handbrake = self.brakes(command)
+        braked = brake > 0.0 or handbrake > 0.0
+        kernel = self.model.derivatives4_packed if braked else self.model.derivatives_packed
         h = dt / self.substeps
         for _ in range(self.substeps):
             if self._lag_in_model:
@@ -196,9 +217,11 @@ class ModelPlant:
                 else:
                     self.steer = steer_cmd
                 road_steer = self.steer
-            model_command = np.array([force, road_steer])
-            self.state = integrators.rk4_step(self.model.derivatives_packed, self.state,
-                                              model_command, self._p, h)
+            if braked:
+                model_command = np.array([force, road_steer, brake, handbrake])
+            else:
+                model_command = np.array([force, road_steer])
+            self.state = integrators.rk4_step(kernel, self.state, model_command, self._p, h)
         if np.any(self.noise > 0):
             self.state[3:6] += self.noise * math.sqrt(dt) * self._rng.standard_normal(3)
         if not np.all(np.isfinite(self.state)):

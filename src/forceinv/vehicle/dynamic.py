@@ -6,7 +6,9 @@ from each axle's own branch, eq. 21-31), axle normal loads with longitudinal
 load transfer from the commanded acceleration F_in/m (eq. 16), drive force
 split w to the front (eq. in sec. 3.2) and limited by the friction circle
 (eq. 19-20).  No lateral transfer, roll, drag or steering lag: those are the
-layers of :mod:`forceinv.vehicle.enhanced`.
+layers of :mod:`forceinv.vehicle.enhanced`.  The brake and handbrake channels
+(:mod:`forceinv.vehicle.longitudinal`) are on: ``derivatives4_packed`` takes
+``COMMAND4`` and equals ``derivatives_packed`` bit for bit with both at 0.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from forceinv.vehicle.parameter_vector import ModelConfig
 
 STATE = ("x", "y", "yaw", "v_x", "v_y", "yaw_rate")
 COMMAND = ("drive_force", "steer")
+COMMAND4 = ("drive_force", "steer", "brake", "handbrake")
 CONFIG = ModelConfig(tire="fiala", longitudinal_load_transfer=True, lateral_load_transfer=False,
                      roll=False, aero=False, steering_lag=False)
 X, Y, YAW, V_X, V_Y, YAW_RATE = range(6)
@@ -43,10 +46,10 @@ def response_packed(state, drive_force, steer, p):
 
 
 @njit(cache=True, error_model="numpy")
-def derivatives_packed(state, command, p):
-    """d(state)/dt for the packed parameter vector ``p``."""
-    response = planar.planar_forces(state[V_X], state[V_Y], state[YAW_RATE], command[0],
-                                    command[1], 0.0, p)
+def _rates(state, drive_force, steer, brake, handbrake, p):
+    """d(state)/dt for the four channels (the two-channel kernel passes brake = handbrake = 0)."""
+    response = planar.planar_forces4(state[V_X], state[V_Y], state[YAW_RATE], drive_force,
+                                     steer, 0.0, brake, handbrake, p)
     out = np.empty(6)
     out[X], out[Y] = planar.world_velocity(state[YAW], state[V_X], state[V_Y])
     out[YAW] = state[YAW_RATE]
@@ -54,6 +57,18 @@ def derivatives_packed(state, command, p):
     out[V_Y] = response[planar.R_DVY]
     out[YAW_RATE] = response[planar.R_DR]
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def derivatives_packed(state, command, p):
+    """d(state)/dt for the packed parameter vector ``p`` (command ``COMMAND``)."""
+    return _rates(state, command[0], command[1], 0.0, 0.0, p)
+
+
+@njit(cache=True, error_model="numpy")
+def derivatives4_packed(state, command, p):
+    """d(state)/dt with the four channels ``COMMAND4`` (brake, handbrake in 0..1)."""
+    return _rates(state, command[0], command[1], command[2], command[3], p)
 
 
 def derivatives(state, command, params) -> np.ndarray:
@@ -67,7 +82,8 @@ def derivatives(state, command, params) -> np.ndarray:
     state : array_like
         ``STATE`` = (x, y, yaw, v_x, v_y, yaw_rate).
     command : array_like
-        ``COMMAND`` = (drive_force, steer).
+        ``COMMAND`` = (drive_force, steer), or ``COMMAND4`` = (drive_force, steer,
+        brake, handbrake) with brake and handbrake in [0, 1].
     params : VehicleParams or numpy.ndarray
         The car, or an already packed vector.
 
@@ -80,9 +96,15 @@ def derivatives(state, command, params) -> np.ndarray:
     ------
     ModelInputError
         A state or command of the wrong length, or with a non-finite entry
-        (the message names the expected entries).
+        (the message names the expected entries), or a brake or handbrake
+        outside [0, 1].
     ParameterError
         A packed parameter vector of the wrong shape or with a bad entry.
     """
-    state, command = inputs.model_inputs("dynamic", state, command, STATE, COMMAND)
-    return derivatives_packed(state, command, inputs.checked_params(pack(params), params))
+    names = COMMAND4 if np.shape(command) == (len(COMMAND4),) else COMMAND
+    state, command = inputs.model_inputs("dynamic", state, command, STATE, names)
+    p = inputs.checked_params(pack(params), params)
+    if names is COMMAND4:
+        inputs.check_brakes("dynamic", command[2], command[3])
+        return derivatives4_packed(state, command, p)
+    return derivatives_packed(state, command, p)

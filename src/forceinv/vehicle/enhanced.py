@@ -12,7 +12,15 @@ Layers on top of the planar single track, chosen by
   (roll axis at the ground, a_y the body lateral acceleration; positive roll
   about +x lowers the right side, as in a left turn);
 * aero drag 0.5 C_d A rho v_x^2 (plus optional rolling resistance);
-* first-order steering lag d(delta)/dt = (delta_cmd - delta) / tau.
+* first-order steering lag d(delta)/dt = (delta_cmd - delta) / tau;
+* the longitudinal layer (:mod:`forceinv.vehicle.longitudinal`): service brake
+  split by ``brake_bias`` and a rear handbrake, with wheel lock.
+
+The two-channel kernels (``derivatives_packed``, ``response_packed``; command
+``COMMAND``) are what the inverse, the MPC and the calibration use; their
+four-channel twins (``derivatives4_packed``, ``response4_packed``; command
+``COMMAND4``) add ``brake`` and ``handbrake`` (fractions 0..1) and give the
+two-channel results bit for bit when both are 0.
 
 With the lag off the road-wheel angle is the commanded one and the ``steer``
 state is left unchanged; with the roll layer off the roll states stay put.
@@ -29,6 +37,7 @@ from forceinv.vehicle.parameter_vector import ModelConfig
 
 STATE = ("x", "y", "yaw", "v_x", "v_y", "yaw_rate", "roll", "roll_rate", "steer")
 COMMAND = ("drive_force", "steer_command")
+COMMAND4 = ("drive_force", "steer_command", "brake", "handbrake")
 X, Y, YAW, V_X, V_Y, YAW_RATE, ROLL, ROLL_RATE, STEER = range(9)
 DEFAULT_CONFIG = ModelConfig()
 
@@ -65,11 +74,21 @@ def response_packed(state, drive_force, steer, p):
 
 
 @njit(cache=True, error_model="numpy")
-def derivatives_packed(state, command, p):
-    """d(state)/dt for the packed parameter vector ``p``."""
-    response = planar.planar_forces(state[V_X], state[V_Y], state[YAW_RATE], command[0],
-                                    road_wheel_steer(state, command, p),
-                                    lateral_transfer(state, p), p)
+def response4_packed(state, drive_force, steer, brake, handbrake, p):
+    """:func:`response_packed` with the brake and handbrake channels (fractions 0..1); the
+    Jacobian is with respect to (F_in, delta) with the brakes held."""
+    out = np.empty(planar.N_RESPONSE)
+    planar.planar_response4(state[V_X], state[V_Y], state[YAW_RATE], drive_force, steer,
+                            lateral_transfer(state, p), brake, handbrake, p, out)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _rates(state, drive_force, steer_command, brake, handbrake, p):
+    """d(state)/dt for the four channels (the two-channel kernel passes brake = handbrake = 0)."""
+    steer = state[STEER] if p[pv.P_LAG] > 0.5 else steer_command
+    response = planar.planar_forces4(state[V_X], state[V_Y], state[YAW_RATE], drive_force,
+                                     steer, lateral_transfer(state, p), brake, handbrake, p)
     out = np.zeros(9)
     out[X], out[Y] = planar.world_velocity(state[YAW], state[V_X], state[V_Y])
     out[YAW] = state[YAW_RATE]
@@ -84,8 +103,20 @@ def derivatives_packed(state, command, p):
         out[ROLL] = state[ROLL_RATE]
         out[ROLL_RATE] = moment / p[pv.P_ROLL_INERTIA]
     if p[pv.P_LAG] > 0.5:
-        out[STEER] = (command[1] - state[STEER]) / p[pv.P_STEER_LAG]
+        out[STEER] = (steer_command - state[STEER]) / p[pv.P_STEER_LAG]
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def derivatives_packed(state, command, p):
+    """d(state)/dt for the packed parameter vector ``p`` (command ``COMMAND``)."""
+    return _rates(state, command[0], command[1], 0.0, 0.0, p)
+
+
+@njit(cache=True, error_model="numpy")
+def derivatives4_packed(state, command, p):
+    """d(state)/dt with the four channels ``COMMAND4`` (brake, handbrake in 0..1)."""
+    return _rates(state, command[0], command[1], command[2], command[3], p)
 
 
 def derivatives(state, command, params, config: ModelConfig | None = None) -> np.ndarray:
@@ -99,7 +130,8 @@ def derivatives(state, command, params, config: ModelConfig | None = None) -> np
     state : array_like
         ``STATE`` = (x, y, yaw, v_x, v_y, yaw_rate, roll, roll_rate, steer).
     command : array_like
-        ``COMMAND`` = (drive_force, steer_command).
+        ``COMMAND`` = (drive_force, steer_command), or ``COMMAND4`` = (drive_force,
+        steer_command, brake, handbrake) with brake and handbrake in [0, 1].
     params : VehicleParams or numpy.ndarray
         The car (packed with ``config``), or an already packed vector.
     config : ModelConfig, optional
@@ -114,10 +146,15 @@ def derivatives(state, command, params, config: ModelConfig | None = None) -> np
     ------
     ModelInputError
         A state or command of the wrong length, or with a non-finite entry
-        (the message names the expected entries).
+        (the message names the expected entries), or a brake or handbrake
+        outside [0, 1].
     ParameterError
         A packed parameter vector of the wrong shape or with a bad entry.
     """
-    state, command = inputs.model_inputs("enhanced", state, command, STATE, COMMAND)
-    return derivatives_packed(state, command,
-                              inputs.checked_params(pack(params, config), params))
+    names = COMMAND4 if np.shape(command) == (len(COMMAND4),) else COMMAND
+    state, command = inputs.model_inputs("enhanced", state, command, STATE, names)
+    p = inputs.checked_params(pack(params, config), params)
+    if names is COMMAND4:
+        inputs.check_brakes("enhanced", command[2], command[3])
+        return derivatives4_packed(state, command, p)
+    return derivatives_packed(state, command, p)

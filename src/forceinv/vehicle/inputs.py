@@ -59,6 +59,29 @@ def checked_vector(model: str, kind: str, values, names: tuple[str, ...]) -> np.
     return vector
 
 
+def check_brakes(model: str, brake: float, handbrake: float) -> None:
+    """Refuse a brake or handbrake fraction outside [0, 1] (or NaN).
+
+    Parameters
+    ----------
+    model : str
+        The model's name, for the message.
+    brake : float
+        The service-brake fraction.
+    handbrake : float
+        The handbrake fraction.
+
+    Raises
+    ------
+    ModelInputError
+        Naming the first channel outside [0, 1].
+    """
+    for name, value in (("brake", brake), ("handbrake", handbrake)):
+        if not 0.0 <= value <= 1.0:
+            raise ModelInputError(f"{model} model: command {name}={value!r} must lie in [0, 1] "
+                                  "(a fraction of the car's maximum)")
+
+
 def checked_params(p: np.ndarray, params) -> np.ndarray:
     """``p`` (what the model's ``pack`` made of ``params``), checked when ``params`` was an
     already packed vector; VehicleParams were checked when they were made.

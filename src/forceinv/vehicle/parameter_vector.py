@@ -4,7 +4,8 @@ Python code works with :class:`forceinv.params.VehicleParams`; compiled kernels
 take one flat array so they can be called from other compiled code (RK4,
 batches, the inverse, MPPI) without Python objects.  ``pack`` builds it, the
 ``P_*`` constants index it.  Model-layer switches of the enhanced model
-(tire choice, load transfer, roll, aero, steering lag) are stored in the same
+(tire choice, load transfer, roll, aero, steering lag, brakes, wheel lock) are stored in
+the same
 vector, so one array fully describes one model instance.
 """
 
@@ -16,7 +17,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from forceinv.errors import ParameterError
-from forceinv.params import GRAVITY, SPEED_LIMITS, UPPER_LIMITS, VehicleParams, check_plausible
+from forceinv.params import (
+    GRAVITY,
+    LENGTH_RANGE,
+    SPEED_LIMITS,
+    UPPER_LIMITS,
+    VehicleParams,
+    check_plausible,
+)
 from forceinv.vehicle.tires import TIRE_MODELS
 
 (P_MASS, P_YAW_INERTIA, P_ROLL_INERTIA, P_CG_TO_FRONT, P_CG_TO_REAR, P_WHEELBASE,
@@ -25,8 +33,10 @@ from forceinv.vehicle.tires import TIRE_MODELS
  P_ROLLING_RESISTANCE, P_STEER_LAG, P_DRIVE_SPLIT, P_LOAD_FRONT, P_LOAD_REAR, P_GRAVITY,
  P_SWITCH_SPEED, P_STEER_MAX, P_STEER_RATE_MAX, P_ACCEL_MIN, P_ACCEL_MAX,
  P_TIRE_MODEL, P_LONGITUDINAL_TRANSFER, P_LATERAL_TRANSFER, P_ROLL, P_AERO,
- P_LAG, P_FRICTION_LIMITED, P_ACCEL_SWITCH_SPEED, P_SPEED_MIN, P_SPEED_MAX) = range(38)
-N_PARAMS = 38
+ P_LAG, P_FRICTION_LIMITED, P_ACCEL_SWITCH_SPEED, P_SPEED_MIN, P_SPEED_MAX,
+ P_BRAKE_FORCE_MAX, P_BRAKE_BIAS, P_HANDBRAKE_TORQUE, P_WHEEL_RADIUS, P_BRAKES,
+ P_WHEEL_LOCK) = range(44)
+N_PARAMS = 44
 
 
 @dataclass(frozen=True)
@@ -34,6 +44,10 @@ class ModelConfig:
     """Which layers of the enhanced bicycle are on (thesis sec. 2.4, Fig. 5).
 
     ``tire`` is one of ``linear``, ``fiala``, ``pacejka``, ``dugoff``.
+    ``brakes``: the brake and handbrake channels act (off: they are ignored);
+    ``wheel_lock``: an axle braked past its grip locks and slides (off: its braking
+    demand is friction-limited like the drive force and it never locks); see
+    :mod:`forceinv.vehicle.longitudinal`.
     """
 
     tire: str = "pacejka"
@@ -42,6 +56,8 @@ class ModelConfig:
     roll: bool = True
     aero: bool = True
     steering_lag: bool = True
+    brakes: bool = True
+    wheel_lock: bool = True
 
     def __post_init__(self) -> None:
         if self.tire not in TIRE_MODELS:
@@ -51,7 +67,7 @@ class ModelConfig:
     @classmethod
     def all_off(cls, tire: str = "fiala") -> ModelConfig:
         return cls(tire=tire, longitudinal_load_transfer=False, lateral_load_transfer=False,
-                   roll=False, aero=False, steering_lag=False)
+                   roll=False, aero=False, steering_lag=False, brakes=False, wheel_lock=False)
 
 
 def pack(params: VehicleParams, config: ModelConfig | None = None,
@@ -104,6 +120,13 @@ def pack(params: VehicleParams, config: ModelConfig | None = None,
     for index in _SPEED_LIMIT_ENTRIES:
         value = getattr(params, NAMES[index])
         p[index] = SPEED_LIMITS[NAMES[index]][2] if value is None else value
+    # The brake and handbrake channels (forceinv.vehicle.longitudinal).
+    p[P_BRAKE_FORCE_MAX] = params.brake_force_limit
+    p[P_BRAKE_BIAS] = params.brake_bias
+    p[P_HANDBRAKE_TORQUE] = params.handbrake_torque_limit
+    p[P_WHEEL_RADIUS] = params.wheel_radius
+    p[P_BRAKES] = float(config.brakes)
+    p[P_WHEEL_LOCK] = float(config.wheel_lock)
     return p
 
 
@@ -125,7 +148,9 @@ NAMES = ("mass", "yaw_inertia", "roll_inertia", "cg_to_front", "cg_to_rear", "wh
          "drive_split", "static_load_front", "static_load_rear", "gravity",
          "kinematic_switch_speed", "steer_max", "steer_rate_max", "accel_min", "accel_max",
          "tire_model", "longitudinal_load_transfer", "lateral_load_transfer", "roll", "aero",
-         "lag", "friction_limited", "accel_switch_speed", "speed_min", "speed_max")
+         "lag", "friction_limited", "accel_switch_speed", "speed_min", "speed_max",
+         "brake_force_max", "brake_bias", "handbrake_torque", "wheel_radius", "brakes",
+         "wheel_lock")
 """The name of each entry of the packed vector, in ``P_*`` order."""
 
 _POSITIVE = (P_MASS, P_YAW_INERTIA, P_ROLL_INERTIA, P_CG_TO_FRONT, P_CG_TO_REAR, P_WHEELBASE,
@@ -133,9 +158,9 @@ _POSITIVE = (P_MASS, P_YAW_INERTIA, P_ROLL_INERTIA, P_CG_TO_FRONT, P_CG_TO_REAR,
              P_LOAD_FRONT, P_LOAD_REAR, P_GRAVITY, P_SWITCH_SPEED, P_STEER_MAX,
              P_STEER_RATE_MAX, P_ACCEL_MAX)
 _NON_NEGATIVE = (P_ROLL_STIFFNESS, P_ROLL_DAMPING, P_DRAG_FACTOR, P_ROLLING_RESISTANCE,
-                 P_STEER_LAG, P_LOAD_EXPONENT)
+                 P_STEER_LAG, P_LOAD_EXPONENT, P_BRAKE_FORCE_MAX, P_HANDBRAKE_TORQUE)
 _SWITCHES = (P_LONGITUDINAL_TRANSFER, P_LATERAL_TRANSFER, P_ROLL, P_AERO, P_LAG,
-             P_FRICTION_LIMITED)
+             P_FRICTION_LIMITED, P_BRAKES, P_WHEEL_LOCK)
 _SPEED_LIMIT_ENTRIES = (P_ACCEL_SWITCH_SPEED, P_SPEED_MIN, P_SPEED_MAX)
 _MAX_DRAG_FACTOR = 0.5 * (UPPER_LIMITS["air_density"][0] * UPPER_LIMITS["drag_coefficient"][0]
                           * UPPER_LIMITS["frontal_area"][0])
@@ -155,7 +180,8 @@ def validate(p) -> np.ndarray:
     :class:`~forceinv.params.VehicleParams` enforces: finite entries (an unset
     speed limit of :mod:`forceinv.vehicle.drive_limit` is infinite), positive
     masses, inertias, lengths, loads and stiffnesses, ``0 < mu <= 3``, the
-    actuator signs, the layer switches and the plausibility bounds of
+    actuator signs, the brake bias in [0, 1], non-negative brake and handbrake
+    limits, a positive wheel radius, the layer switches and the plausibility bounds of
     :func:`forceinv.params.check_plausible`.
 
     Parameters
@@ -209,6 +235,9 @@ def validate(p) -> np.ndarray:
          + ", ".join(f"{code} ({name})" for name, code in TIRE_MODELS.items())),
         (P_LAG, values[P_LAG] < 0.5 or values[P_STEER_LAG] > 0.0,
          "the steering-lag layer needs steer_lag > 0"),
+        (P_BRAKE_BIAS, 0.0 <= values[P_BRAKE_BIAS] <= 1.0, "must lie in [0, 1]"),
+        (P_WHEEL_RADIUS, 0.0 < values[P_WHEEL_RADIUS] <= LENGTH_RANGE[1],
+         f"must lie in (0, {LENGTH_RANGE[1]:g}] m"),
     )
     for index, holds, requirement in rules:
         if not holds:
@@ -220,6 +249,9 @@ def validate(p) -> np.ndarray:
         low, high, off = SPEED_LIMITS[NAMES[i]]
         if not (low <= values[i] <= high or values[i] == off):
             raise _bad(i, values[i], f"must lie in [{low:g}, {high:g}] m/s or be {off} (off)")
-    check_plausible({name: values[i] for i, name in enumerate(NAMES[:P_TIRE_MODEL])
-                     if name not in ("drag_factor", "gravity")})
+    plausible = {name: values[i] for i, name in enumerate(NAMES[:P_TIRE_MODEL])
+                 if name not in ("drag_factor", "gravity")}
+    plausible.update(brake_force_max=values[P_BRAKE_FORCE_MAX],
+                     handbrake_torque=values[P_HANDBRAKE_TORQUE])
+    check_plausible(plausible)
     return p

@@ -31,6 +31,7 @@ import math
 
 from numba import njit
 
+from forceinv.vehicle import longitudinal
 from forceinv.vehicle import parameter_vector as pv
 from forceinv.vehicle.resistance import ROLLING_RESISTANCE_SPEED  # noqa: F401 (re-exported)
 from forceinv.vehicle.resistance import resistance_force_packed as resistance_force  # one law
@@ -60,9 +61,13 @@ def side_loads(axle_load, side_transfer):
 
 
 @njit(cache=True, error_model="numpy")
-def _axle(slip, axle_load, side_transfer, dload_ddrive, drive_share, drive_force, stiffness,
+def _axle(slip, axle_load, side_transfer, dload_ddrive, drive_share, demand, stiffness,
           nominal_load, p):
-    """Sum of the two tires of one axle.
+    """Sum of the two tires of one axle with the longitudinal demand ``demand`` [N].
+
+    ``demand`` is the axle's share of the drive force, ``drive_share`` F_in
+    (minus its brake force, :mod:`forceinv.vehicle.longitudinal`); the
+    partials with respect to F_in take ``drive_share`` as d(demand)/dF_in.
 
     With no side transfer the two tires are equal and, every tire law here
     being homogeneous in (stiffness, load), their sum is one tire carrying
@@ -80,7 +85,7 @@ def _axle(slip, axle_load, side_transfer, dload_ddrive, drive_share, drive_force
                                               p[pv.P_PACEJKA_CURVATURE],
                                               p[pv.P_LOAD_EXPONENT])
         f_x, fx_demand, fx_lat, fx_load = friction_limited_longitudinal(
-            drive_share * drive_force, f_y, axle_load, mu)
+            demand, f_y, axle_load, mu)
         fy_drive = fy_load * dload_ddrive
         return (f_x, f_y,
                 fx_demand * drive_share + fx_lat * fy_drive + fx_load * dload_ddrive,
@@ -97,7 +102,7 @@ def _axle(slip, axle_load, side_transfer, dload_ddrive, drive_share, drive_force
                                               p[pv.P_PACEJKA_CURVATURE],
                                               p[pv.P_LOAD_EXPONENT])
         f_x, fx_demand, fx_lat, fx_load = friction_limited_longitudinal(
-            0.5 * drive_share * drive_force, f_y, load, mu)
+            0.5 * demand, f_y, load, mu)
         fy_drive = fy_load * dload
         fx += f_x
         fy += f_y
@@ -113,7 +118,23 @@ def planar_forces(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, p):
     """The response as a tuple in ``R_*`` order (no heap allocation).
 
     ``lateral_transfer`` is the per-side load change Delta F_z (right side
-    gains, eq. 49), split over the axles by static load share.
+    gains, eq. 49), split over the axles by static load share.  The
+    two-channel kernel: :func:`planar_forces4` with brake = handbrake = 0.
+    """
+    return planar_forces4(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, 0.0, 0.0, p)
+
+
+@njit(cache=True, error_model="numpy")
+def planar_forces4(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, brake, handbrake,
+                   p):
+    """:func:`planar_forces` with the brake and handbrake channels (fractions 0..1).
+
+    The longitudinal layer of :mod:`forceinv.vehicle.longitudinal`: brake forces split
+    by ``brake_bias`` that oppose each axle's rolling direction, and an axle braked
+    past its grip locks and slides.  The Jacobian entries are the exact partials with
+    respect to (F_in, delta) with the brakes held (a lock switches pieces; no solver
+    differentiates through the brakes).  With brake = handbrake = 0 (or the brakes
+    layer off) every operation is the two-channel kernel's.
     """
     m = p[pv.P_MASS]
     a = p[pv.P_CG_TO_FRONT]
@@ -122,26 +143,55 @@ def planar_forces(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, p):
     iz = p[pv.P_YAW_INERTIA]
     resist = resistance_force(v_x, p)
 
+    brake_front = brake_rear = 0.0
+    if brake > 0.0 or handbrake > 0.0:
+        brake_front, brake_rear = longitudinal.axle_brake_forces(brake, handbrake, p)
+    braked = brake_front > 0.0 or brake_rear > 0.0
+
+    # Longitudinal force behind the load transfer: the drive, less what the brakes deliver.
+    longitudinal_force = drive_force
+    if braked:
+        longitudinal_force = drive_force - longitudinal.braking_transfer_force(
+            v_x, brake_front, brake_rear, p)
     dload = 0.0
     if p[pv.P_LONGITUDINAL_TRANSFER] > 0.5:
         dload = p[pv.P_CG_HEIGHT] / wheelbase  # d(Delta F_z)/dF_in, eq. (16) with a_x = F_in/m
-    load_front = p[pv.P_LOAD_FRONT] - dload * drive_force
-    load_rear = p[pv.P_LOAD_REAR] + dload * drive_force
+    load_front = p[pv.P_LOAD_FRONT] - dload * longitudinal_force
+    load_rear = p[pv.P_LOAD_REAR] + dload * longitudinal_force
 
     if v_x < p[pv.P_SWITCH_SPEED]:
-        return _low_speed(v_x, v_y, yaw_rate, drive_force, steer, resist, load_front, load_rear, p)
+        net_force = drive_force
+        if braked:
+            net_force = drive_force - (brake_front + brake_rear) * longitudinal.smooth_sign(v_x)
+        return _low_speed(v_x, v_y, yaw_rate, net_force, steer, resist, load_front, load_rear, p)
 
     cos_d = math.cos(steer)
     sin_d = math.sin(steer)
     slip_front = steer - math.atan2(v_y + a * yaw_rate, v_x)
     slip_rear = -math.atan2(v_y - b * yaw_rate, v_x)
     split = p[pv.P_DRIVE_SPLIT]
+    mu = p[pv.P_MU]
+    # Contact velocities in each wheel frame: the rolling speed, and the sliding of a locked wheel.
+    v_front_long = v_x * cos_d + (v_y + a * yaw_rate) * sin_d
+    demand_front = split * drive_force
+    if brake_front > 0.0:
+        demand_front -= brake_front * longitudinal.smooth_sign(v_front_long)
     fxf, fyf, dfxf_df, dfyf_df, dfxf_dslip, dfyf_dslip = _axle(
-        slip_front, load_front, lateral_transfer * b / wheelbase, -dload, split, drive_force,
+        slip_front, load_front, lateral_transfer * b / wheelbase, -dload, split, demand_front,
         p[pv.P_STIFFNESS_FRONT], p[pv.P_LOAD_FRONT], p)
+    if braked and longitudinal.locks(demand_front, fxf, brake_front, v_front_long, p):
+        v_front_lat = (v_y + a * yaw_rate) * cos_d - v_x * sin_d
+        fxf, fyf, dfxf_df, dfyf_df, dfxf_dslip, dfyf_dslip = longitudinal.locked_axle(
+            v_front_long, v_front_lat, load_front, -dload, mu)
+    demand_rear = (1.0 - split) * drive_force
+    if brake_rear > 0.0:
+        demand_rear -= brake_rear * longitudinal.smooth_sign(v_x)
     fxr, fyr, dfxr_df, dfyr_df, _, dfyr_dslip = _axle(
-        slip_rear, load_rear, lateral_transfer * a / wheelbase, dload, 1.0 - split, drive_force,
+        slip_rear, load_rear, lateral_transfer * a / wheelbase, dload, 1.0 - split, demand_rear,
         p[pv.P_STIFFNESS_REAR], p[pv.P_LOAD_REAR], p)
+    if braked and longitudinal.locks(demand_rear, fxr, brake_rear, v_x, p):
+        fxr, fyr, dfxr_df, dfyr_df, _, dfyr_dslip = longitudinal.locked_axle(
+            v_x, v_y - b * yaw_rate, load_rear, dload, mu)
 
     # Front axle forces in the body frame and their partials.
     fx_body = fxf * cos_d - fyf * sin_d
@@ -169,6 +219,16 @@ def planar_forces(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, p):
 def planar_response(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, p, out):
     """Fill ``out`` (length N_RESPONSE) with accelerations, Jacobian and tire forces."""
     values = planar_forces(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, p)
+    for i in range(N_RESPONSE):
+        out[i] = values[i]
+
+
+@njit(cache=True, error_model="numpy")
+def planar_response4(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, brake, handbrake,
+                     p, out):
+    """:func:`planar_response` of :func:`planar_forces4` (brake and handbrake channels)."""
+    values = planar_forces4(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, brake,
+                            handbrake, p)
     for i in range(N_RESPONSE):
         out[i] = values[i]
 

@@ -46,6 +46,9 @@ cot d_out - cot d_in = W/L).
 
 Drive.  A torque motor on each spin hinge; the plant splits the drive force
 ``drive_split`` front / rear and equally left / right (an open differential).
+Brakes are the spin hinges' dry friction (``frictionloss``), which the plant
+sets per step from the brake and handbrake channels (see
+:mod:`forceinv.plants.mujoco.plant`); the MJCF itself carries none.
 
 Tires.  Ellipsoids with semi-axes (R, w/2, R): a body of revolution about the
 axle, so spinning does not change the shape and the plane contact is a single
@@ -211,7 +214,8 @@ def car_geometry(
 ) -> CarGeometry:
     """Default geometry for ``params`` (each choice is overridable).
 
-    * wheel radius 0.6 cg_height (thesis sedan 0.30 m, F1TENTH 0.044 m), width 0.7 R;
+    * wheel radius ``params.wheel_radius`` = 0.6 cg_height (thesis sedan 0.30 m,
+      F1TENTH 0.044 m; the radius the model's handbrake uses too), width 0.7 R;
     * each wheel (with its upright) 2.5 % of the car's mass (10 % unsprung);
     * pitch inertia = yaw inertia (the preset has none; it keeps the inertia
       tensor physical for any roll/yaw pair with I_x <= 2 I_z);
@@ -219,7 +223,7 @@ def car_geometry(
     * suspension travel +-0.4 W (only a guard: normal driving stays well inside);
     * steer servo natural frequency 150 rad/s (mean delay 13 ms, stable at 4 ms).
     """
-    radius = 0.6 * params.cg_height if wheel_radius is None else wheel_radius
+    radius = params.wheel_radius if wheel_radius is None else wheel_radius
     width = 0.7 * radius if wheel_width is None else wheel_width
     if not (radius > 0 and width > 0):
         raise OptionError(f"invalid wheel size radius={radius!r}, width={width!r}: must be > 0 m")

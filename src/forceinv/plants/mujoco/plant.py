@@ -20,6 +20,26 @@ negative forces brake through the same motors (and, as in ModelPlant, would
 reverse a stopped car).  Aero drag 0.5 rho C_d A v_x|v_x| and the preset's
 rolling resistance act at the CG as an external force.
 
+Brakes.  ``Command.brake`` b puts a brake torque on every wheel's spin hinge:
+b ``brake_force_max`` R split ``brake_bias`` to the front axle and the rest to
+the rear, equal left/right (R the rolling radius, so an unlocked car brakes
+with the force the model brakes with); ``Command.handbrake`` h adds
+h ``handbrake_torque`` / 2 on each rear hinge.  Each torque is the hinge's
+dry friction (MuJoCo's ``frictionloss``, set per step on the spin dof): a
+constraint that opposes the wheel's spin with at most that torque, so a brake
+never spins a wheel backwards and holds a stopped car.  The constraint is soft
+(``BRAKE_SOLREF``, ``BRAKE_SOLIMP``): below the torque limit it acts as a stiff
+damper on the spin, which smooths the torque through zero spin.  Wheel spin is
+a real degree of freedom: when the brake torque is larger than the torque the
+road can put back through the tire (mu F_z R), the wheel stops turning and the
+tire slides on its friction circle.  Locking emerges from the contact.  (A
+locked tire slides on MuJoCo's soft elliptic-cone contact, whose friction
+demand at a fast slip raises the normal force: a locked wheel hops, touching
+the ground part of the time, so a locked axle decelerates the car somewhat
+less than mu F_z.)  A new
+brake value rebuilds the step's constraints (one extra ``mj_step1``); with
+b = h = 0 nothing is added and the plant steps exactly as without brakes.
+
 How MuJoCo makes a tire force.  Tangential contact friction is a soft
 constraint.  Inside the friction cone each tangential row obeys
 ``R f = -B v - J qacc``: v the contact-point slip velocity, B the rows'
@@ -77,7 +97,7 @@ import mujoco
 import numpy as np
 
 from forceinv.errors import CommandError, ContractError, ObservationError, OptionError
-from forceinv.interfaces import Command, Observation
+from forceinv.interfaces import Command, Observation, check_channel
 from forceinv.params import GRAVITY, VehicleParams
 from forceinv.plants.mujoco import mjcf
 from forceinv.plants.mujoco.mjcf import CORNERS, FRONT
@@ -93,6 +113,11 @@ STABILITY_FACTOR = 0.5
 FADE_START, FADE_END = 0.7, 0.95
 """Calibrated tires: the bias compensation is full while a tire's constraint force is below
 FADE_START mu F_z and off above FADE_END mu F_z (linear in between)."""
+BRAKE_SOLREF = 2.0
+"""Time constant of the brake (spin-hinge frictionloss) constraint, in MuJoCo timesteps
+(2 is the smallest MuJoCo accepts), damping ratio 1."""
+BRAKE_SOLIMP = (0.99, 0.99, 0.001, 0.5, 2.0)
+"""Impedance of the brake constraint: near-hard, so a locked wheel creeps little."""
 _BAD_STATE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                        mujoco.mjtWarning.mjWARN_BADQACC)
 
@@ -274,6 +299,17 @@ class MujocoPlant:
         self._saturation = np.zeros(4)
         self._loads = self.static_loads.copy()
         self._compensation = np.zeros((4, 2))
+        # Brakes: torque per unit brake (bias, R) and handbrake on the spin hinges.
+        bias = p.brake_bias
+        self._brake_torque_share = (
+            np.array([0.5 * bias] * 2 + [0.5 * (1.0 - bias)] * 2)
+            * p.brake_force_limit * self.rolling_radius
+        )
+        self._handbrake_torque_share = np.array([0.0, 0.0, 0.5, 0.5]) * p.handbrake_torque_limit
+        for dof in self._spin_qvel:
+            m.dof_solref[dof] = (BRAKE_SOLREF * self.timestep, 1.0)
+            m.dof_solimp[dof] = BRAKE_SOLIMP
+        self._brake_torques = np.zeros(4)
         nv = m.nv
         self._jacp, self._jacr = np.zeros((3, nv)), np.zeros((3, nv))
         self._jacp_dot, self._jacr_dot = np.zeros((3, nv)), np.zeros((3, nv))
@@ -312,6 +348,39 @@ class MujocoPlant:
             raise CommandError(f"non-finite command {command}")
         return steer, force
 
+    def brake_torques(self, command: Command) -> np.ndarray:
+        """The brake torque limit [N m] on each spin hinge (fl, fr, rl, rr) for ``command``.
+
+        Parameters
+        ----------
+        command : Command
+            Its ``brake`` and ``handbrake`` (0 when it has none).
+
+        Returns
+        -------
+        numpy.ndarray
+            b ``brake_force_max`` R by ``brake_bias`` and axle side, plus h
+            ``handbrake_torque`` / 2 on each rear wheel.
+
+        Raises
+        ------
+        CommandError
+            When the brake or handbrake is not a number in [0, 1] (NaN included).
+        """
+        brake = check_channel("brake", getattr(command, "brake", 0.0))
+        handbrake = check_channel("handbrake", getattr(command, "handbrake", 0.0))
+        return brake * self._brake_torque_share + handbrake * self._handbrake_torque_share
+
+    def _set_brake_torques(self, torques: np.ndarray) -> None:
+        m = self.model
+        for dof, torque in zip(self._spin_qvel, torques, strict=True):
+            m.dof_frictionloss[dof] = torque
+        self._brake_torques = np.array(torques, dtype=float)
+
+    def wheel_spin_rates(self) -> np.ndarray:
+        """Wheel spin rates [rad/s] (fl, fr, rl, rr), positive rolling forwards."""
+        return np.array([self.data.qvel[dof] for dof in self._spin_qvel])
+
     def reset(self, initial: Observation) -> Observation:
         """Place the car at ``initial`` and return what it observes there.
 
@@ -340,6 +409,7 @@ class MujocoPlant:
             raise ObservationError(f"initial observation has non-finite values: {initial}")
         m, d, p = self.model, self.data, self.params
         mujoco.mj_resetData(m, d)
+        self._set_brake_torques(np.zeros(4))  # brakes released
         steer = min(max(initial.steer, -p.steer_max), p.steer_max)
         qa, qv = self._free_qpos, self._free_qvel
         quat = _yaw_roll_quat(initial.yaw, initial.roll)
@@ -391,7 +461,8 @@ class MujocoPlant:
         command : Command
             Steer command [rad] (through the steering lag to the Ackermann
             servos) and drive force [N] (split over the driven wheels);
-            both saturated to the car's limits.
+            both saturated to the car's limits.  Brake and handbrake (0..1)
+            are friction torques on the wheel hinges (module docstring).
         dt : float or None, default None
             [s] Duration, a multiple of the MuJoCo timestep; None uses ``dt``.
 
@@ -407,7 +478,8 @@ class MujocoPlant:
         OptionError
             When ``dt`` is not a multiple of the timestep.
         CommandError
-            When ``command`` has a non-finite field.
+            When ``command`` has a non-finite field or a brake or handbrake
+            outside [0, 1]; nothing reaches MuJoCo then.
         """
         if not self._ready:
             raise ContractError("call reset(initial_observation) before step()")
@@ -418,7 +490,11 @@ class MujocoPlant:
                 f"dt={dt!r} must be a multiple of the MuJoCo timestep {self.timestep!r} s"
             )
         steer_cmd, force = self.saturate(command)
+        brake_torques = self.brake_torques(command)
         m, d, p = self.model, self.data, self.params
+        if not np.array_equal(brake_torques, self._brake_torques):
+            self._set_brake_torques(brake_torques)
+            mujoco.mj_step1(m, d)  # rebuild this step's constraints with the new brake rows
         blend = 1.0 - math.exp(-self.timestep / self._lag) if self._lag > 0 else 1.0
         torques = force * self._torque_share
         for _ in range(n):
