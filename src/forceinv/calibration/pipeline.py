@@ -85,6 +85,9 @@ def fingerprint(preset: VehicleParams, plant: str, tire: str | None = None,
     plant, tire, plant_mu, dt = check_settings(plant, tire, plant_mu, dt)
     data = preset.to_dict()
     data.pop("name", None)
+    # The brake channels change nothing the calibration manoeuvres (brake = handbrake = 0) see.
+    for name in parameters.ACTUATION_FIELDS:
+        data["vehicle"].pop(name, None)
     source = {"preset": data, "plant": plant, "tire": tire, "plant_mu": plant_mu, "dt": dt,
               "version": CALIBRATION_VERSION}
     if plant == "mujoco":
