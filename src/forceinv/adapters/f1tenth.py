@@ -111,7 +111,9 @@ def params_from_f1tenth(gym_params: Mapping, base="f1tenth", name: str | None = 
         (start from ``{**F1TENTH_DEFAULTS, ...}`` to change a few).
     base : str, path or VehicleParams, default "f1tenth"
         A preset name, TOML file or parameters giving the fields the gym does
-        not have (roll, drag, steering lag, drive split, Pacejka shape, ...).
+        not have (roll, drag, steering lag, drive split, Pacejka shape, ...; its
+        brake force scaled by the weight and its handbrake torque by the rear
+        axle's lock torque mu F_zr0 R_w).
     name : str or None, default None
         The name of the result; None keeps the base's name.
 
@@ -149,9 +151,18 @@ def params_from_f1tenth(gym_params: Mapping, base="f1tenth", name: str | None = 
     load_rear = gym["m"] * GRAVITY * gym["lf"] / wheelbase
     tire = dict(cornering_stiffness_front=gym["C_Sf"] * (gym["mu"] * load_front),
                 cornering_stiffness_rear=gym["C_Sr"] * (gym["mu"] * load_rear))
+    # The gym has no brakes: keep the base's brake force per weight and handbrake per lock torque.
+    weight_ratio = gym["m"] / base_params.mass
+    lock_ratio = (gym["mu"] * load_rear * gym["h"]) / (
+        base_params.mu * base_params.static_load_rear * base_params.cg_height)
+    brakes = dict(
+        brake_force_max=base_params.brake_force_limit * weight_ratio if weight_ratio != 1.0
+        else base_params.brake_force_max,
+        handbrake_torque=base_params.handbrake_torque_limit * lock_ratio if lock_ratio != 1.0
+        else base_params.handbrake_torque)
     try:
         return base_params.replace(
-            mass=gym["m"], yaw_inertia=gym["I"], cg_to_front=gym["lf"], cg_to_rear=gym["lr"],
+            **brakes, mass=gym["m"], yaw_inertia=gym["I"], cg_to_front=gym["lf"], cg_to_rear=gym["lr"],
             wheelbase=wheelbase, cg_height=gym["h"], mu=gym["mu"], steer_max=steer_max,
             steer_rate_max=steer_rate_max, accel_max=gym["a_max"], accel_min=-gym["a_max"],
             accel_switch_speed=gym["v_switch"], speed_min=gym["v_min"], speed_max=gym["v_max"],
