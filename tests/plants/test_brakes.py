@@ -139,18 +139,21 @@ def test_mujoco_brake_stops_within_ten_percent_of_the_model_distance():
 def test_mujoco_handbrake_locks_the_rear_wheels_and_decelerates_at_mu_g_rear_share():
     plant = MujocoPlant(SEDAN)
     plant.reset(START)
-    speeds, rear_surface, front_surface = [], [], []
+    speeds, rear_surface, front_surface, contacts = [], [], [], []
     for _ in range(150):
         observation = plant.step(Command(0.0, 0.0, handbrake=1.0))
+        contacts.append(int(np.count_nonzero(plant.wheel_loads() > 0.0)))
         speeds.append(observation.v_x)
         spin = plant.wheel_spin_rates() * plant.rolling_radius
         rear_surface.append(spin[2:].max() / observation.v_x)
         front_surface.append(spin[:2].min() / observation.v_x)
     window = slice(30, 130)
     # rear wheels locked (their surface speed ~ 0), front wheels still rolling
-    assert np.median(rear_surface[window]) < 0.01
-    assert np.mean(rear_surface[window]) < 0.15
+    assert max(rear_surface[window]) < 0.01
     assert min(front_surface[window]) > 0.95
+    # a locked tire slides on the ground most of the time (MuJoCo's soft contact still lets it
+    # hop now and then: see the plant's module docstring)
+    assert np.mean(contacts[window]) > 3.0
     decel = (speeds[30] - speeds[130]) / (100 * plant.dt)
     mu = plant.mu
     static_share = SEDAN.cg_to_front / SEDAN.wheelbase

@@ -32,11 +32,21 @@ never spins a wheel backwards and holds a stopped car.  The constraint is soft
 damper on the spin, which smooths the torque through zero spin.  Wheel spin is
 a real degree of freedom: when the brake torque is larger than the torque the
 road can put back through the tire (mu F_z R), the wheel stops turning and the
-tire slides on its friction circle.  Locking emerges from the contact.  (A
-locked tire slides on MuJoCo's soft elliptic-cone contact, whose friction
-demand at a fast slip raises the normal force: a locked wheel hops, touching
-the ground part of the time, so a locked axle decelerates the car somewhat
-less than mu F_z.)  A new
+tire slides on its friction circle.  Locking emerges from the contact.
+
+A sliding tire on MuJoCo's soft elliptic cone.  A tangential row asks for the
+reference acceleration B |v_t| (v_t the contact's slip velocity); when that is
+far more than its friction limit produces, (A + R) mu f_n (A the row's inverse
+inertia), the solver raises the normal force to widen the cone, and a tire
+that slides fast (a locked wheel at road speed) is pushed off the ground and
+hops.  While any brake is on, each tire's tangential damping B is therefore
+capped before every constraint build so that B |v_t| is at most
+``SLIDING_DEMAND`` (A + R) mu F_z (F_z the tire's last load, or its static
+one while it is off the ground): a rolling tire, whose demand is below the cap, is untouched, a
+sliding one still saturates on its friction circle, with far less of the
+spurious lift.  (A locked wheel still leaves the ground for a step now and then,
+but it stays locked instead of spinning up at every landing.)
+With the brakes released the tires are as without brakes.  A new
 brake value rebuilds the step's constraints (one extra ``mj_step1``); with
 b = h = 0 nothing is added and the plant steps exactly as without brakes.
 
@@ -118,6 +128,9 @@ BRAKE_SOLREF = 2.0
 (2 is the smallest MuJoCo accepts), damping ratio 1."""
 BRAKE_SOLIMP = (0.99, 0.99, 0.001, 0.5, 2.0)
 """Impedance of the brake constraint: near-hard, so a locked wheel creeps little."""
+SLIDING_DEMAND = 1.0
+"""Braked car: a tire's tangential reference acceleration B |v_t| is capped at this many times
+(A + R) mu F_z, the acceleration its friction limit mu F_z produces (module docstring)."""
 _BAD_STATE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                        mujoco.mjtWarning.mjWARN_BADQACC)
 
@@ -310,6 +323,8 @@ class MujocoPlant:
             m.dof_solref[dof] = (BRAKE_SOLREF * self.timestep, 1.0)
             m.dof_solimp[dof] = BRAKE_SOLIMP
         self._brake_torques = np.zeros(4)
+        self._contact_solreffriction = [m.pair_solreffriction[pair].copy()
+                                        for pair in self.pair_ids]
         nv = m.nv
         self._jacp, self._jacr = np.zeros((3, nv)), np.zeros((3, nv))
         self._jacp_dot, self._jacr_dot = np.zeros((3, nv)), np.zeros((3, nv))
@@ -377,6 +392,59 @@ class MujocoPlant:
             m.dof_frictionloss[dof] = torque
         self._brake_torques = np.array(torques, dtype=float)
 
+    @property
+    def _braking(self) -> bool:
+        return bool(np.any(self._brake_torques > 0.0))
+
+    def _cap_sliding_tires(self) -> None:
+        """Cap each tire's tangential reference acceleration at SLIDING_DEMAND (A + R) mu F_z.
+
+        Runs where :meth:`_update_tires` runs (after it), so the next constraint build uses
+        it; A and R are the tire's tangential row of the last build, v_t its contact point's
+        velocity now (the wheel's material point at the contact, in the contact frame).
+        """
+        m, d = self.model, self.data
+        impedance = self.geometry.contact_impedance
+        capped = set()
+        for k in range(d.ncon):
+            geoms = d.contact.geom[k]
+            corner = self._geom_corner.get(int(geoms[0]), self._geom_corner.get(int(geoms[1])))
+            adr = int(d.contact.efc_address[k])
+            if corner is None or adr < 0 or corner in capped:
+                continue
+            capped.add(corner)
+            pair = self.pair_ids[corner]
+            if self.tire == "contact":
+                m.pair_solreffriction[pair] = self._contact_solreffriction[corner]
+            mujoco.mj_jac(m, d, self._jacp, None, d.contact.pos[k], self.wheel_ids[corner])
+            velocity = self._jacp @ d.qvel
+            frame = d.contact.frame[k]
+            slip = math.hypot(frame[3:6] @ velocity, frame[6:9] @ velocity)
+            load = self._loads[corner] if self._loads[corner] > 0.0 else self.static_loads[corner]
+            cap = (SLIDING_DEMAND * (d.efc_diagA[adr + 1] + d.efc_R[adr + 1])
+                   * self._friction[corner] * load / max(slip, 1e-9))
+            if cap < self._friction_damping(pair):
+                m.pair_solreffriction[pair, 0] = 0.0
+                m.pair_solreffriction[pair, 1] = -cap * impedance
+
+    def _friction_damping(self, pair: int) -> float:
+        """B of a contact pair's tangential rows as now set (direct form: -solreffriction[1]/d)."""
+        m, impedance = self.model, self.geometry.contact_impedance
+        ref = m.pair_solreffriction[pair]
+        if ref[0] == 0 and ref[1] == 0:
+            ref = m.pair_solref[pair]
+        if ref[1] > 0:
+            return 2.0 / (impedance * max(ref[0], 2 * self.timestep))
+        return -ref[1] / impedance
+
+    def _release_sliding_cap(self) -> None:
+        """Brakes released: every tire's contact damping as without brakes."""
+        if self.tire == "calibrated":
+            self._update_tires()
+        else:
+            for pair, ref in zip(self.pair_ids, self._contact_solreffriction, strict=True):
+                self.model.pair_solreffriction[pair] = ref
+
     def wheel_spin_rates(self) -> np.ndarray:
         """Wheel spin rates [rad/s] (fl, fr, rl, rr), positive rolling forwards."""
         return np.array([self.data.qvel[dof] for dof in self._spin_qvel])
@@ -410,6 +478,8 @@ class MujocoPlant:
         m, d, p = self.model, self.data, self.params
         mujoco.mj_resetData(m, d)
         self._set_brake_torques(np.zeros(4))  # brakes released
+        for pair, ref in zip(self.pair_ids, self._contact_solreffriction, strict=True):
+            m.pair_solreffriction[pair] = ref  # (calibrated tires are rewritten below)
         steer = min(max(initial.steer, -p.steer_max), p.steer_max)
         qa, qv = self._free_qpos, self._free_qvel
         quat = _yaw_roll_quat(initial.yaw, initial.roll)
@@ -494,7 +564,13 @@ class MujocoPlant:
         m, d, p = self.model, self.data, self.params
         if not np.array_equal(brake_torques, self._brake_torques):
             self._set_brake_torques(brake_torques)
+            if self._braking:
+                self._fresh_loads()
+                self._cap_sliding_tires()
+            else:
+                self._release_sliding_cap()
             mujoco.mj_step1(m, d)  # rebuild this step's constraints with the new brake rows
+        braking = self._braking
         blend = 1.0 - math.exp(-self.timestep / self._lag) if self._lag > 0 else 1.0
         torques = force * self._torque_share
         for _ in range(n):
@@ -508,9 +584,13 @@ class MujocoPlant:
             if self.tire == "calibrated":
                 self._compensate_bias()
             mujoco.mj_step2(m, d)
-            if self._tires_need_state:
+            if self._tires_need_state or braking:
                 self._read_contact_forces()
-                self._update_tires()
+                self._loads_stale = False
+                if self._tires_need_state:
+                    self._update_tires()
+                if braking:
+                    self._cap_sliding_tires()
             else:
                 self._loads_stale = True
             mujoco.mj_step1(m, d)
