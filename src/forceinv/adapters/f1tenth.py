@@ -162,7 +162,8 @@ def params_from_f1tenth(gym_params: Mapping, base="f1tenth", name: str | None = 
         else base_params.handbrake_torque)
     try:
         return base_params.replace(
-            **brakes, mass=gym["m"], yaw_inertia=gym["I"], cg_to_front=gym["lf"], cg_to_rear=gym["lr"],
+            **brakes, mass=gym["m"], yaw_inertia=gym["I"], cg_to_front=gym["lf"],
+            cg_to_rear=gym["lr"],
             wheelbase=wheelbase, cg_height=gym["h"], mu=gym["mu"], steer_max=steer_max,
             steer_rate_max=steer_rate_max, accel_max=gym["a_max"], accel_min=-gym["a_max"],
             accel_switch_speed=gym["v_switch"], speed_min=gym["v_min"], speed_max=gym["v_max"],
