@@ -42,11 +42,11 @@ that slides fast (a locked wheel at road speed) is pushed off the ground and
 hops.  While any brake is on, each tire's tangential damping B is therefore
 capped before every constraint build so that B |v_t| is at most
 ``SLIDING_DEMAND`` (A + R) mu F_z (F_z the tire's last load, or its static
-one while it is off the ground): a rolling tire, whose demand is below the cap, is untouched, a
-sliding one still saturates on its friction circle, with far less of the
-spurious lift.  (A locked wheel still leaves the ground for a step now and then,
-but it stays locked instead of spinning up at every landing.)
-With the brakes released the tires are as without brakes.  A new
+one while it is off the ground): a rolling tire, whose demand is below the
+cap, is untouched, and a sliding one still saturates on its friction circle,
+with far less of the spurious lift (a locked wheel still leaves the ground for
+a step now and then, but it stays locked instead of spinning up at every
+landing).  With the brakes released the tires are as without brakes.  A new
 brake value rebuilds the step's constraints (one extra ``mj_step1``); with
 b = h = 0 nothing is added and the plant steps exactly as without brakes.
 
@@ -401,7 +401,8 @@ class MujocoPlant:
 
         Runs where :meth:`_update_tires` runs (after it), so the next constraint build uses
         it; A and R are the tire's tangential row of the last build, v_t its contact point's
-        velocity now (the wheel's material point at the contact, in the contact frame).
+        velocity now (the wheel's material point at the contact, in the contact frame).  A
+        tire off the ground keeps its last setting, so it lands with the damping it slid with.
         """
         m, d = self.model, self.data
         impedance = self.geometry.contact_impedance
