@@ -114,7 +114,7 @@ class BirdsEye:
         margin = 0.1 * max(np.ptp(path.x), np.ptp(path.y), 1.0)
         self.axes.set_xlim(path.x.min() - margin, path.x.max() + margin)
         self.axes.set_ylim(path.y.min() - margin, path.y.max() + margin)
-        self.axes.set_aspect("equal", adjustable="datalim")
+        self.axes.set_aspect("equal", adjustable="box")
         self.axes.set_axis_off()
         (self._trail,) = self.axes.plot([], [], color="tab:blue", lw=1.0)
         (self._car,) = self.axes.plot([], [], color="tab:red", lw=1.5)
