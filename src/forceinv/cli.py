@@ -126,6 +126,9 @@ def _bench_commands():
     from forceinv.bench.commands import SUITES
 
     commands = {"models": (model_speed, model_speed.run)}
+    from forceinv.bench import env_speed
+
+    commands["env"] = (env_speed, env_speed.run)
     commands.update({name: (suite, suite.run) for name, suite in SUITES.items()})
     try:
         from forceinv.bench import solvers

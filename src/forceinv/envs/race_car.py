@@ -150,6 +150,8 @@ class RaceCarEnv(ForceinvEnv):
             keys["lidar_valid"] = spaces.Box(0, 1, (lidar.beams,), np.int8)
         self.observation_space = spaces.Dict(keys)
         self._body_low, self._body_high = self._bounds(["body"])
+        if self.path is not None:
+            self._frenet_low, self._frenet_high = self._bounds(["frenet"])
         if render_mode is not None:
             from forceinv.envs.render import ChaseCamera
 
@@ -171,6 +173,7 @@ class RaceCarEnv(ForceinvEnv):
         (x, y, yaw), speed = self._start(options)
         self.plant.sensors.reseed(int(self.np_random.integers(2**63)))
         observed = self.plant.reset(Observation(time=0.0, x=x, y=y, yaw=yaw, v_x=speed))
+        self._observed = observed
         self.time = 0.0
         self._trail = []
         self._record_trail(x, y)
@@ -204,12 +207,13 @@ class RaceCarEnv(ForceinvEnv):
         p = self.params
         command = Command(steer=a[0] * p.steer_max, drive_force=a[1] * p.mass * p.accel_max,
                           brake=a[2], handbrake=a[3])
-        before = self.plant.observe()
+        before = self._observed
         try:
             observed = self.plant.step(command, self.dt)
         except FloatingPointError:
             info = self._stop_info(self._info(before, np.zeros(3)), "diverged")
             return self._observation(before), -self.weights.termination, True, False, info
+        self._observed = observed
         self.time = observed.time
         terms = np.zeros(3)
         if self.path is not None:
@@ -276,21 +280,24 @@ class RaceCarEnv(ForceinvEnv):
             info["camera_time"] = frame.time
 
     def _observation(self, observed: Observation) -> dict:
-        body = np.clip([observed.v_x, observed.v_y, observed.yaw_rate, observed.steer,
-                        observed.roll], self._body_low, self._body_high).astype(np.float32)
-        result = {"body": body}
-        for key in ("imu_front", "imu_rear"):
-            if key in self._held:
-                space = self.observation_space[key]
-                result[key] = np.clip(self._held[key], space.low, space.high)
+        """Fresh arrays (gymnasium's check: no two observations share memory), clipped to the
+        boxes; the LiDAR ranges lie in [0, range_max] by construction."""
+        body = np.array([observed.v_x, observed.v_y, observed.yaw_rate, observed.steer,
+                         observed.roll])
+        result = {"body": np.minimum(np.maximum(body, self._body_low),
+                                     self._body_high).astype(np.float32)}
+        held, spaces_ = self._held, self.observation_space
+        for key in ("imu_front", "imu_rear", "wheel_speeds"):
+            if key in held:
+                result[key] = np.minimum(np.maximum(held[key], spaces_[key].low),
+                                         spaces_[key].high)
         if self.path is not None:
-            space = self.observation_space["frenet"]
-            result["frenet"] = np.clip(self._frenet, space.low, space.high).astype(np.float32)
-        for key in ("wheel_speeds", "lidar", "lidar_valid"):
-            if key in self._held:
-                space = self.observation_space[key]
-                result[key] = np.clip(self._held[key], space.low, space.high)
-        return result
+            frenet = np.minimum(np.maximum(self._frenet, self._frenet_low), self._frenet_high)
+            result["frenet"] = frenet.astype(np.float32)
+        for key in ("lidar", "lidar_valid"):
+            if key in held:
+                result[key] = held[key].copy()
+        return {key: result[key] for key in spaces_}
 
     def _info(self, observed: Observation, terms) -> dict:
         plant = self.plant
