@@ -59,3 +59,14 @@ def test_bad_policy_input():
         ControllerPolicy(control.make("stanley"), free, gain=1.0)
     with pytest.raises(OptionError):
         ControllerPolicy("no_such_controller", free)
+
+
+def test_without_gymnasium_the_import_names_the_extra():
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['gymnasium'] = None\n"
+            "try:\n    import forceinv.envs\nexcept ImportError as error:\n    print(error)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=300).stdout
+    assert "forceinv[envs]" in out and "gymnasium" in out
