@@ -86,7 +86,7 @@ class RaceCarEnv(ForceinvEnv):
         [m/s] Reference speed put on the path; None keeps the path's (2 m/s for the
         default ellipse).
     dt : float, default 0.004
-        [s] Env step, a multiple of the MuJoCo timestep (``dt / substeps``).
+        [s] Env step: ``substeps`` MuJoCo steps of ``dt / substeps``.
     sensors : SensorConfig, mapping or None, default None
         The sensors (None: two IMUs, wheel speeds and the LiDAR at their defaults);
         their noise is seeded from the env's seed at every reset.
