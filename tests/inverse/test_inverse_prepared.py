@@ -178,3 +178,56 @@ def test_public_surface():
 
     assert {"Solver", "BatchResult", "InverseResult", "solve"} <= set(inverse.__all__)
     assert all(hasattr(inverse, name) for name in inverse.__all__)
+
+
+@pytest.mark.parametrize("method", ["lm_scaled", "newton", "adam"])
+def test_a_large_batch_runs_in_parallel_and_equals_a_loop_of_solves(method, p_enhanced):
+    """From PARALLEL_MIN_DEMANDS demands on the rows are spread over numba's threads; every
+    row is still exactly the solve of that demand alone."""
+    from forceinv.inverse.kernel import PARALLEL_MIN_DEMANDS
+
+    rng = np.random.default_rng(12)
+    n = 3 * PARALLEL_MIN_DEMANDS
+    targets = rng.uniform(-1.3 * GRIP_ACCEL, 1.3 * GRIP_ACCEL, size=(n, 3))
+    targets[:, 2] = 0.0
+    x = enhanced_state(9.0, 0.1, 0.2, roll=0.01)
+    solver = Solver(enhanced, p_enhanced, method, max_iter=80, weights=FREE_YAW)
+    batch = solver.solve_batch(x, targets)
+    for i in range(n):
+        _same(batch[i], solver.solve(x, Target(*targets[i])))
+    assert 0 < batch.converged.sum() < n  # both kinds of demand are in the batch
+    starts = rng.uniform(-1.0, 1.0, size=(n, 2)) * [5000.0, 0.3]
+    weights = np.column_stack([np.ones(n), np.ones(n), np.linspace(0.0, 1.0, n)])
+    batch = solver.solve_batch(x, targets, warm_starts=starts, weights=weights)
+    for i in range(0, n, 7):
+        _same(batch[i], solver.solve(x, targets[i], warm_start=starts[i],
+                                     weights=tuple(weights[i])))
+    # The first bad demand is named, as in the serial loop.
+    targets[n - 5, 1] = math.nan
+    targets[n - 2, 0] = math.inf
+    with pytest.raises(ValueError, match=f"demand {n - 5} "):
+        solver.solve_batch(x, targets)
+
+
+def test_the_fast_path_keeps_every_input_check(p_enhanced):
+    """Solver.solve's fast path (a float64 vector and a Target) checks the state's length
+    and finiteness in the compiled kernel and raises the same clear errors."""
+    solver = Solver(enhanced, p_enhanced, weights=FREE_YAW)
+    target = Target(1.0, 3.0, 0.0)
+    x = enhanced_state(10.0)
+    for bad in (math.nan, math.inf, -math.inf):
+        state = x.copy()
+        state[4] = bad
+        with pytest.raises(ValueError, match="finite"):
+            solver.solve(state, target)
+    with pytest.raises(ValueError, match="state"):
+        solver.solve(x[:-1], target)
+    with pytest.raises(ValueError, match="state"):
+        solver.solve(np.append(x, 0.0), target)
+    with pytest.raises(ValueError, match="state"):
+        solver.solve(x.reshape(1, -1).repeat(2, axis=0), target)
+    reference = solver.solve(x, target)
+    assert reference.converged and reference.reason == "converged"
+    _same(solver.solve(x, [1.0, 3.0, 0.0]), reference)  # the checked path agrees
+    _same(solver.solve(x.astype(np.float32).astype(np.float64), target), reference)
+    assert solver.solve(x, Target(40.0, 0.0, 0.0)).reason == "unreachable"

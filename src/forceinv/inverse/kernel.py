@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange, types
 
 from forceinv.inverse.guess import initial_guess
 from forceinv.inverse.jacobian import (
@@ -169,8 +169,8 @@ def report_point(p, q, force, steer, w, out):
 
 # Settings vector of solve_state (one cached array per distinct option set).
 (C_METHOD, C_MAX_ITER, C_TOL, C_JAC, C_W0, C_W1, C_W2, C_S0, C_S1, C_ACCEL_LIMITS,
- C_MIN_SPEED, C_MODEL) = range(12)
-N_SETTINGS = 12
+ C_MIN_SPEED, C_MODEL, C_N_STATE) = range(13)
+N_SETTINGS = 13
 MODEL_CODES = {dynamic: MODEL_DYNAMIC, enhanced: MODEL_ENHANCED,
                 kinematic_body: MODEL_KINEMATIC_BODY}
 BAD_INPUT = -1.0
@@ -315,6 +315,82 @@ def solve_state_weighted(p, state, settings, a_x, a_y, yaw_accel, w0, w1, w2, fo
     local[C_W1] = w1
     local[C_W2] = w2
     return solve_state(p, state, local, a_x, a_y, yaw_accel, force0, steer0, start, out)
+
+
+@njit(cache=True)
+def solve_prepared(prepared, state, a_x, a_y, yaw_accel, out):
+    """:func:`solve_state` from the tire-law guess, with the settings and the parameters in
+    one vector ``prepared = [settings (N_SETTINGS), p]``: the fast path of
+    :meth:`~forceinv.inverse.Solver.solve` (one array fewer to hand over from Python).
+
+    Also returns -1 (``BAD_INPUT``) for a state whose length is not
+    ``settings[C_N_STATE]``; compiled for a state of any memory layout
+    (:data:`PREPARED_SIGNATURE`).
+    """
+    settings = prepared[:N_SETTINGS]
+    if state.shape[0] != settings[C_N_STATE]:
+        out[O_REASON] = BAD_INPUT
+        return -1
+    return solve_state(prepared[N_SETTINGS:], state, settings, a_x, a_y, yaw_accel, 0.0, 0.0,
+                       0.0, out)
+
+
+_VECTOR = types.Array(types.float64, 1, "C")
+PREPARED_SIGNATURE = (types.Array(types.float64, 1, "C", readonly=True),
+                      types.Array(types.float64, 1, "A"), types.float64, types.float64,
+                      types.float64, _VECTOR)
+"""Argument types :class:`~forceinv.inverse.Solver` compiles :func:`solve_prepared` for:
+the read-only prepared vector, a float64 state of any strides (so no layout check is
+needed from Python), the target and the output vector."""
+
+
+@njit(cache=True)
+def _solve_from(p, state, settings, targets, starts, out, i):
+    """Demand ``i`` of a batch with these settings: from its warm start, if any."""
+    if starts.shape[0] > 0:
+        row = i if starts.shape[0] > 1 else 0
+        return solve_state(p, state, settings, targets[i, 0], targets[i, 1], targets[i, 2],
+                           starts[row, 0], starts[row, 1], 1.0, out[i])
+    return solve_state(p, state, settings, targets[i, 0], targets[i, 1], targets[i, 2], 0.0,
+                       0.0, 0.0, out[i])
+
+
+@njit(cache=True)
+def _solve_row(p, states, settings, targets, starts, weights, out, i):
+    """Demand ``i`` of a batch (see :func:`solve_batch_kernel`); returns its code."""
+    state = states[i if states.shape[0] > 1 else 0]
+    if weights.shape[0] > 0:
+        row = i if weights.shape[0] > 1 else 0
+        local = settings.copy()  # per demand: the rows may run on different threads
+        local[C_W0] = weights[row, 0]
+        local[C_W1] = weights[row, 1]
+        local[C_W2] = weights[row, 2]
+        return _solve_from(p, state, local, targets, starts, out, i)
+    return _solve_from(p, state, settings, targets, starts, out, i)
+
+
+PARALLEL_MIN_DEMANDS = 64
+"""Batches of at least this many demands are spread over numba's threads
+(:func:`solve_batch_parallel`); smaller ones run in one loop (starting threads costs more
+than it saves there)."""
+
+
+@njit(cache=True, parallel=True)
+def solve_batch_parallel(p, states, settings, targets, starts, weights, out):
+    """:func:`solve_batch_kernel` with the demands spread over numba's threads (``prange``).
+
+    Every demand is solved independently (its own work vectors), exactly as
+    the serial loop solves it, so the results are identical; only the order
+    in which rows are filled differs.
+    """
+    n = targets.shape[0]
+    codes = np.empty(n, dtype=np.int64)
+    for i in prange(n):
+        codes[i] = _solve_row(p, states, settings, targets, starts, weights, out, np.int64(i))
+    for i in range(n):
+        if codes[i] < 0:
+            return i
+    return -1
 
 
 @njit(cache=True)

@@ -129,8 +129,9 @@ W_APPROX = W_BOX + 4        # quasi-Newton Jacobian approximation B (3 x 2)
 W_TRACK = W_APPROX + 6      # tracker, below
 (T_BEST_COST, T_BEST_Z0, T_BEST_Z1, T_BEST_USAGE, T_BEST_RES0, T_BEST_RES1, T_BEST_RES2,
  T_ITER, T_VIOLATIONS, T_ACCEPTED, T_HISTORY) = range(W_TRACK, W_TRACK + 11)
-HISTORY = 64
-"""Ring buffer of the best cost after each accepted step (for the stagnation test)."""
+HISTORY = 16
+"""Ring buffer of the best cost after each accepted step (for the stagnation test; longer
+than the longest stagnation window)."""
 N_WORK = T_HISTORY + HISTORY
 
 STATIONARY_GRADIENT = 1e-9
@@ -182,9 +183,10 @@ MIN_STEP_SHARE = 1e-10
 
 @njit(cache=True, inline="always")
 def new_work(q):
-    """The work vector of one solve: box (from ``q``) set, tracker zeroed."""
+    """The work vector of one solve: box (from ``q``) set, tracker zeroed (the history ring
+    is read only where it was written, see :func:`_stagnated`)."""
     w = np.empty(N_WORK)
-    for i in range(W_TRACK, N_WORK):
+    for i in range(W_TRACK, T_HISTORY):
         w[i] = 0.0
     w[W_BOX] = q[Q_LO0] / q[Q_S0]
     w[W_BOX + 1] = q[Q_LO1] / q[Q_S1]

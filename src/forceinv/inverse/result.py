@@ -61,16 +61,21 @@ class InverseResult:
     of it; copy them before changing them).
     """
 
-    __slots__ = ("_out", "_tol", "_method")
+    __slots__ = ("_out", "_tol", "_method", "_code")
 
     def __init__(self, out, tol: float, method: str):
         values = np.array(out, dtype=float).ravel()
         if values.shape != (N_OUT,):
             raise ValueError(f"an InverseResult wraps the {N_OUT} solver outputs, "
                              f"got shape {values.shape}")
+        if not 0.0 <= values[O_REASON] < len(REASONS):
+            raise ValueError(f"an InverseResult needs a reason code in 0..{len(REASONS) - 1}, "
+                             f"got {values[O_REASON]!r}")
+        code = int(values[O_REASON])
         self._out = values
         self._tol = float(tol)
         self._method = method
+        self._code = code  # the reason code, as the kernel returned it
 
     @property
     def method(self) -> str:
@@ -83,11 +88,11 @@ class InverseResult:
 
     @property
     def drive_force(self) -> float:
-        return float(self._out[O_FORCE])
+        return self._out.item(O_FORCE)
 
     @property
     def steer(self) -> float:
-        return float(self._out[O_STEER])
+        return self._out.item(O_STEER)
 
     @property
     def residual(self) -> np.ndarray:
@@ -96,43 +101,43 @@ class InverseResult:
 
     @property
     def residual_norm(self) -> float:
-        return float(self._out[O_NORM])
+        return self._out.item(O_NORM)
 
     @property
     def iterations(self) -> int:
-        return int(self._out[O_ITER])
+        return int(self._out.item(O_ITER))
 
     @property
     def reason(self) -> str:
-        return REASONS[int(self._out[O_REASON])]
+        return REASONS[self._code]
 
     @property
     def converged(self) -> bool:
-        return int(self._out[O_REASON]) == R_CONVERGED
+        return self._code == R_CONVERGED
 
     @property
     def residual_ok(self) -> bool:
-        return float(self._out[O_NORM]) <= self._tol
+        return self._out.item(O_NORM) <= self._tol
 
     @property
     def force_ok(self) -> bool:
-        return bool(self._out[O_FORCE_OK] > 0.5)
+        return self._out.item(O_FORCE_OK) > 0.5
 
     @property
     def steer_ok(self) -> bool:
-        return bool(self._out[O_STEER_OK] > 0.5)
+        return self._out.item(O_STEER_OK) > 0.5
 
     @property
     def friction_usage(self) -> float:
-        return float(self._out[O_USAGE])
+        return self._out.item(O_USAGE)
 
     @property
     def friction_ellipse_ok(self) -> bool:
-        return float(self._out[O_USAGE]) <= _ELLIPSE_LIMIT
+        return self._out.item(O_USAGE) <= _ELLIPSE_LIMIT
 
     @property
     def ellipse_violations(self) -> int:
-        return int(self._out[O_VIOLATIONS])
+        return int(self._out.item(O_VIOLATIONS))
 
     @property
     def feasible(self) -> bool:
@@ -178,6 +183,7 @@ def wrap_result(out: np.ndarray, tol: float, method: str) -> InverseResult:
     result._out = out
     result._tol = tol
     result._method = method
+    result._code = int(out.item(O_REASON))
     return result
 
 

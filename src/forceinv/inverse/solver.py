@@ -93,6 +93,7 @@ from forceinv.inverse.kernel import (
     C_METHOD,
     C_MIN_SPEED,
     C_MODEL,
+    C_N_STATE,
     C_S0,
     C_S1,
     C_TOL,
@@ -100,8 +101,12 @@ from forceinv.inverse.kernel import (
     C_W2,
     MODEL_CODES,
     N_SETTINGS,
+    PARALLEL_MIN_DEMANDS,
+    PREPARED_SIGNATURE,
     build_problem,
     solve_batch_kernel,
+    solve_batch_parallel,
+    solve_prepared,
     solve_state,
     solve_state_cold,
     solve_state_weighted,
@@ -131,6 +136,7 @@ _empty = np.empty
 _INF = math.inf
 _NO_ROWS = np.empty((0, 3))
 _NO_STARTS = np.empty((0, 2))
+_new_result = object.__new__
 
 
 def _method_code(method) -> int:
@@ -192,6 +198,7 @@ def _prepare(model, method, max_iter, tol, weights, scale, jacobian, accel_limit
         raise SolverError(f"min_speed must be a finite number >= 0, got {min_speed!r}")
     settings[C_MIN_SPEED] = speed
     settings[C_MODEL] = MODEL_CODES[module]
+    settings[C_N_STATE] = len(module.STATE)
     settings.flags.writeable = False
     return module, settings, (len(module.STATE),), tol_value
 
@@ -243,6 +250,20 @@ def _call(kernel, args: tuple, exact_types: bool):
         entry = _ENTRY_POINTS.get(kernel)
         return entry(*args) if entry is not None else _entry_point(kernel, args)
     return kernel(*args)
+
+
+_PREPARED_ENTRY: list = []
+
+
+def _prepared_entry():
+    """The compiled entry point of :func:`~forceinv.inverse.kernel.solve_prepared` for
+    :data:`~forceinv.inverse.kernel.PREPARED_SIGNATURE` (compiled, or loaded from numba's
+    cache, on first use).  Calling it skips the dispatcher's type resolution; the argument
+    types are guaranteed by :meth:`Solver.solve`'s fast path (its own prepared vector and
+    output vector, floats from a :class:`Target`, a 1-d float64 state)."""
+    if not _PREPARED_ENTRY:
+        _PREPARED_ENTRY.append(solve_prepared.compile(PREPARED_SIGNATURE))
+    return _PREPARED_ENTRY[0]
 
 
 def _start_values(u0) -> tuple[float, float]:
@@ -309,7 +330,8 @@ class Solver:
         holds an entry :class:`~forceinv.params.VehicleParams` would refuse.
     """
 
-    __slots__ = ("_module", "_p", "_settings", "_state_shape", "_tol", "_method", "_exact_types")
+    __slots__ = ("_module", "_p", "_settings", "_state_shape", "_tol", "_method", "_exact_types",
+                 "_prepared", "_fast")
 
     def __init__(self, model, params, method: str = "lm_scaled", *,
                  max_iter: int = DEFAULT_MAX_ITER, tol: float = DEFAULT_TOL, weights=None,
@@ -325,6 +347,10 @@ class Solver:
         self._p = p
         self._method = method
         self._exact_types = bool(p.flags.carray)  # the compiled entry points take it as is
+        prepared = np.concatenate((self._settings, p))
+        prepared.flags.writeable = False
+        self._prepared = prepared
+        self._fast = _prepared_entry()
 
     @classmethod
     def _from_prepared(cls, prepared: tuple, p: np.ndarray, method: str) -> Solver:
@@ -393,6 +419,24 @@ class Solver:
         ValueError
             A malformed or non-finite state, target, warm start or weights.
         """
+        if (warm_start is None and weights is None and type(target) is Target
+                and type(state) is _ndarray and state.dtype is _F64 and state.ndim == 1):
+            # The fast path: one compiled call (it checks the state's length and that
+            # state and target are finite), then the result object.
+            out = _empty(N_OUT)
+            code = self._fast(self._prepared, state, target.a_x, target.a_y, target.yaw_accel,
+                              out)
+            if code >= 0:
+                result = _new_result(InverseResult)
+                result._out = out
+                result._tol = self._tol
+                result._method = self._method
+                result._code = code
+                return result
+        return self._solve_checked(state, target, warm_start, weights)
+
+    def _solve_checked(self, state, target, warm_start, weights) -> InverseResult:
+        """:meth:`solve` for any argument types (converted and checked in Python)."""
         if not (type(state) is _ndarray and state.dtype is _F64
                 and state.shape == self._state_shape):
             state = state_vector(self._module, state)
@@ -436,7 +480,9 @@ class Solver:
     def solve_batch(self, states, targets, warm_starts=None, weights=None) -> BatchResult:
         """Solve many demands in one compiled loop (no Python per demand).
 
-        Each row is solved exactly as :meth:`solve` would solve it.
+        Each row is solved exactly as :meth:`solve` would solve it; from
+        ``PARALLEL_MIN_DEMANDS`` demands on, the rows are spread over numba's
+        threads (``numba.set_num_threads`` limits them).
 
         Parameters
         ----------
@@ -477,8 +523,9 @@ class Solver:
                     or not np.all(np.any(weight_rows > 0.0, axis=1))):
                 raise SolverError("weights must be finite, >= 0 and not all zero in every row")
         out = np.empty((n, N_OUT))
-        bad = solve_batch_kernel(self._p, state_rows, self._settings, target_rows, start_rows,
-                                 weight_rows, out)
+        kernel = solve_batch_parallel if n >= PARALLEL_MIN_DEMANDS else solve_batch_kernel
+        bad = kernel(self._p, state_rows, self._settings, target_rows, start_rows, weight_rows,
+                     out)
         if bad >= 0:
             raise SolverError(f"state, target and warm start must be finite; demand {bad} is "
                              f"not (target {target_rows[bad].tolist()})")
