@@ -161,9 +161,28 @@ FOLD_RESTART_RESIDUAL = 0.2
 weighted residual below this [m/s^2]: a near miss next to the fold of the force map (a
 farther demand is a compromise, and the far side of the peak is no better place for it)."""
 
-COMPASS_ROUNDS = 3
+COMPASS_ROUNDS = 1
 """lm_scaled: compass probes (and LM resumed from a better probe) after a stagnation stop;
 0 turns them off."""
+
+KINK_STEPS = 2
+"""lm_scaled: most kink-sliding steps (:func:`_kink_step`) after its stationary stops on the
+friction circle; 0 turns them off."""
+KINK_USAGE = 1.0 - 1e-3
+"""... tried only where the best point's friction usage is at least this (the drive-force
+limit of eq. 19-20 puts a kink into the cost exactly on an axle's friction circle) ..."""
+KINK_PROBE = 1e-3
+"""... from two probes this far (in z) on either side of the best point along the force
+axis, then the steer axis: a Jacobian that jumps between them marks the kink ..."""
+KINK_JUMP = 0.05
+"""... a jump of at least this share of |J| (a smooth cost changes its Jacobian by about
+KINK_PROBE times its curvature between them) ..."""
+KINK_RANK_ONE = 0.1
+"""... that is rank one to within this share (one kink line: the Jacobians of its two sides
+differ by v n^T, n the line's normal) ..."""
+KINK_GAIN = 1e-4
+"""... and the sliding stops once a step lowers the best residual norm by less than this
+share."""
 
 BOX_SHARE = 1e-9
 """A coordinate within this share of the box width from a bound counts as on it."""
@@ -500,6 +519,140 @@ def _compass_probe(p, q, w, max_iter):
 
 
 @njit(cache=True)
+def _kink_step(p, q, w, max_iter):
+    """One Gauss-Newton step along the kink line through the best point (lm_scaled).
+
+    Where an axle's drive force is at its friction-circle limit (eq. 19-20)
+    the cost is piecewise smooth with a kink along the line where the limit
+    starts to bind; its constrained minimum often lies on that line, which
+    LM's one-sided linear model cannot follow (it crawls, then stops by
+    stagnation).  Two probes ``KINK_PROBE`` either side of the best point
+    ``b`` (force axis, then steer axis) give the Jacobians of both sides; the
+    first whose weighted Jacobian differs from the best point's by a rank-one
+    jump ``v n^T`` (the line's normal ``n``) places the line ``n . d = c``
+    (``c`` from the continuity of the residual across it:
+    ``v c = rho_b + J_p h - rho_p`` for the probe ``p = b + h``).  The step is
+    the minimiser of the best point's linear model on that line (both sides'
+    models agree there), capped at MAX_STEP and halved up to three times.
+
+    Returns ``(found, z0, z1, cost)``: whether a trial point lowered the best
+    cost, that point and its cost (its evaluation is in the trial slots).
+    """
+    b0 = w[T_BEST_Z0]
+    b1 = w[T_BEST_Z1]
+    if w[W_Z] != b0 or w[W_Z + 1] != b1:  # the current point is not the best one
+        if w[T_ITER] >= max_iter or _trial(p, q, w, b0, b1) == math.inf:
+            return False, b0, b1, math.inf
+        at_res = W_RES_T
+        at_jac = W_JAC_T
+    else:
+        at_res = W_RES
+        at_jac = W_JAC
+    r = np.empty(3)
+    jac = np.empty(6)
+    jac_size = 0.0
+    for i in range(3):
+        root = math.sqrt(q[Q_W0 + i])
+        r[i] = root * w[at_res + i]
+        jac[2 * i] = root * w[at_jac + 2 * i]
+        jac[2 * i + 1] = root * w[at_jac + 2 * i + 1]
+        jac_size += jac[2 * i] * jac[2 * i] + jac[2 * i + 1] * jac[2 * i + 1]
+    jac_size = math.sqrt(jac_size)
+    best = w[T_BEST_COST]
+    for k in range(4):
+        if w[T_ITER] >= max_iter:
+            break
+        h = KINK_PROBE if k % 2 == 0 else -KINK_PROBE
+        t0, t1 = _project(w, b0 + (h if k < 2 else 0.0), b1 + (h if k >= 2 else 0.0))
+        h0 = t0 - b0
+        h1 = t1 - b1
+        if h0 == 0.0 and h1 == 0.0:
+            continue
+        cost_t = _trial(p, q, w, t0, t1)
+        if cost_t == math.inf:
+            continue
+        if cost_t < best:
+            return True, t0, t1, cost_t  # the probe is better: the stop was short of the line
+        # The jump D = J_probe - J_best (weighted) and its largest row.
+        d_size = 0.0
+        row_size = 0.0
+        n0 = n1 = 0.0
+        for i in range(3):
+            root = math.sqrt(q[Q_W0 + i])
+            e0 = root * w[W_JAC_T + 2 * i] - jac[2 * i]
+            e1 = root * w[W_JAC_T + 2 * i + 1] - jac[2 * i + 1]
+            size = e0 * e0 + e1 * e1
+            d_size += size
+            if size > row_size:
+                row_size = size
+                n0 = e0
+                n1 = e1
+        if not math.sqrt(d_size) > KINK_JUMP * jac_size:
+            continue  # smooth between the probes: no kink this way
+        length = math.sqrt(row_size)
+        n0 /= length
+        n1 /= length
+        # Rank one: D = v n^T with v = D n; what is left is the misfit.
+        vv = 0.0
+        vc = 0.0
+        misfit = 0.0
+        for i in range(3):
+            root = math.sqrt(q[Q_W0 + i])
+            p0 = root * w[W_JAC_T + 2 * i]
+            p1 = root * w[W_JAC_T + 2 * i + 1]
+            e0 = p0 - jac[2 * i]
+            e1 = p1 - jac[2 * i + 1]
+            v = e0 * n0 + e1 * n1
+            misfit += (e0 - v * n0) ** 2 + (e1 - v * n1) ** 2
+            vv += v * v
+            vc += v * (r[i] + p0 * h0 + p1 * h1 - root * w[W_RES_T + i])
+        if misfit > (KINK_RANK_ONE * KINK_RANK_ONE) * d_size or not vv > 0.0:
+            continue
+        c = vc / vv
+        # Minimise |r + J (c n + s t)|^2 over s, t the line's direction.
+        tan0 = -n1
+        tan1 = n0
+        jr = 0.0
+        jj = 0.0
+        for i in range(3):
+            along = jac[2 * i] * tan0 + jac[2 * i + 1] * tan1
+            rest = r[i] + c * (jac[2 * i] * n0 + jac[2 * i + 1] * n1)
+            jr += along * rest
+            jj += along * along
+        if not jj > 0.0:
+            return False, b0, b1, math.inf
+        s = -jr / jj
+        d0, d1 = _cap(c * n0 + s * tan0, c * n1 + s * tan1, MAX_STEP)
+        for _ in range(4):
+            if w[T_ITER] >= max_iter:
+                break
+            t0, t1 = _project(w, b0 + d0, b1 + d1)
+            cost_t = _trial(p, q, w, t0, t1)
+            if cost_t < best:
+                return True, t0, t1, cost_t
+            d0 *= 0.5
+            d1 *= 0.5
+        return False, b0, b1, math.inf
+    return False, b0, b1, math.inf
+
+
+@njit(cache=True)
+def _kink_slide(p, q, w, max_iter):
+    """Up to KINK_STEPS :func:`_kink_step` from the best point while they gain (lm_scaled);
+    each better trial point becomes the current and best one."""
+    for _ in range(KINK_STEPS):
+        if w[T_BEST_USAGE] < KINK_USAGE or w[T_ITER] >= max_iter:
+            return
+        before = w[T_BEST_COST]
+        found, z0, z1, cost = _kink_step(p, q, w, max_iter)
+        if not found:
+            return
+        _accept(p, w, z0, z1, cost)
+        if cost > before * (1.0 - 2.0 * KINK_GAIN):
+            return
+
+
+@njit(cache=True)
 def lm_with_fold_restart(p, q, w, max_iter):
     """lm_scaled: projected LM with compass probes at kinks, plus one restart on the far
     side of the front tire's peak.
@@ -524,6 +677,8 @@ def lm_with_fold_restart(p, q, w, max_iter):
                                  STAGNATION_WINDOW_LM)
     if status != ST_STATIONARY or not w[T_BEST_COST] < math.inf:
         return status
+    if KINK_STEPS > 0:
+        _kink_slide(p, q, w, max_iter)
     for _ in range(COMPASS_ROUNDS):
         if status != ST_STATIONARY or w[T_ITER] >= max_iter:
             break
