@@ -519,6 +519,83 @@ def _compass_probe(p, q, w, max_iter):
 
 
 @njit(cache=True)
+def _weighted_model(q, w, at_res, at_jac, r, jac):
+    """The weighted residual W^1/2 rho and Jacobian W^1/2 J (row-major) from the slots
+    ``at_res``/``at_jac`` into ``r`` (3) and ``jac`` (6); returns |W^1/2 J|_F."""
+    size = 0.0
+    for i in range(3):
+        root = math.sqrt(q[Q_W0 + i])
+        r[i] = root * w[at_res + i]
+        jac[2 * i] = root * w[at_jac + 2 * i]
+        jac[2 * i + 1] = root * w[at_jac + 2 * i + 1]
+        size += jac[2 * i] * jac[2 * i] + jac[2 * i + 1] * jac[2 * i + 1]
+    return math.sqrt(size)
+
+
+@njit(cache=True)
+def _kink_line(q, w, r, jac, jac_size, h0, h1):
+    """The step from a point ``b`` (weighted model ``r``, ``jac``) to the minimiser of its
+    linear model on the kink line between ``b`` and ``b + h``, whose evaluation is in the
+    trial slots; returns ``(ok, d0, d1)``, ok False where the Jacobians show no kink.
+
+    A kink: the trial's weighted Jacobian differs from ``jac`` by a jump of at
+    least KINK_JUMP |jac| that is rank one, ``D = v n^T`` to within
+    KINK_RANK_ONE (``n`` the line's unit normal).  The line ``n . d = c``
+    follows from the continuity of the residual across it,
+    ``v c = r + J_t h - r_t``; on it both sides' linear models agree, and the
+    step minimises ``|r + J (c n + s t)|`` over ``s`` (``t`` the line's
+    direction).
+    """
+    d_size = 0.0
+    row_size = 0.0
+    n0 = n1 = 0.0
+    for i in range(3):
+        root = math.sqrt(q[Q_W0 + i])
+        e0 = root * w[W_JAC_T + 2 * i] - jac[2 * i]
+        e1 = root * w[W_JAC_T + 2 * i + 1] - jac[2 * i + 1]
+        size = e0 * e0 + e1 * e1
+        d_size += size
+        if size > row_size:
+            row_size = size
+            n0 = e0
+            n1 = e1
+    if not math.sqrt(d_size) > KINK_JUMP * jac_size:
+        return False, 0.0, 0.0  # smooth between the two points: no kink
+    length = math.sqrt(row_size)
+    n0 /= length
+    n1 /= length
+    vv = 0.0
+    vc = 0.0
+    misfit = 0.0
+    for i in range(3):
+        root = math.sqrt(q[Q_W0 + i])
+        p0 = root * w[W_JAC_T + 2 * i]
+        p1 = root * w[W_JAC_T + 2 * i + 1]
+        e0 = p0 - jac[2 * i]
+        e1 = p1 - jac[2 * i + 1]
+        v = e0 * n0 + e1 * n1
+        misfit += (e0 - v * n0) ** 2 + (e1 - v * n1) ** 2
+        vv += v * v
+        vc += v * (r[i] + p0 * h0 + p1 * h1 - root * w[W_RES_T + i])
+    if misfit > (KINK_RANK_ONE * KINK_RANK_ONE) * d_size or not vv > 0.0:
+        return False, 0.0, 0.0
+    c = vc / vv
+    tan0 = -n1
+    tan1 = n0
+    jr = 0.0
+    jj = 0.0
+    for i in range(3):
+        along = jac[2 * i] * tan0 + jac[2 * i + 1] * tan1
+        rest = r[i] + c * (jac[2 * i] * n0 + jac[2 * i + 1] * n1)
+        jr += along * rest
+        jj += along * along
+    if not jj > 0.0:
+        return False, 0.0, 0.0
+    s = -jr / jj
+    return True, c * n0 + s * tan0, c * n1 + s * tan1
+
+
+@njit(cache=True)
 def _kink_step(p, q, w, max_iter):
     """One Gauss-Newton step along the kink line through the best point (lm_scaled).
 
@@ -526,14 +603,10 @@ def _kink_step(p, q, w, max_iter):
     the cost is piecewise smooth with a kink along the line where the limit
     starts to bind; its constrained minimum often lies on that line, which
     LM's one-sided linear model cannot follow (it crawls, then stops by
-    stagnation).  Two probes ``KINK_PROBE`` either side of the best point
-    ``b`` (force axis, then steer axis) give the Jacobians of both sides; the
-    first whose weighted Jacobian differs from the best point's by a rank-one
-    jump ``v n^T`` (the line's normal ``n``) places the line ``n . d = c``
-    (``c`` from the continuity of the residual across it:
-    ``v c = rho_b + J_p h - rho_p`` for the probe ``p = b + h``).  The step is
-    the minimiser of the best point's linear model on that line (both sides'
-    models agree there), capped at MAX_STEP and halved up to three times.
+    stagnation).  Probes ``KINK_PROBE`` either side of the best point (force
+    axis, then steer axis) give the other side's Jacobian; the first that
+    shows a kink (:func:`_kink_line`) gives the step, capped at MAX_STEP and
+    halved up to three times.
 
     Returns ``(found, z0, z1, cost)``: whether a trial point lowered the best
     cost, that point and its cost (its evaluation is in the trial slots).
@@ -550,79 +623,24 @@ def _kink_step(p, q, w, max_iter):
         at_jac = W_JAC
     r = np.empty(3)
     jac = np.empty(6)
-    jac_size = 0.0
-    for i in range(3):
-        root = math.sqrt(q[Q_W0 + i])
-        r[i] = root * w[at_res + i]
-        jac[2 * i] = root * w[at_jac + 2 * i]
-        jac[2 * i + 1] = root * w[at_jac + 2 * i + 1]
-        jac_size += jac[2 * i] * jac[2 * i] + jac[2 * i + 1] * jac[2 * i + 1]
-    jac_size = math.sqrt(jac_size)
+    jac_size = _weighted_model(q, w, at_res, at_jac, r, jac)
     best = w[T_BEST_COST]
     for k in range(4):
         if w[T_ITER] >= max_iter:
             break
         h = KINK_PROBE if k % 2 == 0 else -KINK_PROBE
         t0, t1 = _project(w, b0 + (h if k < 2 else 0.0), b1 + (h if k >= 2 else 0.0))
-        h0 = t0 - b0
-        h1 = t1 - b1
-        if h0 == 0.0 and h1 == 0.0:
+        if t0 == b0 and t1 == b1:
             continue
         cost_t = _trial(p, q, w, t0, t1)
         if cost_t == math.inf:
             continue
         if cost_t < best:
             return True, t0, t1, cost_t  # the probe is better: the stop was short of the line
-        # The jump D = J_probe - J_best (weighted) and its largest row.
-        d_size = 0.0
-        row_size = 0.0
-        n0 = n1 = 0.0
-        for i in range(3):
-            root = math.sqrt(q[Q_W0 + i])
-            e0 = root * w[W_JAC_T + 2 * i] - jac[2 * i]
-            e1 = root * w[W_JAC_T + 2 * i + 1] - jac[2 * i + 1]
-            size = e0 * e0 + e1 * e1
-            d_size += size
-            if size > row_size:
-                row_size = size
-                n0 = e0
-                n1 = e1
-        if not math.sqrt(d_size) > KINK_JUMP * jac_size:
-            continue  # smooth between the probes: no kink this way
-        length = math.sqrt(row_size)
-        n0 /= length
-        n1 /= length
-        # Rank one: D = v n^T with v = D n; what is left is the misfit.
-        vv = 0.0
-        vc = 0.0
-        misfit = 0.0
-        for i in range(3):
-            root = math.sqrt(q[Q_W0 + i])
-            p0 = root * w[W_JAC_T + 2 * i]
-            p1 = root * w[W_JAC_T + 2 * i + 1]
-            e0 = p0 - jac[2 * i]
-            e1 = p1 - jac[2 * i + 1]
-            v = e0 * n0 + e1 * n1
-            misfit += (e0 - v * n0) ** 2 + (e1 - v * n1) ** 2
-            vv += v * v
-            vc += v * (r[i] + p0 * h0 + p1 * h1 - root * w[W_RES_T + i])
-        if misfit > (KINK_RANK_ONE * KINK_RANK_ONE) * d_size or not vv > 0.0:
+        ok, d0, d1 = _kink_line(q, w, r, jac, jac_size, t0 - b0, t1 - b1)
+        if not ok:
             continue
-        c = vc / vv
-        # Minimise |r + J (c n + s t)|^2 over s, t the line's direction.
-        tan0 = -n1
-        tan1 = n0
-        jr = 0.0
-        jj = 0.0
-        for i in range(3):
-            along = jac[2 * i] * tan0 + jac[2 * i + 1] * tan1
-            rest = r[i] + c * (jac[2 * i] * n0 + jac[2 * i + 1] * n1)
-            jr += along * rest
-            jj += along * along
-        if not jj > 0.0:
-            return False, b0, b1, math.inf
-        s = -jr / jj
-        d0, d1 = _cap(c * n0 + s * tan0, c * n1 + s * tan1, MAX_STEP)
+        d0, d1 = _cap(d0, d1, MAX_STEP)
         for _ in range(4):
             if w[T_ITER] >= max_iter:
                 break
