@@ -104,3 +104,22 @@ def test_compute_writes_nothing_and_times_the_prepared_solver(tmp_path):
     for key in ("time_us_median_prepared", "time_us_mean_prepared",
                 "time_us_per_demand_batch"):
         assert stats[key] > 0.0
+
+
+def test_progress_goes_to_stderr_and_quiet_silences_it(tmp_path, capsys):
+    """Progress on stderr counts every stage's demands (reference, each method's two timings,
+    scipy: 4 x 12 here); the tables stay on stdout; --quiet leaves stderr empty and restores
+    the setting after."""
+    from forceinv.progress import is_quiet
+
+    base = ["--n", "12", "--grid", "31", "--methods", "lm_scaled", "--no-figures",
+            "--repeat", "1"]
+    assert solvers.run(_args(tmp_path / "loud", *base)) == 0
+    captured = capsys.readouterr()
+    assert "bench solvers" in captured.err and "48/48 demand (100 %)" in captured.err
+    assert "demand/s" not in captured.out
+    assert "lm_scaled" in captured.out
+    assert solvers.run(_args(tmp_path / "quiet", *base, "--quiet")) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and "lm_scaled" in captured.out
+    assert not is_quiet()

@@ -452,3 +452,36 @@ def test_a_bad_packed_parameter_vector_is_a_parameter_error(params, match):
 def test_a_valid_packed_vector_still_solves(p_dynamic):
     result = solve(dynamic, p_dynamic, dynamic_state(7.0), (1.0, 1.0, 0.0), weights=FREE_YAW)
     assert result.converged and np.all(np.isfinite(result.u))
+
+
+def test_lm_scaled_slides_along_the_drive_force_kink(p_enhanced):
+    """Demands of the bench disc (2000 demands, seed 0) whose best compromise lies on the
+    line where the front axle's drive force reaches its friction-circle limit (eq. 19-20):
+    the cost has a kink there that LM's one-sided model could only crawl along (it stopped
+    0.1-0.5 % short of scipy's compromise).  The kink-sliding steps reach scipy's
+    compromise, on the friction circle, without more than a few extra iterations."""
+    from scipy.optimize import least_squares
+
+    from forceinv.inverse import Solver, input_box, input_scale
+    from forceinv.inverse.methods import KINK_USAGE
+
+    a_x, a_y = _bench_demands(2000, 0, 1.25)
+    state = enhanced_state(7.0)
+    low, high = input_box(enhanced, p_enhanced)
+    scale = input_scale(enhanced, p_enhanced)
+    solver = Solver(enhanced, p_enhanced, max_iter=200, weights=FREE_YAW)
+    for k in (206, 415, 475, 605, 731, 794, 815, 1280, 1633, 1670, 1681, 1850, 1867):
+        target = Target(float(a_x[k]), float(a_y[k]), 0.0)
+        result = solver.solve(state, target)
+
+        def fun(z, target=target):
+            return residual(enhanced, p_enhanced, state, target, z * scale)[:2]
+
+        u0 = initial_input(enhanced, p_enhanced, state, target, weights=FREE_YAW)
+        fit = least_squares(fun, np.clip(u0 / scale, low / scale, high / scale),
+                            bounds=(low / scale, high / scale), xtol=1e-12, ftol=1e-12,
+                            gtol=1e-12, max_nfev=200)
+        scipy_norm = float(np.linalg.norm(fit.fun))
+        assert result.reason == "saturated" and result.friction_usage >= KINK_USAGE - 1e-3
+        assert result.residual_norm <= scipy_norm * (1.0 + 1e-3), (k, result, scipy_norm)
+        assert result.iterations <= 40

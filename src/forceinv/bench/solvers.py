@@ -55,6 +55,9 @@ Layout: :func:`compute` measures and returns a :class:`SolversBench`;
 :mod:`.solvers_report` writes it (CSV, JSON, figures, printed tables);
 :mod:`.solvers_reference` holds the achievability reference.
 
+Progress (per stage: the reference, each method's two timings, scipy) goes to
+stderr through :class:`forceinv.progress.Progress`; ``--quiet`` silences it.
+
 Errors: bad options raise ``ValueError`` with a clear message from
 :func:`run` (the CLI turns it into ``forceinv: error: ...`` and exit code 2;
 ``python -m forceinv.bench.solvers`` does the same).
@@ -87,6 +90,7 @@ from forceinv.errors import OptionError
 from forceinv.inverse import METHODS, REASONS, Solver, Target, initial_input, solve
 from forceinv.inverse.target import input_box, input_scale, resolve_model
 from forceinv.params import load_preset
+from forceinv.progress import Progress, is_quiet, set_quiet
 
 MODEL_CHOICES = ("dynamic", "enhanced")
 THESIS_TABLE5 = {"method": "Levenberg-Marquardt Scaled", "feasible_rate_percent": 39.44,
@@ -139,6 +143,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-figures", action="store_true", help="do not write figures")
     parser.add_argument("--out", default="results/bench_solvers",
                         help="output folder (default %(default)s)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress messages on stderr (the tables are still printed)")
 
 
 def _parse_methods(text: str) -> list[str]:
@@ -248,7 +254,7 @@ def _method_summary(rows, achievable, best_known) -> dict:
 
 
 def _scipy_reference(model, p, state, targets, y_stars, weights, achievable, reference_rows,
-                     reference_name, tol, repeat) -> dict:
+                     reference_name, tol, repeat, progress=None) -> dict:
     lower, upper = input_box(model, p)
     scale = input_scale(model, p)
     lower_z, upper_z = lower / scale, upper / scale
@@ -264,6 +270,7 @@ def _scipy_reference(model, p, state, targets, y_stars, weights, achievable, ref
         times.append(elapsed)
         solutions.append(z * scale)
         residuals.append(value)
+        _tick(progress, len(times) - 1, len(targets), "scipy least_squares")
     solutions = np.array(solutions)
     residuals = np.array(residuals)
     ours_u = np.array([r["u"] for r in reference_rows])
@@ -324,7 +331,18 @@ class SolversBench:
     scipy_rows: list[dict] = field(default_factory=list)
 
 
-def _time_one_shot(model, p, state, targets, reference, name, max_iter, tol, weights, repeat):
+PROGRESS_EVERY = 100
+"""Demands between two progress updates (outside the timed calls)."""
+
+
+def _tick(progress, k: int, n: int, note: str) -> None:
+    """Report demand ``k`` (0-based) of ``n`` done, every PROGRESS_EVERY and at the end."""
+    if progress is not None and ((k + 1) % PROGRESS_EVERY == 0 or k + 1 == n):
+        progress.update(k + 1 - (k // PROGRESS_EVERY) * PROGRESS_EVERY, note=note)
+
+
+def _time_one_shot(model, p, state, targets, reference, name, max_iter, tol, weights, repeat,
+                   progress=None):
     """One row per demand: the one-shot ``solve()`` from Python plus reading ``u`` and
     ``converged`` (the fastest of ``repeat`` calls), and this thread's mean CPU time."""
     solve(model, p, state, targets[0], method=name, max_iter=max_iter, tol=tol,
@@ -345,6 +363,7 @@ def _time_one_shot(model, p, state, targets, reference, name, max_iter, tol, wei
                      "friction_usage": res.friction_usage,
                      "friction_ellipse_ok": res.friction_ellipse_ok,
                      "reference_residual": float(reference[k])})
+        _tick(progress, k, len(targets), f"{name}: solve()")
     # Mean CPU time of this thread per solve, over one more pass (unaffected by
     # preemption, unlike the wall times above).
     started_cpu = time.thread_time_ns()
@@ -355,7 +374,7 @@ def _time_one_shot(model, p, state, targets, reference, name, max_iter, tol, wei
 
 
 def _time_prepared(model, p, state, targets, achievable, name, max_iter, tol, weights,
-                   repeat) -> dict:
+                   repeat, progress=None) -> dict:
     """The prepared :class:`~forceinv.inverse.Solver`: median over the demands of one
     ``Solver.solve`` (+ reading ``u`` and ``converged``, fastest of ``repeat``), and one
     ``solve_batch`` over every demand (fastest of ``repeat``) per demand."""
@@ -364,7 +383,7 @@ def _time_prepared(model, p, state, targets, achievable, name, max_iter, tol, we
     solver.solve(state, targets[0])
     solver.solve_batch(state, matrix[:1])
     times = []
-    for target in targets:
+    for k, target in enumerate(targets):
         elapsed = math.inf
         for _ in range(repeat):
             start = time.perf_counter_ns()
@@ -372,6 +391,7 @@ def _time_prepared(model, p, state, targets, achievable, name, max_iter, tol, we
             _ = res.u, res.converged
             elapsed = min(elapsed, (time.perf_counter_ns() - start) / 1e3)
         times.append(elapsed)
+        _tick(progress, k, len(targets), f"{name}: Solver.solve")
     batch = math.inf
     for _ in range(repeat):
         start = time.perf_counter_ns()
@@ -411,20 +431,24 @@ def compute(args) -> SolversBench:
             ("seed", args.seed), ("yaw_weight", options["yaw_weight"]),
             ("max_iter", max_iter), ("tol", tol)))
 
+    n = len(targets)
+    progress = Progress(n * (1 + 2 * len(methods) + (0 if args.no_scipy else 1)),
+                        "bench solvers", unit="demand")
     started = time.perf_counter()
     reference, reference_u, reference_info = reference_minimum(model, p, state, y_stars, weights,
                                                                int(args.grid))
     achievable = reference <= tol
     reference_seconds = time.perf_counter() - started
+    progress.update(n, note="achievability reference")
 
     results: dict[str, list[dict]] = {}
     cpu_us: dict[str, float] = {}
     prepared: dict[str, dict] = {}
     for name in methods:
         results[name], cpu_us[name] = _time_one_shot(model, p, state, targets, reference, name,
-                                                     max_iter, tol, weights, repeat)
+                                                     max_iter, tol, weights, repeat, progress)
         prepared[name] = _time_prepared(model, p, state, targets, achievable, name, max_iter,
-                                        tol, weights, repeat)
+                                        tol, weights, repeat, progress)
 
     best_known = reference.copy()
     for rows in results.values():
@@ -440,7 +464,7 @@ def compute(args) -> SolversBench:
     scipy_rows = []
     if not args.no_scipy:
         ref = _scipy_reference(model, p, state, targets, y_stars, weights, achievable,
-                               results[reference_name], reference_name, tol, repeat)
+                               results[reference_name], reference_name, tol, repeat, progress)
         solutions = ref.pop("_solutions")
         residuals = ref.pop("_residuals")
         times = ref.pop("_times")
@@ -475,6 +499,7 @@ def compute(args) -> SolversBench:
         "command": command,
         "thesis_table5_lm_scaled": THESIS_TABLE5,
     }
+    progress.close()
     return SolversBench(command=command, out=Path(args.out), grid=int(args.grid), a_x=a_x,
                         a_y=a_y, yaw_accel=yaw_accel, demand_mu_g=np.hypot(a_x, a_y) / mu_g,
                         reference=reference, achievable=achievable,
@@ -483,8 +508,17 @@ def compute(args) -> SolversBench:
 
 
 def run(args) -> int:
-    """Run the benchmark and write its outputs; returns 0.  Bad options raise ``ValueError``."""
-    bench = compute(args)
+    """Run the benchmark and write its outputs; returns 0.  Bad options raise ``ValueError``.
+
+    Progress goes to stderr (:class:`~forceinv.progress.Progress`) unless ``args.quiet``.
+    """
+    quiet_before = is_quiet()
+    if getattr(args, "quiet", False):
+        set_quiet(True)
+    try:
+        bench = compute(args)
+    finally:
+        set_quiet(quiet_before)
     out = bench.out
     out.mkdir(parents=True, exist_ok=True)
     write_metrics_csv(out / "metrics.csv", bench)

@@ -28,9 +28,10 @@ also gives the exact Jacobian) is one *iteration*; rejected trials count.
 ``lm_scaled``     Levenberg-Marquardt ``-(H + lambda I)^-1 g`` in scaled
                   variables, lambda_0 = 1e-6 max diag(H), Nielsen's
                   gain-ratio update, a rejected step shrinks the next one
-                  at least 4x, plus one restart across the front tire's
-                  peak when it stops stationary above tol inside the
-                  force bounds, after compass probes at kinks
+                  at least 4x; after a stationary stop on the friction
+                  circle, steps along the drive-force kink, then a
+                  compass probe, then one restart across the front tire's
+                  peak when it stops above tol inside the force bounds
                   (:func:`lm_with_fold_restart`).
                   The default (Table 6 LM Scaled).
 ``nesterov``      Nesterov accelerated gradient, ``beta_k = k/(k+3)``,
@@ -678,9 +679,12 @@ def lm_with_fold_restart(p, q, w, max_iter):
     Near the boundary of what the car can do the cost has kinks (an axle at its
     friction circle: the exact Jacobian is one-sided there) that LM's linear
     model cannot see past, so LM crawls along them until the stagnation stop.
-    After such a stop LM probes a MAX_STEP step along each coordinate from its
-    best point and resumes from the first probe that lowers the cost (at most
-    COMPASS_ROUNDS times).  And the force map folds over the tire peak: a
+    Where the best point is on the friction circle, where the drive-force limit
+    of eq. (19-20) starts to bind along a line, up to KINK_STEPS Gauss-Newton
+    steps along that line follow (:func:`_kink_step`).  Then LM probes a
+    MAX_STEP step along each coordinate from its best point and resumes from
+    the first probe that lowers the cost (at most COMPASS_ROUNDS times).  And
+    the force map folds over the tire peak: a
     demand can be met (or best approached) only past the peak slip while the
     start (the tire-law guess, pre-peak) leads LM into a local minimum at the
     friction limit.  When LM still stops stationary above tol but close to the
