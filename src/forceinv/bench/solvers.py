@@ -143,8 +143,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-figures", action="store_true", help="do not write figures")
     parser.add_argument("--out", default="results/bench_solvers",
                         help="output folder (default %(default)s)")
-    parser.add_argument("--quiet", action="store_true",
-                        help="no progress messages on stderr (the tables are still printed)")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="no progress on stderr (the tables are still printed)")
 
 
 def _parse_methods(text: str) -> list[str]:
