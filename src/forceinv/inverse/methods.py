@@ -28,9 +28,10 @@ also gives the exact Jacobian) is one *iteration*; rejected trials count.
 ``lm_scaled``     Levenberg-Marquardt ``-(H + lambda I)^-1 g`` in scaled
                   variables, lambda_0 = 1e-6 max diag(H), Nielsen's
                   gain-ratio update, a rejected step shrinks the next one
-                  at least 4x, plus one restart across the front tire's
-                  peak when it stops stationary above tol inside the
-                  force bounds, after compass probes at kinks
+                  at least 4x; after a stationary stop on the friction
+                  circle, steps along the drive-force kink, then a
+                  compass probe, then one restart across the front tire's
+                  peak when it stops above tol inside the force bounds
                   (:func:`lm_with_fold_restart`).
                   The default (Table 6 LM Scaled).
 ``nesterov``      Nesterov accelerated gradient, ``beta_k = k/(k+3)``,
@@ -129,8 +130,9 @@ W_APPROX = W_BOX + 4        # quasi-Newton Jacobian approximation B (3 x 2)
 W_TRACK = W_APPROX + 6      # tracker, below
 (T_BEST_COST, T_BEST_Z0, T_BEST_Z1, T_BEST_USAGE, T_BEST_RES0, T_BEST_RES1, T_BEST_RES2,
  T_ITER, T_VIOLATIONS, T_ACCEPTED, T_HISTORY) = range(W_TRACK, W_TRACK + 11)
-HISTORY = 64
-"""Ring buffer of the best cost after each accepted step (for the stagnation test)."""
+HISTORY = 16
+"""Ring buffer of the best cost after each accepted step (for the stagnation test; longer
+than the longest stagnation window)."""
 N_WORK = T_HISTORY + HISTORY
 
 STATIONARY_GRADIENT = 1e-9
@@ -160,9 +162,28 @@ FOLD_RESTART_RESIDUAL = 0.2
 weighted residual below this [m/s^2]: a near miss next to the fold of the force map (a
 farther demand is a compromise, and the far side of the peak is no better place for it)."""
 
-COMPASS_ROUNDS = 3
+COMPASS_ROUNDS = 1
 """lm_scaled: compass probes (and LM resumed from a better probe) after a stagnation stop;
 0 turns them off."""
+
+KINK_STEPS = 2
+"""lm_scaled: most kink-sliding steps (:func:`_kink_step`) after its stationary stops on the
+friction circle; 0 turns them off."""
+KINK_USAGE = 1.0 - 1e-3
+"""... tried only where the best point's friction usage is at least this (the drive-force
+limit of eq. 19-20 puts a kink into the cost exactly on an axle's friction circle) ..."""
+KINK_PROBE = 1e-3
+"""... from two probes this far (in z) on either side of the best point along the force
+axis, then the steer axis: a Jacobian that jumps between them marks the kink ..."""
+KINK_JUMP = 0.05
+"""... a jump of at least this share of |J| (a smooth cost changes its Jacobian by about
+KINK_PROBE times its curvature between them) ..."""
+KINK_RANK_ONE = 0.1
+"""... that is rank one to within this share (one kink line: the Jacobians of its two sides
+differ by v n^T, n the line's normal) ..."""
+KINK_GAIN = 1e-4
+"""... and the sliding stops once a step lowers the best residual norm by less than this
+share."""
 
 BOX_SHARE = 1e-9
 """A coordinate within this share of the box width from a bound counts as on it."""
@@ -182,9 +203,10 @@ MIN_STEP_SHARE = 1e-10
 
 @njit(cache=True, inline="always")
 def new_work(q):
-    """The work vector of one solve: box (from ``q``) set, tracker zeroed."""
+    """The work vector of one solve: box (from ``q``) set, tracker zeroed (the history ring
+    is read only where it was written, see :func:`_stagnated`)."""
     w = np.empty(N_WORK)
-    for i in range(W_TRACK, N_WORK):
+    for i in range(W_TRACK, T_HISTORY):
         w[i] = 0.0
     w[W_BOX] = q[Q_LO0] / q[Q_S0]
     w[W_BOX + 1] = q[Q_LO1] / q[Q_S1]
@@ -498,6 +520,158 @@ def _compass_probe(p, q, w, max_iter):
 
 
 @njit(cache=True)
+def _weighted_model(q, w, at_res, at_jac, r, jac):
+    """The weighted residual W^1/2 rho and Jacobian W^1/2 J (row-major) from the slots
+    ``at_res``/``at_jac`` into ``r`` (3) and ``jac`` (6); returns |W^1/2 J|_F."""
+    size = 0.0
+    for i in range(3):
+        root = math.sqrt(q[Q_W0 + i])
+        r[i] = root * w[at_res + i]
+        jac[2 * i] = root * w[at_jac + 2 * i]
+        jac[2 * i + 1] = root * w[at_jac + 2 * i + 1]
+        size += jac[2 * i] * jac[2 * i] + jac[2 * i + 1] * jac[2 * i + 1]
+    return math.sqrt(size)
+
+
+@njit(cache=True)
+def _kink_line(q, w, r, jac, jac_size, h0, h1):
+    """The step from a point ``b`` (weighted model ``r``, ``jac``) to the minimiser of its
+    linear model on the kink line between ``b`` and ``b + h``, whose evaluation is in the
+    trial slots; returns ``(ok, d0, d1)``, ok False where the Jacobians show no kink.
+
+    A kink: the trial's weighted Jacobian differs from ``jac`` by a jump of at
+    least KINK_JUMP |jac| that is rank one, ``D = v n^T`` to within
+    KINK_RANK_ONE (``n`` the line's unit normal).  The line ``n . d = c``
+    follows from the continuity of the residual across it,
+    ``v c = r + J_t h - r_t``; on it both sides' linear models agree, and the
+    step minimises ``|r + J (c n + s t)|`` over ``s`` (``t`` the line's
+    direction).
+    """
+    d_size = 0.0
+    row_size = 0.0
+    n0 = n1 = 0.0
+    for i in range(3):
+        root = math.sqrt(q[Q_W0 + i])
+        e0 = root * w[W_JAC_T + 2 * i] - jac[2 * i]
+        e1 = root * w[W_JAC_T + 2 * i + 1] - jac[2 * i + 1]
+        size = e0 * e0 + e1 * e1
+        d_size += size
+        if size > row_size:
+            row_size = size
+            n0 = e0
+            n1 = e1
+    if not math.sqrt(d_size) > KINK_JUMP * jac_size:
+        return False, 0.0, 0.0  # smooth between the two points: no kink
+    length = math.sqrt(row_size)
+    n0 /= length
+    n1 /= length
+    vv = 0.0
+    vc = 0.0
+    misfit = 0.0
+    for i in range(3):
+        root = math.sqrt(q[Q_W0 + i])
+        p0 = root * w[W_JAC_T + 2 * i]
+        p1 = root * w[W_JAC_T + 2 * i + 1]
+        e0 = p0 - jac[2 * i]
+        e1 = p1 - jac[2 * i + 1]
+        v = e0 * n0 + e1 * n1
+        misfit += (e0 - v * n0) ** 2 + (e1 - v * n1) ** 2
+        vv += v * v
+        vc += v * (r[i] + p0 * h0 + p1 * h1 - root * w[W_RES_T + i])
+    if misfit > (KINK_RANK_ONE * KINK_RANK_ONE) * d_size or not vv > 0.0:
+        return False, 0.0, 0.0
+    c = vc / vv
+    tan0 = -n1
+    tan1 = n0
+    jr = 0.0
+    jj = 0.0
+    for i in range(3):
+        along = jac[2 * i] * tan0 + jac[2 * i + 1] * tan1
+        rest = r[i] + c * (jac[2 * i] * n0 + jac[2 * i + 1] * n1)
+        jr += along * rest
+        jj += along * along
+    if not jj > 0.0:
+        return False, 0.0, 0.0
+    s = -jr / jj
+    return True, c * n0 + s * tan0, c * n1 + s * tan1
+
+
+@njit(cache=True)
+def _kink_step(p, q, w, max_iter):
+    """One Gauss-Newton step along the kink line through the best point (lm_scaled).
+
+    Where an axle's drive force is at its friction-circle limit (eq. 19-20)
+    the cost is piecewise smooth with a kink along the line where the limit
+    starts to bind; its constrained minimum often lies on that line, which
+    LM's one-sided linear model cannot follow (it crawls, then stops by
+    stagnation).  Probes ``KINK_PROBE`` either side of the best point (force
+    axis, then steer axis) give the other side's Jacobian; the first that
+    shows a kink (:func:`_kink_line`) gives the step, capped at MAX_STEP and
+    halved up to three times.
+
+    Returns ``(found, z0, z1, cost)``: whether a trial point lowered the best
+    cost, that point and its cost (its evaluation is in the trial slots).
+    """
+    b0 = w[T_BEST_Z0]
+    b1 = w[T_BEST_Z1]
+    if w[W_Z] != b0 or w[W_Z + 1] != b1:  # the current point is not the best one
+        if w[T_ITER] >= max_iter or _trial(p, q, w, b0, b1) == math.inf:
+            return False, b0, b1, math.inf
+        at_res = W_RES_T
+        at_jac = W_JAC_T
+    else:
+        at_res = W_RES
+        at_jac = W_JAC
+    r = np.empty(3)
+    jac = np.empty(6)
+    jac_size = _weighted_model(q, w, at_res, at_jac, r, jac)
+    best = w[T_BEST_COST]
+    for k in range(4):
+        if w[T_ITER] >= max_iter:
+            break
+        h = KINK_PROBE if k % 2 == 0 else -KINK_PROBE
+        t0, t1 = _project(w, b0 + (h if k < 2 else 0.0), b1 + (h if k >= 2 else 0.0))
+        if t0 == b0 and t1 == b1:
+            continue
+        cost_t = _trial(p, q, w, t0, t1)
+        if cost_t == math.inf:
+            continue
+        if cost_t < best:
+            return True, t0, t1, cost_t  # the probe is better: the stop was short of the line
+        ok, d0, d1 = _kink_line(q, w, r, jac, jac_size, t0 - b0, t1 - b1)
+        if not ok:
+            continue
+        d0, d1 = _cap(d0, d1, MAX_STEP)
+        for _ in range(4):
+            if w[T_ITER] >= max_iter:
+                break
+            t0, t1 = _project(w, b0 + d0, b1 + d1)
+            cost_t = _trial(p, q, w, t0, t1)
+            if cost_t < best:
+                return True, t0, t1, cost_t
+            d0 *= 0.5
+            d1 *= 0.5
+        return False, b0, b1, math.inf
+    return False, b0, b1, math.inf
+
+
+@njit(cache=True)
+def _kink_slide(p, q, w, max_iter):
+    """Up to KINK_STEPS :func:`_kink_step` from the best point while they gain (lm_scaled);
+    each better trial point becomes the current and best one."""
+    for _ in range(KINK_STEPS):
+        if w[T_BEST_USAGE] < KINK_USAGE or w[T_ITER] >= max_iter:
+            return
+        before = w[T_BEST_COST]
+        found, z0, z1, cost = _kink_step(p, q, w, max_iter)
+        if not found:
+            return
+        _accept(p, w, z0, z1, cost)
+        if cost > before * (1.0 - 2.0 * KINK_GAIN):
+            return
+
+
+@njit(cache=True)
 def lm_with_fold_restart(p, q, w, max_iter):
     """lm_scaled: projected LM with compass probes at kinks, plus one restart on the far
     side of the front tire's peak.
@@ -505,9 +679,12 @@ def lm_with_fold_restart(p, q, w, max_iter):
     Near the boundary of what the car can do the cost has kinks (an axle at its
     friction circle: the exact Jacobian is one-sided there) that LM's linear
     model cannot see past, so LM crawls along them until the stagnation stop.
-    After such a stop LM probes a MAX_STEP step along each coordinate from its
-    best point and resumes from the first probe that lowers the cost (at most
-    COMPASS_ROUNDS times).  And the force map folds over the tire peak: a
+    Where the best point is on the friction circle, where the drive-force limit
+    of eq. (19-20) starts to bind along a line, up to KINK_STEPS Gauss-Newton
+    steps along that line follow (:func:`_kink_step`).  Then LM probes a
+    MAX_STEP step along each coordinate from its best point and resumes from
+    the first probe that lowers the cost (at most COMPASS_ROUNDS times).  And
+    the force map folds over the tire peak: a
     demand can be met (or best approached) only past the peak slip while the
     start (the tire-law guess, pre-peak) leads LM into a local minimum at the
     friction limit.  When LM still stops stationary above tol but close to the
@@ -522,6 +699,8 @@ def lm_with_fold_restart(p, q, w, max_iter):
                                  STAGNATION_WINDOW_LM)
     if status != ST_STATIONARY or not w[T_BEST_COST] < math.inf:
         return status
+    if KINK_STEPS > 0:
+        _kink_slide(p, q, w, max_iter)
     for _ in range(COMPASS_ROUNDS):
         if status != ST_STATIONARY or w[T_ITER] >= max_iter:
             break
