@@ -1,5 +1,7 @@
 import math
 import re
+import subprocess
+import sys
 
 import pytest
 
@@ -182,3 +184,19 @@ def test_every_shipped_and_calibrated_preset_is_plausible():
             params.load(file)
     for name in params.preset_names():
         params.load_preset(name)
+
+
+def test_bounds_and_files_modules_are_re_exported_from_params():
+    from forceinv import param_bounds, param_files, params
+
+    for module in (param_bounds, param_files):
+        for name in module.__all__:
+            assert getattr(params, name) is getattr(module, name), name
+            assert name in params.__all__, name
+    # Either module may be imported first (param_files builds the dataclasses lazily).
+    for first in ("forceinv.param_files", "forceinv.param_bounds"):
+        code = (f"import {first}; from forceinv.params import load_preset; "
+                "print(load_preset('f1tenth').name)")
+        output = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                check=True, timeout=120).stdout.strip()
+        assert output == "f1tenth"

@@ -1,4 +1,4 @@
-"""Vehicle and tire parameters: frozen dataclasses, TOML presets, validation.
+"""Vehicle and tire parameters: frozen dataclasses, validated on construction.
 
 Every field is SI (kg, m, s, N, rad).  A parameter set is validated when it is
 constructed: a bad value raises ``ValueError`` naming the field and the value.
@@ -12,86 +12,48 @@ Presets ship as TOML files in ``forceinv/presets`` and load with
 :func:`load_preset`; a user's own file (same layout) loads with :func:`load`.
 The layout is two tables, ``[vehicle]`` and ``[tire]``, plus an optional
 top-level ``name`` and ``description``.
+
+The bounds live in :mod:`forceinv.param_bounds`, the file and preset I/O in
+:mod:`forceinv.param_files`; this module re-exports every public name of both, so
+``from forceinv.params import load_preset, GRAVITY`` stays the way to import them.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
 
-import tomli_w
-
-from forceinv.errors import ParameterError
-from forceinv.files import atomic_write_text
-
-GRAVITY = 9.81
-"""Gravitational acceleration used everywhere in forceinv [m/s^2] (thesis sec. 2.2)."""
-
-MASS_RANGE = (0.1, 1.0e5)
-"""Accepted vehicle mass [kg]: a 0.1 kg toy to a 100 t truck."""
-
-LENGTH_RANGE = (0.01, 50.0)
-"""Accepted ``cg_to_front``, ``cg_to_rear``, ``wheelbase``, ``track_width``, ``cg_height`` [m]."""
-
-YAW_GYRATION_RANGE = (0.05, 2.0)
-"""Accepted yaw radius of gyration sqrt(yaw_inertia / mass), as multiples of the wheelbase."""
-
-ROLL_GYRATION_RANGE = (0.005, 50.0)
-"""Accepted roll radius of gyration sqrt(roll_inertia / mass) [m] (wide: the default
-roll_inertia is a sedan's, and a small car that never switches the roll layer on keeps it)."""
-
-STIFFNESS_PER_LOAD_RANGE = (0.1, 1.0e4)
-"""Accepted cornering stiffness per static axle load, C_alpha / F_z0 [1/rad].  Wide on purpose:
-the effective stiffnesses calibrated against MuJoCo (``presets/calibrated``) are an order of
-magnitude above the presets', and the calibration searches up to 200 times a preset's."""
-
-UPPER_LIMITS = {
-    "accel_max": (100.0, "m/s^2"),
-    "steer_rate_max": (100.0, "rad/s"),
-    "steer_lag": (10.0, "s"),
-    "roll_stiffness": (1.0e8, "N m/rad"),
-    "roll_damping": (1.0e7, "N m s/rad"),
-    "drag_coefficient": (50.0, ""),
-    "frontal_area": (100.0, "m^2"),
-    "air_density": (10.0, "kg/m^3"),
-    "rolling_resistance": (1.0, ""),
-    "kinematic_switch_speed": (20.0, "m/s"),
-}
-"""Generous upper limits (value, unit) of the fields that have no natural scale; ``accel_min``
-has the mirrored lower limit."""
-
-_POSITIVE = {"accel_max", "steer_rate_max", "kinematic_switch_speed"}
-
-MAX_SPEED = 200.0
-"""The highest speed [m/s] a run, a reference path or a manoeuvre may ask for (720 km/h)."""
-
-SPEED_LIMITS = {"accel_switch_speed": (0.01, MAX_SPEED, math.inf),
-                "speed_max": (0.01, MAX_SPEED, math.inf),
-                "speed_min": (-MAX_SPEED, 0.0, -math.inf)}
-"""The optional drive limits' speeds: name -> (low, high) accepted [m/s], and the infinite
-value that means "off" (stored as None; see :mod:`forceinv.vehicle.drive_limit`)."""
-
-WHEEL_RADIUS_PER_CG_HEIGHT = 0.6
-"""The wheel radius forceinv's cars are built with, as a fraction of the CG height (thesis
-sedan 0.30 m, F1TENTH 0.044 m): the MuJoCo car's default wheels
-(:func:`forceinv.plants.mujoco.mjcf.car_geometry`) and the radius the model turns the
-handbrake torque into a force at the contact with (:attr:`VehicleParams.wheel_radius`)."""
+from forceinv.param_bounds import (
+    BRAKE_DECEL_RANGE,
+    GRAVITY,
+    HANDBRAKE_RANGE,
+    LENGTH_RANGE,
+    MASS_RANGE,
+    MAX_SPEED,
+    ROLL_GYRATION_RANGE,
+    SPEED_LIMITS,
+    STIFFNESS_PER_LOAD_RANGE,
+    UPPER_LIMITS,
+    WHEEL_RADIUS_PER_CG_HEIGHT,
+    YAW_GYRATION_RANGE,
+    _check,
+    check_plausible,
+)
+from forceinv.param_files import (
+    from_dict,
+    load,
+    load_preset,
+    preset_description,
+    preset_names,
+    resolve,
+    save,
+)
 
 ACTUATION_FIELDS = ("brake_force_max", "brake_bias", "handbrake_torque")
 """The fields of the brake and handbrake channels (:mod:`forceinv.vehicle.longitudinal`).
 With ``Command.brake = Command.handbrake = 0`` they change nothing, so a calibration's
 fingerprint leaves them out (:func:`forceinv.calibration.pipeline.fingerprint`)."""
-
-BRAKE_DECEL_RANGE = (0.0, 5.0)
-"""Accepted ``brake_force_max / (mass g)``: no service brake to a 5 g racing brake."""
-
-HANDBRAKE_RANGE = (0.0, 20.0)
-"""Accepted ``handbrake_torque / (mass g wheel_radius)``: the handbrake as the rear-axle
-friction force it could hold, in multiples of the car's weight."""
 
 DEFAULT_BRAKE_DECEL = 1.0
 """``brake_force_max`` of a car that does not set it, as a multiple of its weight m g."""
@@ -99,95 +61,6 @@ DEFAULT_BRAKE_DECEL = 1.0
 DEFAULT_HANDBRAKE_LOCK = 2.0
 """``handbrake_torque`` of a car that does not set it, as a multiple of the torque that locks
 its rear axle on dry road, mu F_zr0 wheel_radius."""
-
-
-def _check(condition: bool, name: str, value, requirement: str) -> None:
-    if not condition:
-        raise ParameterError(f"invalid parameter {name}={value!r}: {requirement}")
-
-
-def _check_range(name: str, value: float, low: float, high: float, unit: str) -> None:
-    _check(low <= value <= high, name, value, f"must lie in [{low:g}, {high:g}] {unit}")
-
-
-def check_plausible(values: dict) -> None:
-    """Reject physically absurd (if positive) vehicle parameters.
-
-    Checks the generous plausibility bounds of this module on whichever of the
-    fields are present in ``values``: the mass (:data:`MASS_RANGE`), the lengths
-    (:data:`LENGTH_RANGE`), the radii of gyration (:data:`YAW_GYRATION_RANGE`,
-    :data:`ROLL_GYRATION_RANGE`), the cornering stiffness per static axle load
-    (:data:`STIFFNESS_PER_LOAD_RANGE`), the brake force per weight
-    (:data:`BRAKE_DECEL_RANGE`), the handbrake torque per weight and wheel radius
-    (:data:`HANDBRAKE_RANGE`) and the :data:`UPPER_LIMITS`.  Every
-    shipped and calibrated preset lies well inside them.
-
-    Parameters
-    ----------
-    values : dict
-        Field name -> finite float, the names of :class:`VehicleParams` and
-        :class:`TireParams` (``cornering_stiffness_front``, ...), plus
-        ``static_load_front`` and ``static_load_rear`` [N] for the stiffness check.
-
-    Raises
-    ------
-    ParameterError
-        The first field out of its range; the message names the field, its
-        value and the accepted range.
-    """
-    get = values.get
-    if "mass" in values:
-        _check_range("mass", values["mass"], *MASS_RANGE, "kg")
-    for name in ("cg_to_front", "cg_to_rear", "wheelbase", "track_width", "cg_height",
-                 "body_width", "body_length"):
-        if name in values:
-            _check_range(name, values[name], *LENGTH_RANGE, "m")
-    mass, wheelbase = get("mass"), get("wheelbase")
-    if mass and wheelbase and get("yaw_inertia") is not None:
-        gyration = math.sqrt(values["yaw_inertia"] / mass)
-        low, high = (factor * wheelbase for factor in YAW_GYRATION_RANGE)
-        _check(low <= gyration <= high, "yaw_inertia", values["yaw_inertia"],
-               f"the radius of gyration sqrt(yaw_inertia/mass) = {gyration:.4g} m must lie in "
-               f"[{YAW_GYRATION_RANGE[0]:g}, {YAW_GYRATION_RANGE[1]:g}] x wheelbase = "
-               f"[{low:.4g}, {high:.4g}] m")
-    if mass and get("roll_inertia") is not None:
-        gyration = math.sqrt(values["roll_inertia"] / mass)
-        _check(ROLL_GYRATION_RANGE[0] <= gyration <= ROLL_GYRATION_RANGE[1], "roll_inertia",
-               values["roll_inertia"],
-               f"the radius of gyration sqrt(roll_inertia/mass) = {gyration:.4g} m must lie in "
-               f"[{ROLL_GYRATION_RANGE[0]:g}, {ROLL_GYRATION_RANGE[1]:g}] m")
-    for axle in ("front", "rear"):
-        stiffness, load = get(f"cornering_stiffness_{axle}"), get(f"static_load_{axle}")
-        if stiffness is not None and load:
-            low, high = STIFFNESS_PER_LOAD_RANGE
-            _check(low * load <= stiffness <= high * load, f"cornering_stiffness_{axle}",
-                   stiffness,
-                   f"per static {axle} axle load ({load:.4g} N) it is {stiffness / load:.4g} "
-                   f"1/rad, which must lie in [{low:g}, {high:g}] 1/rad, i.e. "
-                   f"[{low * load:.4g}, {high * load:.4g}] N/rad")
-    for name, (limit, unit) in UPPER_LIMITS.items():
-        if name in values:
-            low = "(0" if name in _POSITIVE else "[0"
-            _check(values[name] <= limit, name, values[name],
-                   f"must lie in {low}, {limit:g}] {unit}".rstrip())
-    weight = mass * GRAVITY if mass else None
-    if weight and get("brake_force_max") is not None:
-        low, high = BRAKE_DECEL_RANGE
-        _check(low * weight <= values["brake_force_max"] <= high * weight, "brake_force_max",
-               values["brake_force_max"],
-               f"per vehicle weight ({weight:.4g} N) it must lie in [{low:g}, {high:g}], i.e. "
-               f"[{low * weight:.4g}, {high * weight:.4g}] N")
-    if weight and get("cg_height") and get("handbrake_torque") is not None:
-        scale = weight * WHEEL_RADIUS_PER_CG_HEIGHT * values["cg_height"]
-        low, high = HANDBRAKE_RANGE
-        _check(low * scale <= values["handbrake_torque"] <= high * scale, "handbrake_torque",
-               values["handbrake_torque"],
-               f"per vehicle weight x wheel radius ({scale:.4g} N m) it must lie in "
-               f"[{low:g}, {high:g}], i.e. [{low * scale:.4g}, {high * scale:.4g}] N m")
-    if "accel_min" in values:
-        limit = UPPER_LIMITS["accel_max"][0]
-        _check(values["accel_min"] >= -limit, "accel_min", values["accel_min"],
-               f"must lie in [{-limit:g}, 0) m/s^2")
 
 
 def _check_finite(obj) -> None:
@@ -411,109 +284,6 @@ class VehicleParams:
         vehicle = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
                    if f.name not in ("tire", "name") and getattr(self, f.name) is not None}
         return {"name": self.name, "vehicle": vehicle, "tire": dataclasses.asdict(self.tire)}
-
-
-_VEHICLE_FIELDS = {f.name for f in dataclasses.fields(VehicleParams)} - {"tire", "name"}
-_TIRE_FIELDS = {f.name for f in dataclasses.fields(TireParams)}
-
-
-def from_dict(data: dict, source: str = "<dict>") -> VehicleParams:
-    """Build parameters from the TOML layout; unknown or missing keys are errors."""
-    if not isinstance(data, dict):
-        raise ParameterError(f"{source}: parameter data must be a table")
-    unknown_top = set(data) - {"name", "description", "vehicle", "tire"}
-    if unknown_top:
-        raise ParameterError(f"{source}: unknown top-level key(s) {sorted(unknown_top)}; "
-                             "expected [vehicle], [tire], name, description")
-    vehicle = dict(data.get("vehicle", {}))
-    tire = dict(data.get("tire", {}))
-    for table, known, label in (
-        (vehicle, _VEHICLE_FIELDS, "vehicle"),
-        (tire, _TIRE_FIELDS, "tire"),
-    ):
-        unknown = set(table) - known
-        if unknown:
-            raise ParameterError(f"{source}: unknown [{label}] key(s) {sorted(unknown)}")
-        for key, value in table.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f"{source}: [{label}] {key}={value!r} must be a number")
-            table[key] = float(value)
-    try:
-        tire_params = TireParams(**tire)
-        return VehicleParams(tire=tire_params, name=str(data.get("name", "custom")), **vehicle)
-    except TypeError as exc:  # missing required field
-        missing = str(exc).split("argument")[-1].strip(": ")
-        raise ParameterError(f"{source}: missing required parameter(s) {missing}") from None
-    except ValueError as exc:
-        raise ParameterError(f"{source}: {exc}") from None
-
-
-def load(path: str | Path) -> VehicleParams:
-    """Load a parameter file (TOML, the preset layout)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ParameterError(f"parameter file not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"{path}: not a valid TOML file ({exc})") from None
-    data.setdefault("name", path.stem)
-    return from_dict(data, source=str(path))
-
-
-def save(params: VehicleParams, path: str | Path, description: str = "") -> Path:
-    """Write parameters as TOML in the preset layout (round-trips with :func:`load`)."""
-    path = Path(path)
-    data = params.to_dict()
-    if description:
-        data = {
-            "name": data["name"],
-            "description": description,
-            "vehicle": data["vehicle"],
-            "tire": data["tire"],
-        }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(path, tomli_w.dumps(data))
-    return path
-
-
-def preset_names() -> list[str]:
-    """Names of the presets shipped with the package."""
-    folder = resources.files("forceinv") / "presets"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
-
-
-def preset_description(name: str) -> str:
-    return str(_preset_data(name).get("description", ""))
-
-
-def _preset_data(name: str) -> dict:
-    names = preset_names()
-    if name not in names:
-        raise ParameterError(f"unknown preset {name!r}; available presets: {', '.join(names)}")
-    text = (resources.files("forceinv") / "presets" / f"{name}.toml").read_text()
-    return tomllib.loads(text)
-
-
-def load_preset(name: str) -> VehicleParams:
-    """Load a shipped preset by name (see :func:`preset_names`)."""
-    data = _preset_data(name)
-    data.setdefault("name", name)
-    return from_dict(data, source=f"preset {name}")
-
-
-def resolve(spec: str | Path | VehicleParams) -> VehicleParams:
-    """A preset name, a TOML path, or parameters -> parameters."""
-    if isinstance(spec, VehicleParams):
-        return spec
-    text = str(spec)
-    if text in preset_names():
-        return load_preset(text)
-    if text.endswith(".toml") or Path(text).is_file():
-        return load(text)
-    raise ParameterError(
-        f"{text!r} is neither a preset ({', '.join(preset_names())}) nor a parameter file"
-    )
 
 
 __all__ = [
