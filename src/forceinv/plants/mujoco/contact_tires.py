@@ -35,7 +35,7 @@ over the tire), faded out between 0.7 and 0.95 of the friction circle so the
 net force stays within mu F_z.  The result is linear in slip angle and slip
 ratio (longitudinal stiffness = C) up to the friction circle, with a
 relaxation length V^2 / (C R) (0.15 m for the sedan at 8 m/s); the steady
-circle reproduces the preset's axle stiffnesses within 1 %.  Below
+circle reproduces the preset's axle stiffnesses (the plant tests hold it).  Below
 ``floor_speed`` the stiffness falls off as ``max_viscous * V``: the wheel-spin
 row (small spin inertia, stiff damper) is explicit in the damping and goes
 unstable above h A c R / (A + R) ~ 1, so c is capped at half that
