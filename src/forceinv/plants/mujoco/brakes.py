@@ -118,28 +118,34 @@ class BrakeChannels:
         tire off the ground keeps its last setting, so it lands with the damping it slid with.
         """
         m, d = self.model, self.data
+        if d.ncon == 0:
+            return
         impedance = self.geometry.contact_impedance
+        contact = d.contact  # one wrapper for the loop (building it costs more than the math)
+        geom_pairs, addresses = contact.geom.tolist(), contact.efc_address.tolist()
+        positions, frames = contact.pos, contact.frame
+        qvel, diag_a, regulariser = d.qvel, d.efc_diagA, d.efc_R
+        solreffriction = m.pair_solreffriction
         capped = set()
-        for k in range(d.ncon):
-            geoms = d.contact.geom[k]
-            corner = self._geom_corner.get(int(geoms[0]), self._geom_corner.get(int(geoms[1])))
-            adr = int(d.contact.efc_address[k])
+        for k, (first, second) in enumerate(geom_pairs):
+            corner = self._geom_corner.get(first, self._geom_corner.get(second))
+            adr = addresses[k]
             if corner is None or adr < 0 or corner in capped:
                 continue
             capped.add(corner)
             pair = self.pair_ids[corner]
             if self.tire == "contact":
-                m.pair_solreffriction[pair] = self._contact_solreffriction[corner]
-            mujoco.mj_jac(m, d, self._jacp, None, d.contact.pos[k], self.wheel_ids[corner])
-            velocity = self._jacp @ d.qvel
-            frame = d.contact.frame[k]
+                solreffriction[pair] = self._contact_solreffriction[corner]
+            mujoco.mj_jac(m, d, self._jacp, None, positions[k], self.wheel_ids[corner])
+            velocity = self._jacp @ qvel
+            frame = frames[k]
             slip = math.hypot(frame[3:6] @ velocity, frame[6:9] @ velocity)
             load = self._loads[corner] if self._loads[corner] > 0.0 else self.static_loads[corner]
-            cap = (SLIDING_DEMAND * (d.efc_diagA[adr + 1] + d.efc_R[adr + 1])
+            cap = (SLIDING_DEMAND * (diag_a[adr + 1] + regulariser[adr + 1])
                    * self._friction[corner] * load / max(slip, 1e-9))
             if cap < self._friction_damping(pair):
-                m.pair_solreffriction[pair, 0] = 0.0
-                m.pair_solreffriction[pair, 1] = -cap * impedance
+                solreffriction[pair, 0] = 0.0
+                solreffriction[pair, 1] = -cap * impedance
 
     def _friction_damping(self, pair: int) -> float:
         """B of a contact pair's tangential rows as now set (direct form: -solreffriction[1]/d)."""
