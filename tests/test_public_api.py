@@ -10,7 +10,9 @@ import pytest
 
 PACKAGES = ["forceinv", "forceinv.control", "forceinv.plants", "forceinv.plants.mujoco",
             "forceinv.planning", "forceinv.paths", "forceinv.sim", "forceinv.calibration",
-            "forceinv.bench", "forceinv.params", "forceinv.interfaces", "forceinv.errors"]
+            "forceinv.bench", "forceinv.params", "forceinv.interfaces", "forceinv.errors",
+            "forceinv.adapters", "forceinv.envs", "forceinv.inverse", "forceinv.vehicle",
+            "forceinv.progress", "forceinv.files"]
 
 
 @pytest.mark.parametrize("name", PACKAGES)

@@ -15,6 +15,8 @@ import math
 import sys
 import time
 
+__all__ = ["PLAIN_INTERVAL", "Progress", "format_duration", "is_quiet", "set_quiet"]
+
 _QUIET = False
 
 PLAIN_INTERVAL = 10.0
