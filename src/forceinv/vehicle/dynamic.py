@@ -101,10 +101,8 @@ def derivatives(state, command, params) -> np.ndarray:
     ParameterError
         A packed parameter vector of the wrong shape or with a bad entry.
     """
-    names = COMMAND4 if np.shape(command) == (len(COMMAND4),) else COMMAND
-    state, command = inputs.model_inputs("dynamic", state, command, STATE, names)
-    p = inputs.checked_params(pack(params), params)
-    if names is COMMAND4:
-        inputs.check_brakes("dynamic", command[2], command[3])
+    state, command, p, four_channel = inputs.channel_inputs(
+        "dynamic", state, command, STATE, COMMAND, COMMAND4, pack(params), params)
+    if four_channel:
         return derivatives4_packed(state, command, p)
     return derivatives_packed(state, command, p)

@@ -151,10 +151,8 @@ def derivatives(state, command, params, config: ModelConfig | None = None) -> np
     ParameterError
         A packed parameter vector of the wrong shape or with a bad entry.
     """
-    names = COMMAND4 if np.shape(command) == (len(COMMAND4),) else COMMAND
-    state, command = inputs.model_inputs("enhanced", state, command, STATE, names)
-    p = inputs.checked_params(pack(params, config), params)
-    if names is COMMAND4:
-        inputs.check_brakes("enhanced", command[2], command[3])
+    state, command, p, four_channel = inputs.channel_inputs(
+        "enhanced", state, command, STATE, COMMAND, COMMAND4, pack(params, config), params)
+    if four_channel:
         return derivatives4_packed(state, command, p)
     return derivatives_packed(state, command, p)

@@ -135,3 +135,54 @@ def model_inputs(model: str, state, command, state_names: tuple[str, ...],
     """
     return (checked_vector(model, "state", state, state_names),
             checked_vector(model, "command", command, command_names))
+
+
+def channel_inputs(model: str, state, command, state_names: tuple[str, ...],
+                   command_names: tuple[str, ...], command4_names: tuple[str, ...],
+                   p: np.ndarray, params) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The checked inputs of a model that takes two or four command channels.
+
+    A command with one entry per name in ``command4_names`` is the four-channel
+    form (the last two entries brake and handbrake, each in [0, 1]); any other
+    is checked as the two-channel ``command_names``.  The checks run in the
+    order :func:`model_inputs`, :func:`checked_params`, :func:`check_brakes`.
+
+    Parameters
+    ----------
+    model : str
+        The model's name, for the messages.
+    state : array_like
+        The state, one entry per name in ``state_names``.
+    command : array_like
+        The command (two- or four-channel).
+    state_names : tuple of str
+        The model's ``STATE``.
+    command_names : tuple of str
+        The model's ``COMMAND``.
+    command4_names : tuple of str
+        The model's ``COMMAND4``.
+    p : numpy.ndarray
+        The packed vector the kernel will read.
+    params : VehicleParams or numpy.ndarray
+        What the caller passed.
+
+    Returns
+    -------
+    tuple
+        ``(state, command, p, four_channel)``: the checked arrays and whether
+        the command is the four-channel form.
+
+    Raises
+    ------
+    ModelInputError
+        A malformed or non-finite vector, or a brake or handbrake outside [0, 1].
+    ParameterError
+        A bad packed vector.
+    """
+    four_channel = np.shape(command) == (len(command4_names),)
+    state, command = model_inputs(model, state, command, state_names,
+                                  command4_names if four_channel else command_names)
+    p = checked_params(p, params)
+    if four_channel:
+        check_brakes(model, command[2], command[3])
+    return state, command, p, four_channel
