@@ -14,7 +14,7 @@ from forceinv import cli
 from forceinv.bench.experiment import RunSpec, build_path
 from forceinv.bench.report import write_report
 from forceinv.bench.report_data import bar_data, heat_map_data, kept_runs
-from forceinv.bench.sweep import CSV_COLUMNS, _trajectory_file, folder_lock, read_metrics, summarize
+from forceinv.bench.sweep import CSV_COLUMNS, folder_lock, read_metrics, summarize, trajectory_file
 from forceinv.errors import OptionError
 from forceinv.sim.trajectory import COLUMNS, Trajectory
 
@@ -77,7 +77,7 @@ def write_folder(folder, runs=RUNS, keep=True, modes=("default",)) -> list[dict]
         rows.append(_row(spec, rms, diverged, completed))
         if keep and path in ("ellipse", "chicane_circuit") and speed in (7.0, 60.0):
             _trajectory(spec, rms, 0.4 if diverged else 1.0).to_csv(
-                _trajectory_file(spec, folder))
+                trajectory_file(spec, folder))
     with open(folder / "metrics.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(CSV_COLUMNS)
@@ -237,11 +237,11 @@ def test_every_reference_at_the_kept_speed_gets_its_own_paths_panel(tmp_path):
     circle = RunSpec("stanley", "circle", 7.0)
     assert keep_trajectory(circle) and not keep_trajectory(RunSpec("stanley", "circle", 5.5))
     # the ellipse keeps the top-level name it always had; the other references a folder each
-    assert _trajectory_file(circle, tmp_path).parent.name == "circle"
-    assert _trajectory_file(RunSpec("stanley", "ellipse", 7.0), tmp_path).parent.name == \
+    assert trajectory_file(circle, tmp_path).parent.name == "circle"
+    assert trajectory_file(RunSpec("stanley", "ellipse", 7.0), tmp_path).parent.name == \
         "trajectories"
     runs = RUNS + [("stanley", None, ("circle", 7.0), 0.03, False, True)]
     rows = write_folder(tmp_path, runs=runs)
-    _trajectory(circle, 0.03).to_csv(_trajectory_file(circle, tmp_path))
+    _trajectory(circle, 0.03).to_csv(trajectory_file(circle, tmp_path))
     names = [reference.name for reference in kept_runs(tmp_path, rows, [])]
     assert names.count("circle @ 7 m/s") == 1 and "ellipse @ 7 m/s" in names

@@ -19,7 +19,7 @@ import numpy as np
 
 from forceinv.bench.circuits_table import circuit_label, is_circuit_path
 from forceinv.bench.experiment import RunSpec, build_path, resolve_vehicle
-from forceinv.bench.sweep import _trajectory_file, is_error_row, keep_trajectory
+from forceinv.bench.sweep import is_error_row, keep_trajectory, trajectory_file
 from forceinv.errors import ForceinvError
 
 __all__ = ["Bar", "HeatMap", "KeptRun", "Reference", "bar_data", "cell_label", "finite_or_nan",
@@ -333,7 +333,7 @@ def kept_runs(folder, rows: list[dict], skipped: list[str], *,
     for row in rows:
         spec = _spec(row)
         if spec is not None and keep_trajectory(spec) and not is_error_row(row):
-            owners[_trajectory_file(spec, FilePath(folder)).resolve()] = (spec, row)
+            owners[trajectory_file(spec, FilePath(folder)).resolve()] = (spec, row)
     for file in owners:
         if not file.is_file():
             skipped.append(f"{file.relative_to(root.resolve())} (missing)")

@@ -148,7 +148,23 @@ def keep_trajectory(spec: RunSpec) -> bool:
             or is_circuit_path(spec.path))
 
 
-def _trajectory_file(spec: RunSpec, folder: FilePath) -> FilePath:
+def trajectory_file(spec: RunSpec, folder: FilePath) -> FilePath:
+    """Where a sweep keeps the trajectory of ``spec`` (see :func:`keep_trajectory`).
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The run.
+    folder : pathlib.Path
+        The sweep's output folder.
+
+    Returns
+    -------
+    pathlib.Path
+        ``folder/trajectories/NAME.csv`` for the ellipse (its name since the first
+        sweeps), ``folder/trajectories/PATH/NAME.csv`` for the other references and
+        ``folder/trajectories/circuits/CIRCUIT/NAME.csv`` for circuit laps.
+    """
     parts = [spec.controller, spec.internal_model or "geometric", spec.mode,
              "" if spec.mu_assumed is None else f"mu{spec.mu_assumed:g}"]
     if is_circuit_path(spec.path):  # one lap per circuit: the circuit names its own sub-folder
@@ -197,7 +213,7 @@ def _run_one(spec: RunSpec, out_dir: str | None = None) -> dict:
         )
         trajectory = None
     if trajectory is not None and out_dir is not None and keep_trajectory(spec):
-        trajectory.downsampled(5).to_csv(_trajectory_file(spec, FilePath(out_dir)))
+        trajectory.downsampled(5).to_csv(trajectory_file(spec, FilePath(out_dir)))
     row["run_id"] = spec.run_id()
     return row
 

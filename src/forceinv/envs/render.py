@@ -32,7 +32,7 @@ class ChaseCamera:
     Raises
     ------
     RenderingUnavailable
-        When this machine has no offscreen OpenGL.
+        When no offscreen OpenGL (EGL or OSMesa) can be created.
     """
 
     def __init__(self, plant, width: int = 480, height: int = 360,

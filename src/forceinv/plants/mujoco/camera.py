@@ -43,7 +43,7 @@ MAX_WIDTH, MAX_HEIGHT = 1280, 720
 
 
 class RenderingUnavailable(ForceinvError, RuntimeError):
-    """Offscreen OpenGL (EGL or OSMesa) is not available on this machine."""
+    """Offscreen OpenGL (EGL or OSMesa) cannot be created in this process."""
 
 
 _GL_STATE: dict = {}
@@ -212,7 +212,7 @@ class Camera:
         Raises
         ------
         RenderingUnavailable
-            When this machine has no offscreen OpenGL.
+            When no offscreen OpenGL (EGL or OSMesa) can be created.
         """
         import mujoco
 
