@@ -47,230 +47,34 @@ the stiffnesses (:func:`steady_state_guess`) unless an initial guess is given.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
 from scipy.optimize import least_squares
 
+from forceinv.calibration.fit_parameters import DEFAULT_FITTED, FIT_PARAMETERS, FitParameter
 from forceinv.calibration.manoeuvres import ManoeuvreLog
+from forceinv.calibration.prediction import PredictionError, evaluate, prediction_error
+from forceinv.calibration.result import CalibrationResult
+from forceinv.calibration.windows import (
+    CHANNEL_UNITS,
+    CHANNELS,
+    DEFAULT_EVERY,
+    DEFAULT_HORIZON,
+    DEFAULT_STRIDE,
+    EVAL_HORIZON,
+    STEADY_HORIZON,
+    Windows,
+    channel_scales,
+    make_windows,
+    simulate_windows,
+    steady_windows,
+)
 from forceinv.params import GRAVITY, VehicleParams
 from forceinv.vehicle import enhanced
-from forceinv.vehicle.integrators import rk4_step
 from forceinv.vehicle.parameter_vector import ModelConfig
 
-CHANNELS = ("v_x", "v_y", "yaw_rate", "steer")
-CHANNEL_UNITS = {"v_x": "m/s", "v_y": "m/s", "yaw_rate": "rad/s", "steer": "rad"}
-_CHANNEL_STATE = np.array([enhanced.V_X, enhanced.V_Y, enhanced.YAW_RATE, enhanced.STEER])
-DEFAULT_HORIZON = 0.2
-"""Fit windows [s]: short, close to the one-step use of an inverse controller's model."""
-EVAL_HORIZON = 1.0
-"""Windows of the reported errors [s]: a longer prediction, independent of the fit's choice."""
-DEFAULT_STRIDE = None
-"""Window spacing [s]; None: the horizon (windows tile the logs, no overlap)."""
-DEFAULT_EVERY = 5
 
-
-@dataclass(frozen=True)
-class FitParameter:
-    """One fitted quantity: its ``VehicleParams.replace`` key, bounds, scaling and unit."""
-
-    name: str
-    key: str
-    lower: float
-    upper: float
-    log: bool
-    typical: float
-    unit: str
-
-    def value(self, params: VehicleParams) -> float:
-        if self.key.startswith("tire_"):
-            return float(getattr(params.tire, self.key[5:]))
-        return float(getattr(params, self.key))
-
-    def bounds(self, reference: float) -> tuple[float, float]:
-        """Absolute bounds; stiffness bounds are relative to the reference (preset) value."""
-        if self.name.startswith("cornering_stiffness"):
-            return reference * self.lower, reference * self.upper
-        return self.lower, self.upper
-
-
-FIT_PARAMETERS = {p.name: p for p in (
-    FitParameter("cornering_stiffness_front", "tire_cornering_stiffness_front", 0.05, 200.0, True,
-                 1.0, "N/rad"),
-    FitParameter("cornering_stiffness_rear", "tire_cornering_stiffness_rear", 0.05, 200.0, True,
-                 1.0, "N/rad"),
-    FitParameter("mu", "mu", 0.2, 3.0, False, 1.0, "-"),
-    FitParameter("steer_lag", "steer_lag", 1e-3, 1.0, True, 0.05, "s"),
-    FitParameter("drag_coefficient", "drag_coefficient", 0.0, 20.0, False, 0.3, "-"),
-    FitParameter("rolling_resistance", "rolling_resistance", 0.0, 0.1, False, 0.01, "-"),
-)}
-DEFAULT_FITTED = tuple(FIT_PARAMETERS)
-
-
-# ------------------------------------------------------------- windows
-@dataclass(frozen=True)
-class Windows:
-    """Simulation windows cut from a list of logs (all at one dt)."""
-
-    states: np.ndarray  # concatenated log states
-    commands: np.ndarray  # concatenated commands, row k drives state k -> k+1
-    starts: np.ndarray  # row of each window's initial state
-    targets: np.ndarray  # (windows, samples, channels) logged channels
-    origins: np.ndarray  # (windows, channels) the channels at each window start
-    kinds: tuple  # manoeuvre kind of each window
-    n_steps: int
-    every: int
-    dt: float
-
-    @property
-    def count(self) -> int:
-        return int(self.starts.shape[0])
-
-
-def make_windows(logs: list[ManoeuvreLog], horizon: float = DEFAULT_HORIZON,
-                 stride: float | None = DEFAULT_STRIDE, every: int = DEFAULT_EVERY) -> Windows:
-    """Cut ``logs`` into windows of ``horizon`` s every ``stride`` s (default: the
-    horizon), compared with the model every ``every`` steps."""
-    if not logs:
-        raise ValueError("no manoeuvre logs to fit: give at least one")
-    dts = {round(log.dt, 12) for log in logs}
-    if len(dts) != 1:
-        raise ValueError(f"all logs must share one dt, got {sorted(dts)}")
-    dt = logs[0].dt
-    stride = horizon if stride is None else stride
-    if not (horizon > 0 and stride > 0 and every >= 1):
-        raise ValueError(f"invalid windows horizon={horizon!r}, stride={stride!r}, every={every!r}")
-    every = int(every)
-    n_steps = max(every, int(round(horizon / dt / every)) * every)
-    stride_steps = max(1, int(round(stride / dt)))
-    states, commands, starts, kinds = [], [], [], []
-    offset = 0
-    for log in logs:
-        n = log.commands.shape[0]
-        if log.states.shape[0] != n + 1:
-            raise ValueError(f"log {log.name}: {log.states.shape[0]} states for {n} commands")
-        if not (np.all(np.isfinite(log.states)) and np.all(np.isfinite(log.commands))):
-            raise ValueError(f"log {log.name} has non-finite values")
-        states.append(log.states)
-        commands.append(np.vstack([log.commands, np.zeros((1, 2))]))
-        for s in range(0, n - n_steps + 1, stride_steps):
-            starts.append(offset + s)
-            kinds.append(log.spec.kind)
-        offset += n + 1
-    if not starts:
-        raise ValueError(f"every log is shorter than the {horizon} s window")
-    states = np.vstack(states)
-    commands = np.vstack(commands)
-    starts = np.array(starts, dtype=np.int64)
-    samples = starts[:, None] + every * np.arange(1, n_steps // every + 1)[None, :]
-    targets = states[samples][:, :, _CHANNEL_STATE]
-    origins = states[starts][:, _CHANNEL_STATE]
-    return Windows(states, commands, starts, targets, origins, tuple(kinds), n_steps, every, dt)
-
-
-@njit(parallel=True)
-def _simulate_windows(kernel, states, commands, starts, n_steps, every, channels, p, dt):
-    n_out = n_steps // every
-    out = np.empty((starts.shape[0], n_out, channels.shape[0]))
-    for w in prange(starts.shape[0]):
-        start = starts[w]
-        state = states[start].copy()
-        j = 0
-        for k in range(n_steps):
-            state = rk4_step(kernel, state, commands[start + k], p, dt)
-            if (k + 1) % every == 0:
-                for c in range(channels.shape[0]):
-                    out[w, j, c] = state[channels[c]]
-                j += 1
-    return out
-
-
-def simulate_windows(
-    params: VehicleParams, windows: Windows, config: ModelConfig | None = None
-) -> np.ndarray:
-    """The enhanced model's channels over every window, shape of ``windows.targets``."""
-    p = enhanced.pack(params, config)
-    with np.errstate(all="ignore"):
-        out = _simulate_windows(
-            enhanced.derivatives_packed,
-            windows.states,
-            windows.commands,
-            windows.starts,
-            windows.n_steps,
-            windows.every,
-            _CHANNEL_STATE,
-            p,
-            windows.dt,
-        )
-    return out
-
-
-def channel_scales(windows: Windows) -> np.ndarray:
-    """RMS change of each channel over a window (the 'predict no change' error)."""
-    change = windows.targets - windows.origins[:, None, :]
-    rms = np.sqrt(np.mean(change**2, axis=(0, 1)))
-    return np.maximum(rms, 1e-6)
-
-
-# ------------------------------------------------------------- errors
-@dataclass(frozen=True)
-class PredictionError:
-    """Simulation-window errors of one parameter set on one set of logs.
-
-    ``channels``: RMSE per channel in SI units; ``normalized``: the RMSE of
-    all channels divided by their scales (1 = 'predict no change');
-    ``by_kind``: the normalised RMSE per manoeuvre kind.
-    """
-
-    channels: dict
-    normalized: float
-    by_kind: dict
-    windows: int
-    diverged: int = 0
-
-    def describe(self) -> str:
-        parts = [f"normalised {self.normalized:.4f}"]
-        parts += [
-            f"{name} {value:.4g} {CHANNEL_UNITS[name]}" for name, value in self.channels.items()
-        ]
-        return ", ".join(parts)
-
-
-def prediction_error(
-    params: VehicleParams, windows: Windows, scales: np.ndarray, config: ModelConfig | None = None
-) -> PredictionError:
-    predicted = simulate_windows(params, windows, config)
-    return _error_summary(predicted, windows, scales)
-
-
-def _error_summary(predicted, windows, scales) -> PredictionError:
-    error = predicted - windows.targets
-    bad = ~np.all(np.isfinite(error), axis=(1, 2))
-    error = np.where(np.isfinite(error), error, 0.0)
-    # A diverged window counts with the worst finite error seen (never as zero).
-    if np.any(bad):
-        worst = np.max(np.abs(error[~bad]), axis=(0, 1)) if np.any(~bad) else scales * 10
-        error[bad] = np.maximum(worst, scales * 10)
-    channels = {
-        name: float(np.sqrt(np.mean(error[:, :, c] ** 2))) for c, name in enumerate(CHANNELS)
-    }
-    normalized_error = error / scales
-    kinds = np.array(windows.kinds)
-    by_kind = {
-        kind: float(np.sqrt(np.mean(normalized_error[kinds == kind] ** 2)))
-        for kind in dict.fromkeys(windows.kinds)
-    }
-    return PredictionError(
-        channels=channels,
-        normalized=float(np.sqrt(np.mean(normalized_error**2))),
-        by_kind=by_kind,
-        windows=windows.count,
-        diverged=int(np.sum(bad)),
-    )
-
-
-# ------------------------------------------------------------- initial guess
 def steady_state_guess(
     logs: list[ManoeuvreLog], params: VehicleParams, max_accel_share: float = 0.6
 ) -> dict:
@@ -314,97 +118,6 @@ def steady_state_guess(
     return guess
 
 
-# ------------------------------------------------------------- result
-@dataclass
-class CalibrationResult:
-    """The outcome of :func:`fit`.
-
-    ``preset`` is the starting parameter set (the values 'before'),
-    ``params`` the fitted one; ``before``/``after`` map each fitted name to
-    its value; ``train_before``/``train_after`` and ``heldout_before``/
-    ``heldout_after`` are the :class:`PredictionError` of the preset and of
-    the fit on the training and held-out logs (held-out None when none were
-    given).  ``initial`` is where the optimiser started; ``notes`` lists
-    stages that were skipped.  :func:`forceinv.calibration.pipeline.calibrate`
-    also fills ``plant``, ``fingerprint``, ``settings`` and the logs.
-    """
-
-    preset: VehicleParams
-    params: VehicleParams
-    fitted: tuple
-    before: dict
-    after: dict
-    initial: dict
-    train_before: PredictionError
-    train_after: PredictionError
-    heldout_before: PredictionError | None
-    heldout_after: PredictionError | None
-    scales: dict
-    success: bool
-    message: str
-    evaluations: int
-    config: ModelConfig = field(default_factory=ModelConfig)
-    plant: str = ""
-    eval_horizon: float = EVAL_HORIZON
-    fit_horizon: float = DEFAULT_HORIZON
-    notes: list = field(default_factory=list)
-    fingerprint: str = ""
-    settings: dict = field(default_factory=dict)
-    train_logs: list = field(default_factory=list, repr=False)
-    heldout_logs: list = field(default_factory=list, repr=False)
-
-    @property
-    def train_rmse(self) -> float:
-        return self.train_after.normalized
-
-    @property
-    def heldout_rmse(self) -> float:
-        return math.nan if self.heldout_after is None else self.heldout_after.normalized
-
-    def parameter_rows(self) -> list[tuple[str, float, float, str]]:
-        return [
-            (name, self.before[name], self.after[name], FIT_PARAMETERS[name].unit)
-            for name in self.fitted
-        ]
-
-    def table(self) -> str:
-        """A plain-text before/after table of the parameters and the errors."""
-        lines = [f"{'parameter':<28}{'preset':>14}{'calibrated':>14}{'ratio':>9}  unit"]
-        for name, before, after, unit in self.parameter_rows():
-            ratio = f"{after / before:9.3f}" if before else f"{'-':>9}"
-            lines.append(f"{name:<28}{before:>14.6g}{after:>14.6g}{ratio}  {unit}")
-        lines.append("")
-        lines.append(
-            f"{'prediction error (' + format(self.eval_horizon, '.2f') + ' s windows)':<42}"
-            f"{'preset':>12}{'calibrated':>12}"
-        )
-        rows = [("training", self.train_before, self.train_after)]
-        if self.heldout_after is not None:
-            rows.append(("held-out", self.heldout_before, self.heldout_after))
-        for label, before, after in rows:
-            lines.append(
-                f"{label + ' normalised RMSE':<42}"
-                f"{before.normalized:>12.4f}{after.normalized:>12.4f}"
-            )
-            for name in CHANNELS:
-                lines.append(
-                    f"{'  ' + label + ' ' + name + ' [' + CHANNEL_UNITS[name] + ']':<42}"
-                    f"{before.channels[name]:>12.4g}{after.channels[name]:>12.4g}"
-                )
-            for kind in after.by_kind:
-                lines.append(
-                    f"{'  ' + label + ' ' + kind + ' (normalised)':<42}"
-                    f"{before.by_kind[kind]:>12.4f}{after.by_kind[kind]:>12.4f}"
-                )
-            if before.diverged or after.diverged:
-                lines.append(
-                    f"{'  ' + label + ' diverged windows':<42}"
-                    f"{before.diverged:>12d}{after.diverged:>12d}"
-                )
-        return "\n".join(lines)
-
-
-# ------------------------------------------------------------- the fit
 @dataclass(frozen=True)
 class Stage:
     """One least-squares problem: ``parameters`` fitted on the windows of logs of
@@ -509,58 +222,11 @@ def _subset(logs, kinds):
     return [log for log in logs if kinds is None or log.spec.kind in kinds]
 
 
-STEADY_HORIZON = 2.0
 STEADY_CHANNELS = ("yaw_rate",)
 """Channels compared in the steady windows: the steer -> yaw rate map (understeer
 characteristic).  The plant's steady body slip is left to the short windows:
 MuJoCo's contact adds a slip r/B to every tire (plant docstring) that a
 single-track model cannot reproduce together with the yaw response."""
-"""Steady-state windows: the last this many seconds of every complete circle [s]."""
-
-
-def steady_windows(
-    logs: list[ManoeuvreLog], horizon: float = STEADY_HORIZON, every: int = DEFAULT_EVERY
-) -> Windows | None:
-    """One long window over the end of each complete (not truncated) circle.
-
-    Started from the logged state ``horizon`` before the end, the model
-    settles to its own steady state; comparing it with the plant's is the
-    classic steady-state cornering fit (steer vs yaw rate and body slip),
-    which short windows alone weigh too little.  None when no circle is long
-    enough.
-    """
-    circles = [
-        log
-        for log in logs
-        if log.spec.kind == "circle" and not log.truncated and log.duration >= horizon + 0.5
-    ]
-    if not circles:
-        return None
-    dt = circles[0].dt
-    n_steps = max(every, int(round(horizon / dt / every)) * every)
-    states, commands, starts, kinds = [], [], [], []
-    offset = 0
-    for log in circles:
-        n = log.commands.shape[0]
-        states.append(log.states)
-        commands.append(np.vstack([log.commands, np.zeros((1, 2))]))
-        starts.append(offset + n - n_steps)
-        kinds.append("circle_steady")
-        offset += n + 1
-    states, commands = np.vstack(states), np.vstack(commands)
-    starts = np.array(starts, dtype=np.int64)
-    samples = starts[:, None] + every * np.arange(1, n_steps // every + 1)[None, :]
-    return Windows(
-        states,
-        commands,
-        starts,
-        states[samples][:, :, _CHANNEL_STATE],
-        states[starts][:, _CHANNEL_STATE],
-        tuple(kinds),
-        n_steps,
-        every,
-        dt,
-    )
 
 
 def fit(
@@ -695,29 +361,18 @@ def fit(
     )
 
 
-def evaluate(
-    params: VehicleParams,
-    logs: list[ManoeuvreLog],
-    scales: dict,
-    config: ModelConfig | None = None,
-    horizon: float = EVAL_HORIZON,
-    stride: float | None = None,
-    every: int = DEFAULT_EVERY,
-) -> PredictionError:
-    """Prediction error of ``params`` on ``logs`` with given channel ``scales``.
-
-    With a result's ``scales`` and the default horizon the numbers compare with
-    the result's reported errors.
-    """
-    windows = make_windows(logs, horizon, stride, every)
-    return prediction_error(params, windows, np.array([scales[name] for name in CHANNELS]), config)
-
-
 __all__ = [
     "CHANNELS",
+    "CHANNEL_UNITS",
+    "DEFAULT_EVERY",
+    "DEFAULT_HORIZON",
+    "DEFAULT_STRIDE",
+    "EVAL_HORIZON",
     "FIT_PARAMETERS",
     "DEFAULT_FITTED",
     "STAGES",
+    "STEADY_CHANNELS",
+    "STEADY_HORIZON",
     "Stage",
     "FitParameter",
     "Windows",
