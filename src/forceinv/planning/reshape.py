@@ -42,11 +42,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from forceinv.params import VehicleParams
 from forceinv.paths import Path
 from forceinv.planning.budget import check_margin, curvature_limit, segment_lengths
+from forceinv.planning.local_projection import project_near
+from forceinv.planning.reshape_report import ReshapeReport, read_only_copy
 
 DEFAULT_CURVATURE_MARGIN = 0.95
 """Reshaped curvature stays below this share of the kinematic limit ``tan(steer_max)/L``."""
@@ -54,88 +55,6 @@ DEFAULT_CURVATURE_MARGIN = 0.95
 _MAX_ITERATIONS = 200
 _HEADING_TOLERANCE = 1e-10  # rad
 _POSITION_TOLERANCE = 1e-8  # m
-
-
-@dataclass(frozen=True, eq=False)
-class ReshapeReport:
-    """What reshaping changed.
-
-    ``changed``: whether a new geometry was produced; ``reason``: why not, or
-    ``"curvature limited"``; ``stretches``: ``(s_start, s_end)`` on the
-    ORIGINAL path of each window that was replaced (``s_end`` may exceed the
-    length on a closed path when a window wraps past the start);
-    ``original_s``: for each sample of the reshaped path, the arc length of
-    its foot point on the original; ``lateral_deviation``: its signed offset
-    from the original (positive left, m); ``length_change``: reshaped minus
-    original length (m, negative when corners were cut).
-    """
-
-    path_name: str
-    changed: bool
-    reason: str
-    curvature_limit: float
-    kappa_max: float
-    max_abs_curvature_before: float
-    max_abs_curvature_after: float
-    stretches: tuple[tuple[float, float], ...]
-    original_s: np.ndarray
-    lateral_deviation: np.ndarray
-    max_lateral_deviation: float
-    max_deviation_s: float
-    length_change: float = 0.0
-
-    @classmethod
-    def unchanged(cls, path: Path, reason: str, limit: float, kappa_max: float) -> ReshapeReport:
-        """The report for a path that was left as it is."""
-        curvature = float(np.max(np.abs(path.curvature)))
-        return cls(path.name, False, reason, limit, kappa_max, curvature, curvature, (),
-                   _read_only(path.s), _read_only(np.zeros(len(path))), 0.0, 0.0, 0.0)
-
-    @property
-    def min_radius_before(self) -> float:
-        return (
-            math.inf if self.max_abs_curvature_before == 0 else 1.0 / self.max_abs_curvature_before
-        )
-
-    @property
-    def min_radius_after(self) -> float:
-        return math.inf if self.max_abs_curvature_after == 0 else 1.0 / self.max_abs_curvature_after
-
-    def summary(self) -> dict:
-        return {
-            "path": self.path_name,
-            "reshaped": self.changed,
-            "reason": self.reason,
-            "min_radius_before": self.min_radius_before,
-            "min_radius_after": self.min_radius_after,
-            "curvature_limit": self.curvature_limit,
-            "max_lateral_deviation": self.max_lateral_deviation,
-            "max_deviation_s": self.max_deviation_s,
-            "length_change": self.length_change,
-            "stretches": len(self.stretches),
-        }
-
-    def describe(self) -> str:
-        name = self.path_name or "path"
-        if not self.changed:
-            return f"{name} not reshaped ({self.reason})."
-        spans = ", ".join(f"{a:.1f}-{b:.1f} m" for a, b in self.stretches)
-        return (
-            f"{name} reshaped on {len(self.stretches)} stretch(es) (s = {spans}): tightest radius "
-            f"{self.min_radius_before:.2f} m -> {self.min_radius_after:.2f} m "
-            f"(limit {1.0 / self.curvature_limit:.2f} m); max lateral deviation "
-            f"{self.max_lateral_deviation:.2f} m at s = {self.max_deviation_s:.1f} m; "
-            f"length {self.length_change:+.2f} m."
-        )
-
-    def __str__(self) -> str:
-        return self.describe()
-
-
-def _read_only(array) -> np.ndarray:
-    array = np.array(array, dtype=np.float64)
-    array.setflags(write=False)
-    return array
 
 
 # ---------------------------------------------------------------------- integration
@@ -337,74 +256,6 @@ def _lap_tables(path: Path):
         ds[index],
         path.s[index] + lap * path.length,
     )
-
-
-# ---------------------------------------------------------------------- projection
-@njit(cache=True)
-def _project_local(knot_x, knot_y, qx, qy, hints, reach, closed):
-    """For each query point, the nearest point on segments ``hint - reach .. hint + reach``.
-
-    Returns (segment index, fraction along it, signed offset, positive left of the segment).
-    """
-    segments = knot_x.size - 1
-    count = qx.size
-    seg_out = np.empty(count, dtype=np.int64)
-    frac_out = np.empty(count)
-    off_out = np.empty(count)
-    for q in range(count):
-        best = np.inf
-        best_seg, best_frac, best_off = 0, 0.0, 0.0
-        for k in range(hints[q] - reach, hints[q] + reach + 1):
-            if closed:
-                j = k % segments
-            else:
-                if k < 0 or k >= segments:
-                    continue
-                j = k
-            ex = knot_x[j + 1] - knot_x[j]
-            ey = knot_y[j + 1] - knot_y[j]
-            length_sq = ex * ex + ey * ey
-            px = qx[q] - knot_x[j]
-            py = qy[q] - knot_y[j]
-            t = 0.0 if length_sq == 0.0 else min(1.0, max(0.0, (px * ex + py * ey) / length_sq))
-            dx = px - t * ex
-            dy = py - t * ey
-            d = dx * dx + dy * dy
-            if d < best:
-                best = d
-                best_seg = j
-                best_frac = t
-                length = math.sqrt(length_sq)
-                best_off = 0.0 if length == 0.0 else (ex * py - ey * px) / length
-        seg_out[q] = best_seg
-        frac_out[q] = best_frac
-        off_out[q] = best_off
-    return seg_out, frac_out, off_out
-
-
-def project_near(path: Path, x, y, s_hint, reach_m: float = 20.0):
-    """Project points onto ``path`` searching within ``reach_m`` of arc length around ``s_hint``.
-
-    Returns ``(s, lateral)`` arrays: the foot point's arc length and the signed
-    offset of each point (positive left of the path, ISO). The local search
-    keeps a point near a crossing (figure-8) on its own branch.
-    """
-    x = np.atleast_1d(np.asarray(x, dtype=np.float64))
-    y = np.atleast_1d(np.asarray(y, dtype=np.float64))
-    s_hint = np.broadcast_to(np.asarray(s_hint, dtype=np.float64), x.shape)
-    poly = path.polyline
-    spacing = path.spacing
-    hints = np.clip(
-        np.round(np.asarray(s_hint) / spacing).astype(np.int64), -10 * len(path), 10 * len(path)
-    )
-    reach = int(min(len(path), max(3, math.ceil(reach_m / spacing))))
-    segment, fraction, lateral = _project_local(
-        np.ascontiguousarray(poly.x), np.ascontiguousarray(poly.y), x, y, hints, reach, path.closed
-    )
-    s = poly.s[segment] + fraction * (poly.s[segment + 1] - poly.s[segment])
-    if path.closed:
-        s = np.mod(s, path.length)
-    return s, lateral
 
 
 # ---------------------------------------------------------------------- public
@@ -616,10 +467,13 @@ def _assemble(
         max_abs_curvature_before=float(np.max(np.abs(path.curvature))),
         max_abs_curvature_after=float(np.max(np.abs(reshaped.curvature))),
         stretches=tuple((float(w.s_start), float(w.s_join)) for w in windows),
-        original_s=_read_only(foot_s),
-        lateral_deviation=_read_only(lateral),
+        original_s=read_only_copy(foot_s),
+        lateral_deviation=read_only_copy(lateral),
         max_lateral_deviation=float(abs(lateral[worst])),
         max_deviation_s=float(reshaped.s[worst]),
         length_change=float(reshaped.length - path.length),
     )
     return reshaped, report
+
+
+__all__ = ["DEFAULT_CURVATURE_MARGIN", "ReshapeReport", "project_near", "reshape_path"]
