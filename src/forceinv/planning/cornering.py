@@ -13,7 +13,7 @@ with ``mu g`` of grip.  A real car has two more limits in a corner:
   front/rear balance cap the steady lateral acceleration below ``mu g``.
 
 The envelope is computed from the vehicle's own enhanced model
-(:func:`forceinv.planning.steady_state.lateral_accel_table`): per speed
+(:func:`forceinv.planning.steady_state_table.lateral_accel_table`): per speed
 ``v`` the steady curvature ``kappa = a_y / v^2`` reachable with at most
 ``steer_share * steer_max`` of steer on the rising branch of a_y(delta),
 and, where the grip rather than the steering range limits a_y (a_y(delta)
@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forceinv.params import VehicleParams
-from forceinv.planning.steady_state import lateral_accel_table
+from forceinv.planning.steady_state_table import lateral_accel_table
 
 DEFAULT_STEER_SHARE = 0.93
 """Share of ``steer_max`` the planned steady cornering may use (the rest is for feedback)."""
