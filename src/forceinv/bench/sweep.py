@@ -31,110 +31,38 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import ctypes
-import fcntl
-import json
 import math
 import os
-import signal
 import sys
-import threading
-import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path as FilePath
 
-import numpy as np
-
 from forceinv import params as parameters
 from forceinv.bench.circuits_table import circuit_label, is_circuit_path
 from forceinv.bench.experiment import RunSpec, build_path, execute, make_controller
+from forceinv.bench.folder_lock import LOCK_NAME, folder_lock
 from forceinv.bench.metrics import METRIC_COLUMNS
+from forceinv.bench.metrics_file import (
+    CSV_COLUMNS,
+    EXTRA_COLUMNS,
+    LATER_COLUMNS,
+    csv_fields,
+    read_metrics,
+    write_metrics,
+)
+from forceinv.bench.sweep_pool import Stopped, stop_on_signals, terminate, worker_init
+from forceinv.bench.sweep_summary import (
+    GROUP_KEYS,
+    MEAN_KEYS,
+    markdown_table,
+    summarize,
+    write_summary,
+)
 from forceinv.errors import OptionError, SweepError
-from forceinv.files import atomic_write, atomic_write_text
+from forceinv.files import atomic_write_text
 from forceinv.paths import generators
 from forceinv.progress import Progress, is_quiet
-
-EXTRA_COLUMNS = (
-    "step_time_us_median",
-    "step_time_us_p95",
-    "plant",
-    "preset",
-    "seed",
-    "completed",
-    "stop_reason",
-    "infeasible",
-    "run_id",
-)
-CSV_COLUMNS = METRIC_COLUMNS + EXTRA_COLUMNS
-GROUP_KEYS = ("controller", "internal_model", "mode", "mu_assumed")
-MEAN_KEYS = (
-    "rms_cte",
-    "max_cte",
-    "rms_cte_tracked",
-    "heading_rmse_deg",
-    "rms_speed_error",
-    "rms_speed_error_reshaped",
-    "feasibility_rate",
-    "mean_iters",
-    "time_ratio_to_limit",
-    "step_time_us_median",
-    "step_time_us_p95",
-    "solve_time_us_median",
-    "solve_time_us_p95",
-)
-LATER_COLUMNS = ("solve_time_us_median", "solve_time_us_p95")
-"""Columns an older ``metrics.csv`` may lack: its rows read NaN there (not re-run)."""
-
-
-def _format(value) -> str:
-    if isinstance(value, (bool, np.bool_)):
-        return "true" if value else "false"
-    if isinstance(value, (float, np.floating)):
-        return "nan" if math.isnan(value) else repr(float(value))
-    return "" if value is None else str(value)
-
-
-def _parse(name: str, text: str):
-    if name in ("diverged", "completed"):
-        return text == "true"
-    if name in (
-        "controller",
-        "internal_model",
-        "path",
-        "mode",
-        "plant",
-        "preset",
-        "stop_reason",
-        "infeasible",
-        "run_id",
-    ):
-        return text
-    if name == "seed":
-        return int(text)
-    return float(text) if text else math.nan
-
-
-def read_metrics(file, *, skip_partial: bool = False) -> list[dict]:
-    """Rows of a metrics.csv; ``skip_partial`` drops a last row cut short by a kill."""
-    with open(file, newline="") as handle:
-        text = handle.read()
-    if skip_partial and text and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
-    reader = csv.DictReader(text.splitlines())
-    if reader.fieldnames is None:
-        return []
-    missing = [c for c in ("run_id", "controller", "rms_cte") if c not in reader.fieldnames]
-    if missing:
-        raise OptionError(f"{file}: not a forceinv metrics file (missing columns {missing})")
-    later = {c: math.nan for c in LATER_COLUMNS if c not in reader.fieldnames}
-    rows = []
-    for number, row in enumerate(reader, start=2):
-        if None in row or any(v is None for v in row.values()):
-            raise OptionError(f"{file}, line {number}: wrong number of fields")
-        rows.append({**later, **{k: _parse(k, v) for k, v in row.items()}})
-    return rows
-
 
 KEPT_SPEED = 7.0
 """The grid speed whose trajectories a sweep keeps for its report (thesis Table 11's)."""
@@ -240,93 +168,6 @@ def validate(specs: list[RunSpec]) -> None:
         build_path(spec.path, spec.speed, spec.distance)
 
 
-LOCK_NAME = ".forceinv-sweep.lock"
-"""The lock file a running sweep holds in its output folder (it contains the holder's PID)."""
-
-
-@contextlib.contextmanager
-def folder_lock(out: FilePath):
-    """Hold an exclusive lock on the output folder ``out`` for the duration of a sweep.
-
-    A second sweep on the same folder fails at once with :class:`SweepError`
-    naming the holder's PID.  The lock is an ``flock`` on ``LOCK_NAME``: the
-    operating system releases it when the holder exits, even after a kill.
-    """
-    path = out / LOCK_NAME
-    handle = open(path, "a+")
-    try:
-        try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.seek(0)
-            holder = handle.read().strip() or "unknown"
-            raise SweepError(f"{out} is in use by another forceinv sweep (PID {holder}); wait "
-                             "for it to finish or choose another --out") from None
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"{os.getpid()}\n")
-        handle.flush()
-        yield
-    finally:
-        handle.close()
-
-
-PARENT_POLL = 1.0
-"""How often [s] a pool worker checks that the sweep that started it is still alive."""
-
-
-def _watch_parent(parent: int) -> None:
-    while True:
-        time.sleep(PARENT_POLL)
-        if os.getppid() != parent:
-            os._exit(1)
-
-
-def _worker_init() -> None:
-    """Pool workers exit when their parent does: SIGTERM from the kernel on Linux
-    (``PR_SET_PDEATHSIG``), and a thread that notices the parent gone on any system."""
-    with contextlib.suppress(Exception):
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what a Ctrl-C means
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
-
-
-@contextlib.contextmanager
-def _stop_on_signals():
-    """SIGTERM (and SIGINT) in the sweep's main thread raise :class:`_Stopped`."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def stop(number, frame):
-        raise _Stopped(signal.Signals(number).name)
-
-    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGINT)}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-class _Stopped(BaseException):
-    """Raised by the signal handler of :func:`_stop_on_signals` (not an Exception, so no
-    ``except Exception`` in a run swallows it)."""
-
-
-def _terminate(pool: ProcessPoolExecutor) -> None:
-    processes = list(getattr(pool, "_processes", {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in processes:
-        with contextlib.suppress(Exception):
-            process.terminate()
-    for process in processes:
-        with contextlib.suppress(Exception):
-            process.join(timeout=5.0)
-            if process.is_alive():
-                process.kill()
-
-
 def _unique(specs: list[RunSpec]) -> list[RunSpec]:
     seen, unique = set(), []
     for spec in specs:
@@ -422,7 +263,7 @@ def _run_locked(specs, out, metrics_file, workers, resume, progress, label) -> l
                 "or choose another --out"
             )
         existing = read_metrics(metrics_file, skip_partial=True)
-        _rewrite_in_order(metrics_file, existing)  # drop a cut-off last line, keep every row
+        write_metrics(metrics_file, existing)  # drop a cut-off last line, keep every row
     atomic_write_text(out / "command.txt", "forceinv " + " ".join(sys.argv[1:]) + "\n"
                       if _started_from_the_command_line()
                       else "run_sweep(...) from Python\n")
@@ -443,7 +284,7 @@ def _run_locked(specs, out, metrics_file, workers, resume, progress, label) -> l
     new_file = not metrics_file.exists()
     bar = (Progress(len(specs), label, unit="run", initial=len(specs) - len(todo))
            if progress and todo else None)
-    with open(metrics_file, "a", newline="") as handle, _stop_on_signals(), \
+    with open(metrics_file, "a", newline="") as handle, stop_on_signals(), \
             contextlib.ExitStack() as closing:
         if bar is not None:
             closing.callback(bar.close)
@@ -453,7 +294,7 @@ def _run_locked(specs, out, metrics_file, workers, resume, progress, label) -> l
             handle.flush()
 
         def record(row: dict) -> None:
-            writer.writerow([_format(row.get(c)) for c in CSV_COLUMNS])
+            writer.writerow(csv_fields(row))
             handle.flush()
             os.fsync(handle.fileno())
             done[row["run_id"]] = row
@@ -472,16 +313,16 @@ def _run_locked(specs, out, metrics_file, workers, resume, progress, label) -> l
                 for spec in todo:
                     record(_run_one(spec, str(out)))
             else:
-                pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+                pool = ProcessPoolExecutor(max_workers=workers, initializer=worker_init)
                 try:
                     futures = [pool.submit(_run_one, spec, str(out)) for spec in todo]
                     for future in as_completed(futures):
                         record(future.result())
                 except BaseException:
-                    _terminate(pool)
+                    terminate(pool)
                     raise
                 pool.shutdown()
-        except _Stopped as signal_name:
+        except Stopped as signal_name:
             raise stopped(f"{signal_name}") from None
         except BrokenProcessPool:
             raise stopped("a worker process died (killed, or out of memory)") from None
@@ -489,91 +330,12 @@ def _run_locked(specs, out, metrics_file, workers, resume, progress, label) -> l
             raise stopped(f"an environment failure while saving results, not a run result: "
                           f"{exc}") from None
     rows = [done[spec.run_id()] for spec in specs]
-    _rewrite_in_order(metrics_file, rows + outside)
+    write_metrics(metrics_file, rows + outside)
     write_summary(rows, out)
     return rows
 
 
-def _rewrite_in_order(metrics_file: FilePath, rows: list[dict]) -> None:
-    with atomic_write(metrics_file, "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(CSV_COLUMNS)
-        for row in rows:
-            writer.writerow([_format(row.get(c)) for c in CSV_COLUMNS])
-
-
-def _mean(values) -> float:
-    finite = [v for v in values if isinstance(v, float) and math.isfinite(v)]
-    return sum(finite) / len(finite) if finite else math.nan
-
-
-def summarize(rows: list[dict]) -> list[dict]:
-    """One entry per (controller, internal model, mode, assumed mu): counts and
-    non-diverged means.
-    """
-    groups: dict[tuple, list[dict]] = {}
-    for row in rows:
-        key = tuple(_format(row.get(k)) for k in GROUP_KEYS)
-        groups.setdefault(key, []).append(row)
-    summary = []
-    for key, members in groups.items():
-        kept = [r for r in members if not r["diverged"] and r["completed"]]
-        entry = dict(zip(GROUP_KEYS, key, strict=True))
-        entry.update(
-            {
-                "n_runs": len(members),
-                "n_diverged": sum(bool(r["diverged"]) for r in members),
-                "n_failed": sum(not r["completed"] and not r["diverged"] for r in members),
-                "n_completed": len(kept),
-            }
-        )
-        for name in MEAN_KEYS:
-            entry[f"mean_{name}"] = _mean([r[name] for r in kept])
-        summary.append(entry)
-    return summary
-
-
-def write_summary(rows: list[dict], out_dir) -> dict:
-    out = FilePath(out_dir)
-    summary = summarize(rows)
-    clean = json.loads(json.dumps(summary, default=str).replace("NaN", "null"))
-    document = {"groups": clean, "n_runs": len(rows)}
-    atomic_write_text(out / "summary.json", json.dumps(document, indent=2))
-    atomic_write_text(out / "table.md", markdown_table(summary))
-    return document
-
-
-def markdown_table(summary: list[dict]) -> str:
-    header = (
-        "| controller | internal model | mode | mu | runs | diverged | failed | mean RMS CTE [m] "
-        "| mean RMS CTE tracked [m] | mean RMS speed err. [m/s] | mean speed err. reshaped [m/s] "
-        "| time ratio | step time median [us] | step time p95 [us] | solve time median [us] "
-        "| solve time p95 [us] |"
-    )
-    lines = [header, "|" + "---|" * 16]
-    for e in summary:
-        cells = [
-            e["controller"],
-            e["internal_model"] or "-",
-            e["mode"],
-            "-" if e["mu_assumed"] in ("nan", "") else e["mu_assumed"],
-            str(e["n_runs"]),
-            str(e["n_diverged"]),
-            str(e["n_failed"]),
-        ]
-        for name in (
-            "rms_cte",
-            "rms_cte_tracked",
-            "rms_speed_error",
-            "rms_speed_error_reshaped",
-            "time_ratio_to_limit",
-            "step_time_us_median",
-            "step_time_us_p95",
-            "solve_time_us_median",
-            "solve_time_us_p95",
-        ):
-            value = e[f"mean_{name}"]
-            digits = 0 if name.endswith(("_median", "_p95")) else 3
-            cells.append("N/A" if not math.isfinite(value) else f"{value:.{digits}f}")
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+__all__ = ["CSV_COLUMNS", "EXTRA_COLUMNS", "GROUP_KEYS", "KEPT_SPEED", "LATER_COLUMNS", "LOCK_NAME",
+           "MEAN_KEYS", "folder_lock", "is_error_row", "keep_trajectory", "markdown_table",
+           "read_metrics", "run_sweep", "summarize", "trajectory_file", "validate",
+           "write_summary"]
