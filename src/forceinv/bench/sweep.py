@@ -51,7 +51,7 @@ from forceinv.bench.metrics_file import (
     read_metrics,
     write_metrics,
 )
-from forceinv.bench.sweep_pool import Stopped, stop_on_signals, terminate, worker_init
+from forceinv.bench.sweep_pool import PARENT_POLL, Stopped, stop_on_signals, terminate, worker_init
 from forceinv.bench.sweep_summary import (
     GROUP_KEYS,
     MEAN_KEYS,
@@ -336,6 +336,6 @@ def _run_locked(specs, out, metrics_file, workers, resume, progress, label) -> l
 
 
 __all__ = ["CSV_COLUMNS", "EXTRA_COLUMNS", "GROUP_KEYS", "KEPT_SPEED", "LATER_COLUMNS", "LOCK_NAME",
-           "MEAN_KEYS", "folder_lock", "is_error_row", "keep_trajectory", "markdown_table",
-           "read_metrics", "run_sweep", "summarize", "trajectory_file", "validate",
-           "write_summary"]
+           "MEAN_KEYS", "PARENT_POLL", "folder_lock", "is_error_row", "keep_trajectory",
+           "markdown_table", "read_metrics", "run_sweep", "summarize", "trajectory_file",
+           "validate", "write_summary"]
