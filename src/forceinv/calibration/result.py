@@ -14,7 +14,7 @@ from forceinv.vehicle.parameter_vector import ModelConfig
 
 @dataclass
 class CalibrationResult:
-    """The outcome of :func:`fit`.
+    """The outcome of :func:`forceinv.calibration.fit.fit`.
 
     ``preset`` is the starting parameter set (the values 'before'),
     ``params`` the fitted one; ``before``/``after`` map each fitted name to
