@@ -29,5 +29,8 @@ target_include_directories(forceinv_core PUBLIC core/src)
 add_executable(forceinv_fw_tests tests/main.cpp tests/check.cpp tests/test_core.cpp)
 target_link_libraries(forceinv_fw_tests PRIVATE forceinv_core)
 
+add_executable(forceinv_twin twin/twin.cpp)
+target_link_libraries(forceinv_twin PRIVATE forceinv_core)
+
 enable_testing()
 add_test(NAME firmware_core COMMAND forceinv_fw_tests)
