@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench clean install quickstart
+.PHONY: run test lint bench clean install quickstart firmware
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,7 +27,13 @@ quickstart: $(STAMP)
 
 install: $(STAMP)
 
-test: $(STAMP)
+# The ESP32 firmware's portable core: host unit tests and the twin (needs cmake and g++).
+firmware:
+	cmake -S firmware -B build/firmware -DCMAKE_BUILD_TYPE=Release
+	cmake --build build/firmware -j2
+	ctest --test-dir build/firmware --output-on-failure
+
+test: $(STAMP) firmware
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest -q
 
