@@ -12,6 +12,7 @@
 
 namespace fw {
 
+// The key is not copied: it must outlive the Transmitter (the sketches keep it in flash).
 struct TransmitterConfig {
   std::uint32_t host_timeout_ms = 200;
   const std::uint8_t* key = nullptr;  // nullptr / 0 length: plain datagrams (auth off)
