@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench clean install quickstart firmware
+.PHONY: run test lint bench clean install quickstart firmware firmware-if-possible
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -33,7 +33,16 @@ firmware:
 	cmake --build build/firmware -j2
 	ctest --test-dir build/firmware --output-on-failure
 
-test: $(STAMP) firmware
+# make test builds and tests the firmware where cmake and a C++ compiler exist; without them it
+# says so and the firmware's pytest tests skip with the reason.
+firmware-if-possible:
+	@if command -v cmake >/dev/null 2>&1 && command -v c++ >/dev/null 2>&1; then \
+	    $(MAKE) --no-print-directory firmware; \
+	else \
+	    echo "make test: cmake or a C++ compiler is missing: the firmware is not built here"; \
+	fi
+
+test: $(STAMP) firmware-if-possible
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest -q
 
