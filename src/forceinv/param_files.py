@@ -38,10 +38,11 @@ def from_dict(data: dict, source: str = "<dict>") -> VehicleParams:
 
     if not isinstance(data, dict):
         raise ParameterError(f"{source}: parameter data must be a table")
-    unknown_top = set(data) - {"name", "description", "vehicle", "tire"}
+    # [hardware] (PWM maps, read by forceinv.hardware.pwm) passes through untouched
+    unknown_top = set(data) - {"name", "description", "vehicle", "tire", "hardware"}
     if unknown_top:
         raise ParameterError(f"{source}: unknown top-level key(s) {sorted(unknown_top)}; "
-                             "expected [vehicle], [tire], name, description")
+                             "expected [vehicle], [tire], [hardware], name, description")
     vehicle = dict(data.get("vehicle", {}))
     tire = dict(data.get("tire", {}))
     vehicle_fields, tire_fields = _field_names()
