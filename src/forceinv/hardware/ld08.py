@@ -94,10 +94,7 @@ def encode_packet(speed, start_angle, end_angle, timestamp_ms, distances_mm,
     if len(distances) != POINTS_PER_PACKET or len(confs) != POINTS_PER_PACKET:
         raise ProtocolError(f"an LD08 packet holds {POINTS_PER_PACKET} points, got "
                             f"{len(distances)} distances and {len(confs)} confidences")
-    angles = []
-    for name, angle in (("start_angle", start_angle), ("end_angle", end_angle)):
-        hundredths = int(round(float(angle) * 100.0)) % 36000
-        angles.append(hundredths)
+    angles = [int(round(float(angle) * 100.0)) % 36000 for angle in (start_angle, end_angle)]
     speed_int = int(round(float(speed)))
     if not 0 <= speed_int <= 0xFFFF:
         raise ProtocolError(f"LD08 speed {speed} deg/s is outside [0, 65535]")
