@@ -80,6 +80,8 @@ class SerialCarDriver:
 
     Attributes
     ----------
+    port : serial-like
+        The open port.
     writes : collections.deque of WriteRecord
         The latest writes, for latency measurement.
     lines_written, write_errors, commands_set : int
@@ -97,7 +99,7 @@ class SerialCarDriver:
             raise OptionError(f"rate_hz must be positive, got {rate_hz}")
         self.pwm_map = pwm_map if pwm_map is not None else PwmMap.from_preset("f1tenth")
         self.period = 1.0 / float(rate_hz)
-        self._port = _open_port(port, int(baudrate))
+        self.port = _open_port(port, int(baudrate))
         self._lock = threading.Lock()
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -139,8 +141,8 @@ class SerialCarDriver:
 
     def _write(self, throttle_us: int, steering_us: int, set_ns: int) -> None:
         try:
-            self._port.write(format_command(throttle_us, steering_us))
-            self._port.flush()
+            self.port.write(format_command(throttle_us, steering_us))
+            self.port.flush()
         except Exception:  # a vanished port must not kill the thread; counted
             self.write_errors += 1
             return
@@ -175,7 +177,7 @@ class SerialCarDriver:
             self._thread.join(timeout=2.0)
         self._write(NEUTRAL_US, NEUTRAL_US, time.monotonic_ns())
         try:
-            self._port.close()
+            self.port.close()
         except Exception:  # closing a vanished port is not an error worth raising here
             pass
 
