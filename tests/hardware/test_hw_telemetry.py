@@ -175,8 +175,11 @@ def test_every_three_bit_corruption_is_detected():
     i, j = np.triu_indices(BITS, 1)
     assert not np.any(lookup[s[i] ^ s[j]])
     rng = np.random.default_rng(15)
-    triples = np.sort(np.array([rng.choice(BITS, 3, replace=False) for _ in range(200_000)]),
-                      axis=1)
+    draws = rng.integers(0, BITS, size=(210_000, 3))
+    distinct = (draws[:, 0] != draws[:, 1]) & (draws[:, 1] != draws[:, 2]) & \
+        (draws[:, 0] != draws[:, 2])
+    triples = draws[distinct][:200_000]
+    assert triples.shape[0] == 200_000
     packet = np.frombuffer(telemetry.encode(VALUES), dtype=np.uint8).astype(np.int64)
     corrupt = np.repeat(packet[None, :], triples.shape[0], axis=0)
     rows = np.arange(triples.shape[0])

@@ -170,6 +170,37 @@ def iso_angle(ld08_degrees):
     return wrapped
 
 
+_WAIT = object()
+
+
+def _overlapping_packet(buffer: bytearray, position: int):
+    """A valid packet that starts inside the valid candidate at ``position`` and is the
+    better explanation of the bytes, its offset; None; or _WAIT for more bytes.
+
+    A CRC-8 passes random bytes one time in 256, so garbage that holds a header can look
+    like a packet and swallow the start of a real one.  When a second header inside the
+    candidate also starts a valid packet, the one followed by another header wins (a
+    continuous stream); on a tie, the later one (garbage precedes packets, not the reverse).
+    """
+    end = position + PACKET_SIZE
+    last = end + 1  # a header may start at the candidate's last byte
+    inner = buffer.find(HEADER, position + 1, last)
+    while inner >= 0:
+        if len(buffer) < inner + PACKET_SIZE + 2:
+            return _WAIT
+        try:
+            decode_packet(buffer[inner:inner + PACKET_SIZE])
+        except ProtocolError:
+            inner = buffer.find(HEADER, inner + 1, last)
+            continue
+        here_chained = buffer[end:end + 2] == HEADER
+        inner_chained = buffer[inner + PACKET_SIZE:inner + PACKET_SIZE + 2] == HEADER
+        if inner_chained or not here_chained:
+            return inner
+        inner = buffer.find(HEADER, inner + 1, last)
+    return None
+
+
 @dataclass(frozen=True)
 class LD08Settings:
     """Filtering of :class:`LD08Reader`'s returns.
@@ -216,7 +247,10 @@ class LD08Reader:
 
     Feed bytes in any chunking with :meth:`feed`.  The reader searches the header
     ``54 2C``, checks the CRC of the 47 bytes there and, when it fails, moves on by one byte
-    only, so a valid packet that follows garbage (or a corrupt packet) is never lost.  Point
+    only, so a valid packet that follows garbage (or a corrupt packet) is never lost; when
+    garbage happens to pass the CRC-8 and overlaps a real packet, the packet that chains
+    with the next header is kept.  A packet with a header inside it is held back until two
+    bytes past the inner candidate have arrived.  Point
     angles are interpolated per packet; a revolution closes when the sensor's angle wraps
     past 360 deg, and the points past the wrap begin the next one.  The first, partial
     revolution (the reader started mid-turn) is dropped.
@@ -267,6 +301,13 @@ class LD08Reader:
                 self.crc_failures += 1
                 self.bytes_skipped += 1
                 position += 1
+                continue
+            rival = _overlapping_packet(buffer, position)
+            if rival is _WAIT:
+                break
+            if rival is not None:  # the candidate here was garbage that passed the CRC-8
+                self.bytes_skipped += rival - position
+                position = rival
                 continue
             packets.append(packet)
             self.packets += 1
