@@ -494,8 +494,8 @@ TEST(telemetry_layout_and_crc) {
   // 1.0f little endian is 00 00 80 3f
   CHECK_EQ(hex(packet, 4), std::string("0000803f"));
   const std::uint16_t crc = fw::crc16CcittFalse(packet, 84);
-  CHECK_EQ(packet[84], static_cast<std::uint8_t>(crc & 0xFF));
-  CHECK_EQ(packet[85], static_cast<std::uint8_t>(crc >> 8));
+  CHECK_EQ(packet[84], static_cast<std::uint8_t>(crc >> 8));  // CRC high byte first
+  CHECK_EQ(packet[85], static_cast<std::uint8_t>(crc & 0xFF));
   float back[fw::kTelemetryFloats];
   CHECK(fw::unpackTelemetry(packet, sizeof(packet), back));
   CHECK(std::memcmp(back, values, sizeof(values)) == 0);

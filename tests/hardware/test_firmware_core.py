@@ -98,7 +98,7 @@ def crc8_ld08(data: bytes) -> int:
 
 def telemetry_reference(values: list[float]) -> bytes:
     body = struct.pack("<21f", *values)
-    return body + struct.pack("<H", crc16_ccitt_false(body))
+    return body + struct.pack(">H", crc16_ccitt_false(body))
 
 
 def optional_module(name: str):

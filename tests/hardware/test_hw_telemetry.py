@@ -60,7 +60,7 @@ def test_packet_layout_and_round_trip():
     packet = telemetry.encode(VALUES)
     assert len(packet) == 86
     assert struct.unpack("<21f", packet[:84])[20] == 12.5
-    assert struct.unpack("<H", packet[84:])[0] == crc16_ccitt_false(packet[:84])
+    assert struct.unpack(">H", packet[84:])[0] == crc16_ccitt_false(packet[:84])
     decoded = telemetry.decode(packet)
     assert decoded.seq == 42 and decoded.time == 12.5 and decoded.dt == pytest.approx(0.01)
     np.testing.assert_allclose(decoded.front_accel, [0.1, -0.2, 9.81], rtol=1e-6)
@@ -110,7 +110,7 @@ def test_every_float32_packet_round_trips_and_a_flipped_bit_is_caught(values, bi
 # Bit k of the packet is byte k // 8, bit 7 - k % 8 (MSB first, the CRC's own order).  The
 # CRC is affine: a corruption e escapes detection iff the XOR of the "syndromes" of its bits
 # is zero, where a data bit's syndrome is the CRC (init 0) of that single bit and a CRC-field
-# bit's syndrome is the bit it flips in the 16-bit CRC value (stored little-endian).
+# bit's syndrome is the bit it flips in the 16-bit CRC value (stored high byte first).
 
 def syndromes() -> np.ndarray:
     result = np.zeros(BITS, dtype=np.int64)
@@ -121,7 +121,7 @@ def syndromes() -> np.ndarray:
             error[byte] = mask
             result[k] = crc16_ccitt_false(bytes(error), 0)
         else:
-            result[k] = mask << (8 * (byte - 84))
+            result[k] = mask << (8 * (85 - byte))
     return result
 
 
@@ -154,7 +154,7 @@ def test_every_one_and_two_bit_corruption_is_detected():
         rows = np.arange(flips[0].size)
         for k in flips:
             corrupt[rows, k // 8] ^= 0x80 >> (k % 8)
-        stored = corrupt[:, 84] | (corrupt[:, 85] << 8)
+        stored = (corrupt[:, 84] << 8) | corrupt[:, 85]
         assert not np.any(batch_crc16(corrupt[:, :84]) == stored)
 
 
@@ -186,37 +186,36 @@ def test_every_three_bit_corruption_is_detected():
     for column in range(3):
         k = triples[:, column]
         corrupt[rows, k // 8] ^= 0x80 >> (k % 8)
-    stored = corrupt[:, 84] | (corrupt[:, 85] << 8)
+    stored = (corrupt[:, 84] << 8) | corrupt[:, 85]
     assert not np.any(batch_crc16(corrupt[:, :84]) == stored)
 
 
-def test_every_burst_of_up_to_16_bits_inside_the_data_or_inside_the_crc_is_detected():
-    """Every burst (first and last bit flipped, any bits between, length 1 to 16) that lies
-    in bytes 0-83, or in the CRC field: about 22 million bursts, all of them."""
-    s = syndromes()
+def undetected_bursts(s: np.ndarray, starts) -> int:
+    """How many bursts of up to 16 bits (first and last bit flipped, any bits between)
+    starting at ``starts`` leave the syndrome zero, i.e. escape the CRC."""
     patterns = np.arange(1 << 16)
-    for start in range(BITS):
-        table = burst_syndromes(s, start)
-        width = 16
-        if start < 84 * 8:
-            width = min(16, 84 * 8 - start)
-        first_set = (patterns[: table.size] & 1) == 1
-        inside = patterns[: table.size] < (1 << width)
-        assert not np.any((table == 0) & first_set & inside), start
-
-
-def test_bursts_across_the_data_crc_boundary_escape_only_where_the_little_endian_crc_breaks_it():
-    """The contract stores the CRC little-endian.  The polynomial guarantee (every burst of
-    up to 16 bits) holds for the data and the CRC in the CRC's own bit order (high byte
-    first); storing the low byte first permutes the check bits, and exactly 12 of the
-    bursts that straddle byte 83 / byte 84 (MSB-first bit order) go undetected.  This test
-    pins that number, so a change of the layout shows here (docs/protocol.md says it)."""
-    s = syndromes()
-    patterns = np.arange(1 << 16)
-    undetected = 0
-    for start in range(84 * 8 - 15, 84 * 8):
+    escaped = 0
+    for start in starts:
         table = burst_syndromes(s, start)
         first_set = (patterns[: table.size] & 1) == 1
-        straddles = patterns[: table.size] >= (1 << (84 * 8 - start))
-        undetected += int(np.sum((table == 0) & first_set & straddles))
-    assert undetected == 12
+        escaped += int(np.sum((table == 0) & first_set))
+    return escaped
+
+
+def test_every_burst_of_up_to_16_bits_is_detected():
+    """Every burst of length 1 to 16 anywhere in the 86 bytes (data, CRC field, and the
+    bursts straddling the two): about 22 million bursts, none escapes."""
+    assert undetected_bursts(syndromes(), range(BITS)) == 0
+
+
+def test_a_crc_stored_low_byte_first_would_let_bursts_across_the_boundary_escape():
+    """Why the CRC is stored high byte first: the polynomial's burst guarantee holds for
+    the codeword in the CRC's own bit order.  Stored low byte first, the check bits are
+    permuted and bursts that straddle byte 83 / byte 84 escape (docs/protocol.md)."""
+    s = syndromes()
+    low_first = s.copy()
+    for k in range(84 * 8, BITS):
+        byte, mask = k // 8, 0x80 >> (k % 8)
+        low_first[k] = mask << (8 * (byte - 84))
+    assert undetected_bursts(low_first, range(84 * 8 - 15, 84 * 8)) > 0
+    assert undetected_bursts(s, range(84 * 8 - 15, 84 * 8)) == 0

@@ -31,15 +31,16 @@ void packTelemetry(const float values[kTelemetryFloats], std::uint8_t out[kTelem
     for (int b = 0; b < 4; ++b) out[4 * i + b] = static_cast<std::uint8_t>(bits >> (8 * b));
   }
   const std::uint16_t crc = crc16CcittFalse(out, kTelemetryFloats * 4);
-  out[kTelemetryFloats * 4] = static_cast<std::uint8_t>(crc & 0xFF);
-  out[kTelemetryFloats * 4 + 1] = static_cast<std::uint8_t>(crc >> 8);
+  // high byte first, the CRC's own bit order: every burst of up to 16 bits is detected
+  out[kTelemetryFloats * 4] = static_cast<std::uint8_t>(crc >> 8);
+  out[kTelemetryFloats * 4 + 1] = static_cast<std::uint8_t>(crc & 0xFF);
 }
 
 bool unpackTelemetry(const std::uint8_t* data, std::size_t length,
                      float values[kTelemetryFloats]) {
   if (data == nullptr || length != kTelemetryBytes) return false;
-  const std::uint16_t crc = static_cast<std::uint16_t>(data[kTelemetryFloats * 4] |
-                                                       (data[kTelemetryFloats * 4 + 1] << 8));
+  const std::uint16_t crc = static_cast<std::uint16_t>((data[kTelemetryFloats * 4] << 8) |
+                                                       data[kTelemetryFloats * 4 + 1]);
   if (crc != crc16CcittFalse(data, kTelemetryFloats * 4)) return false;
   for (std::size_t i = 0; i < kTelemetryFloats; ++i) {
     std::uint32_t bits = 0;

@@ -1,5 +1,5 @@
 // Telemetry packet, car -> host (contract item 5): 21 float32 little endian followed by the
-// CRC-16/CCITT-FALSE of those 84 bytes, little endian: 86 bytes.
+// CRC-16/CCITT-FALSE of those 84 bytes, high byte first (big endian): 86 bytes.
 #pragma once
 
 #include <cstddef>
@@ -29,7 +29,7 @@ struct TelemetrySample {
 // The 21 values in packet order (indices 0..20 of the contract).
 void telemetryValues(const TelemetrySample& sample, float values[kTelemetryFloats]);
 
-// Pack 21 floats and their CRC into out (86 bytes), little endian on any host.
+// Pack 21 floats (little endian on any host) and their CRC (high byte first) into out (86 bytes).
 void packTelemetry(const float values[kTelemetryFloats], std::uint8_t out[kTelemetryBytes]);
 
 // Unpack a packet; false for a wrong length or CRC.

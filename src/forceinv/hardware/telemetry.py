@@ -16,8 +16,10 @@ Layout (index: content [unit]):
 20     firmware time [s]
 ====== ===================================================
 
-The 84 float bytes are followed by their CRC-16/CCITT-FALSE, little-endian
-(:func:`forceinv.hardware.crc.crc16_ccitt_false`).  ``docs/protocol.md`` gives the byte
+The 84 float bytes are followed by their CRC-16/CCITT-FALSE
+(:func:`forceinv.hardware.crc.crc16_ccitt_false`), high byte first: the CRC's own bit
+order, in which every burst error of up to 16 bits is detected (stored low byte first, some
+bursts straddling the data and the CRC would escape).  ``docs/protocol.md`` gives the byte
 offsets and a worked example.
 """
 
@@ -47,7 +49,7 @@ FIELDS = (
 """(name, first index, end index or None for a scalar) of every :class:`Telemetry` field."""
 
 _FLOATS = struct.Struct("<21f")
-_CRC = struct.Struct("<H")
+_CRC = struct.Struct(">H")
 
 
 @dataclass(frozen=True)
@@ -117,7 +119,7 @@ def encode(values) -> bytes:
     Returns
     -------
     bytes
-        84 little-endian float32 bytes and their CRC-16/CCITT-FALSE, little-endian.
+        84 little-endian float32 bytes and their CRC-16/CCITT-FALSE, high byte first.
 
     Raises
     ------
