@@ -551,11 +551,15 @@ TEST(transmitter_host_failsafe) {
   CHECK_EQ(lines, 1);
   CHECK_EQ(rejects, 1);
   CHECK(tx.currentCommand(1000) == (fw::Command{1700, 1300}));
+  std::uint32_t deadline = 0;
+  CHECK(tx.failsafeDeadline(&deadline));  // the caller wakes then to send neutral at once
+  CHECK_EQ(deadline, 1200u);
   CHECK(tx.currentCommand(1199) == (fw::Command{1700, 1300}));
   CHECK(!tx.takeFailsafeEntered(1199));
   feed(tx, "nonsense\n", 1150);  // a rejected line does not feed the watchdog
   CHECK(tx.currentCommand(1200) == fw::kNeutralCommand);
   CHECK(tx.takeFailsafeEntered(1200));
+  CHECK(!tx.failsafeDeadline(&deadline));  // expired: nothing pending
   CHECK(!tx.takeFailsafeEntered(1210));
   feed(tx, "1600,1500\n", 1300);
   CHECK(tx.currentCommand(1300) == (fw::Command{1600, 1500}));

@@ -71,7 +71,9 @@ void loop() {
   if (transmitter.mode() == fw::Mode::kJoystick) {
     transmitter.onJoystick(analogRead(FW_THROTTLE_ADC_PIN), analogRead(FW_STEERING_ADC_PIN));
   }
-  if (now - last_send_ms >= FW_SEND_PERIOD_MS) {
+  // The failsafe's neutral leaves at once when the host watchdog fires, not at the next tick.
+  const bool failsafe_entered = transmitter.takeFailsafeEntered(now);
+  if (failsafe_entered || now - last_send_ms >= FW_SEND_PERIOD_MS) {
     last_send_ms = now;
     char datagram[fw::kMaxDatagramBytes];
     const std::size_t length = transmitter.nextDatagram(now, datagram, sizeof(datagram));

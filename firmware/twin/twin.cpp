@@ -365,6 +365,13 @@ int main(int argc, char** argv) {
   while (!g_stop) {
     std::int64_t now = monotonicNs();
     std::int64_t wake = next_send < next_pwm ? next_send : next_pwm;
+    std::uint32_t failsafe_ms = 0;
+    if (transmitter.failsafeDeadline(&failsafe_ms)) {  // wake when the host watchdog fires
+      // milliseconds left, modulo 2^32 like the core's clock
+      const std::int32_t left_ms = static_cast<std::int32_t>(failsafe_ms - coreMs(now));
+      const std::int64_t failsafe_ns = (now / 1000000LL + (left_ms > 0 ? left_ms : 0)) * 1000000LL;
+      if (failsafe_ns < wake) wake = failsafe_ns;
+    }
     if (end != 0 && end < wake) wake = end;
     const int timeout_ms = wake <= now ? 0 : static_cast<int>((wake - now + 999999) / 1000000);
     pollfd fds[3] = {{pty.master, POLLIN, 0}, {rx_fd, POLLIN, 0}, {g_signal_pipe[0], POLLIN, 0}};
@@ -407,8 +414,10 @@ int main(int argc, char** argv) {
       }
     }
 
-    if (now >= next_send) {
-      if (transmitter.takeFailsafeEntered(coreMs(now))) log.event(now, "tx_failsafe");
+    // The failsafe's neutral leaves at once when the host watchdog fires, not at the next tick.
+    const bool failsafe_entered = transmitter.takeFailsafeEntered(coreMs(now));
+    if (failsafe_entered) log.event(now, "tx_failsafe");
+    if (failsafe_entered || now >= next_send) {
       char datagram[fw::kMaxDatagramBytes];
       fw::Command sent{};
       std::uint64_t seq = 0;
@@ -423,7 +432,11 @@ int main(int argc, char** argv) {
         log.event(now, "tx_send", key.empty() ? "" : std::to_string(seq),
                   std::to_string(sent.throttle_us), std::to_string(sent.steering_us));
       }
-      advance(next_send, send_period, now);
+      if (failsafe_entered) {
+        next_send = now + send_period;
+      } else {
+        advance(next_send, send_period, now);
+      }
     }
     if (now >= next_pwm) {
       const fw::PwmFrame frame = receiver.frame(coreMs(now));

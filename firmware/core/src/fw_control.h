@@ -21,6 +21,9 @@ class Watchdog {
     return !alive_;
   }
   std::uint32_t timeoutMs() const { return timeout_ms_; }
+  // Fed and not yet seen expired: deadlineMs() is when it will expire.
+  bool alive() const { return alive_; }
+  std::uint32_t deadlineMs() const { return last_ms_ + timeout_ms_; }
 
  private:
   std::uint32_t timeout_ms_;

@@ -44,6 +44,12 @@ bool Transmitter::takeFailsafeEntered(std::uint32_t now_ms) {
   return entered;
 }
 
+bool Transmitter::failsafeDeadline(std::uint32_t* deadline_ms) const {
+  if (mode() != Mode::kSerial || !host_watchdog_.alive()) return false;
+  *deadline_ms = host_watchdog_.deadlineMs();
+  return true;
+}
+
 Command Transmitter::currentCommand(std::uint32_t now_ms) {
   if (mode() == Mode::kJoystick) return joystick_command_;
   return failsafe(now_ms) ? kNeutralCommand : host_command_;

@@ -51,6 +51,10 @@ class Transmitter {
   bool failsafe(std::uint32_t now_ms);
   // True once per entry into the failsafe (from a live host), polled by the caller.
   bool takeFailsafeEntered(std::uint32_t now_ms);
+  // While the host is live (serial mode, fed, not expired): the time its watchdog fires, so
+  // the caller can wake then and send the neutral datagram at once instead of at its next
+  // send tick. Returns false when no deadline is pending.
+  bool failsafeDeadline(std::uint32_t* deadline_ms) const;
 
   std::uint64_t seq() const { return seq_; }
 
