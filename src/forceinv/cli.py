@@ -129,6 +129,9 @@ def _bench_commands():
     from forceinv.bench import env_speed
 
     commands["env"] = (env_speed, env_speed.run)
+    from forceinv.bench import odometry
+
+    commands["odometry"] = (odometry, odometry.run)
     commands.update({name: (suite, suite.run) for name, suite in SUITES.items()})
     try:
         from forceinv.bench import solvers

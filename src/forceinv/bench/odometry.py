@@ -1,0 +1,332 @@
+"""`forceinv bench odometry`: every odometry method on every session, in the thesis' Table 16 layout.
+
+Sessions are the synthetic MuJoCo ones of :mod:`forceinv.odometry.sessions`
+(driven once and cached as ``OUT/sessions/<name>.npz``; ``--quick``: four
+shorter ones), or the recorded ones in ``--sessions DIR`` (``*.npz`` in that
+layout, or ``<name>_scans.csv`` with ``<name>_truth.csv``: see
+:func:`forceinv.odometry.sessions.load_csv_session`).
+
+Each method runs on each session from the first scan (pose = identity); the
+metrics are those of App. C.2.4 (:func:`forceinv.odometry.evaluate`): ATE
+after SE(2) alignment, RTE, HDG, and the drift (final error over distance).
+``update`` is timed per scan with the process pinned to one CPU; the table
+gives the median.  A method that raises on a session is a ``failed`` row with
+the reason; one whose package is missing is ``skipped`` with the reason.
+Wins: the sessions on which a method has the lowest ATE.
+
+Writes ``OUT/metrics.csv`` (one row per session and method),
+``OUT/summary.json`` (the table, the goals, the rows), ``OUT/table.md`` and
+``OUT/figures/<session>.png`` (XY, ATE over time, heading error over time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from forceinv.errors import ForceinvError, OptionError
+from forceinv.files import atomic_write, atomic_write_text
+
+COLUMNS = ("session", "method", "status", "reason", "ate", "rte", "hdg_deg", "drift",
+           "distance", "frames", "median_ms", "p90_ms", "deskews", "degenerate")
+REAL_TIME_MS = 5.0
+"""[ms] Median time per scan under which a method counts as real-time (issue 16's goal)."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from forceinv.odometry import METHODS
+
+    parser.add_argument("--quick", action="store_true",
+                        help="four short sessions (a smoke run that finishes in minutes)")
+    parser.add_argument("--methods", default=",".join(METHODS),
+                        help="comma-separated methods (default: all)")
+    parser.add_argument("--sessions", type=Path, default=None, metavar="DIR",
+                        help="recorded sessions (*.npz, <name>_scans.csv + <name>_truth.csv) "
+                             "instead of the synthetic ones")
+    parser.add_argument("--names", default=None,
+                        help="comma-separated synthetic session names (default: all, or the "
+                             "quick ones)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the per-session figures")
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR",
+                        help="output folder (sessions are cached in DIR/sessions)")
+
+
+def _names(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise OptionError("the list of names is empty")
+    return names
+
+
+def synthetic_sessions(out: Path, quick: bool, names=None, progress=None) -> list:
+    """The synthetic sessions, generated or read from ``out/sessions`` (rebuilt when stale)."""
+    from dataclasses import asdict
+
+    from forceinv.odometry import sessions as sessions_module
+
+    result = []
+    for spec in sessions_module.session_specs(quick, names):
+        file = out / "sessions" / f"{spec.name}{'_quick' if quick else ''}.npz"
+        session = None
+        if file.exists():
+            try:
+                session = sessions_module.load_session(file)
+            except ForceinvError:
+                session = None
+            if session is not None and (session.meta or {}).get("spec") != asdict(spec):
+                session = None
+        if session is None:
+            session = sessions_module.generate(spec)
+            sessions_module.save_session(session, file)
+        result.append(session)
+        if progress is not None:
+            progress.update(1, note=f"session {spec.name}")
+    return result
+
+
+def run_method(method: str, session) -> tuple[dict, object]:
+    """One method on one session: the metrics row and the estimate (None when it did not run)."""
+    from forceinv.odometry import PoseTrajectory, evaluate, make, se2
+
+    row = {"session": session.name, "method": method, "status": "ok", "reason": "",
+           "degenerate": bool(session.degenerate)}
+    try:
+        algorithm = make(method)
+    except OptionError as error:
+        row.update(status="skipped", reason=str(error))
+        return row, None
+    row["deskews"] = bool(getattr(algorithm, "deskews", False))
+    times = np.empty(len(session.scans))
+    poses = np.zeros((len(session.scans), 3))
+    pose = np.zeros(3)
+    try:
+        for k, scan in enumerate(session.scans):
+            started = time.perf_counter()
+            increment = algorithm.update(scan)
+            times[k] = time.perf_counter() - started
+            increment = np.asarray(increment, float)
+            if increment.shape != (3,) or not np.all(np.isfinite(increment)):
+                raise FloatingPointError(f"scan {k}: increment {increment!r} is not 3 finite "
+                                         "numbers")
+            if k:
+                pose = se2.compose(pose, increment)
+            poses[k] = pose
+        trajectory = PoseTrajectory.from_poses([s.time for s in session.scans], poses)
+        metrics = evaluate(trajectory, session.truth)
+    except Exception as error:  # a method's failure is a result, never a dropped row
+        row.update(status="failed", reason=f"{type(error).__name__}: {error}")
+        return row, None
+    row.update(metrics.as_dict())
+    row["median_ms"] = 1e3 * float(np.median(times[1:] if len(times) > 1 else times))
+    row["p90_ms"] = 1e3 * float(np.percentile(times[1:] if len(times) > 1 else times, 90))
+    return row, metrics
+
+
+def table(rows: list[dict], methods: list[str]) -> list[dict]:
+    """Table 16: per method the mean ATE, RTE, HDG over its sessions, wins, drift and runtime."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    sessions = sorted({r["session"] for r in rows})
+    wins = dict.fromkeys(methods, 0)
+    for name in sessions:
+        candidates = [r for r in ok if r["session"] == name]
+        if candidates:
+            wins[min(candidates, key=lambda r: r["ate"])["method"]] += 1
+    lines = []
+    for method in methods:
+        mine = [r for r in ok if r["method"] == method]
+        structured = [r for r in mine if not r["degenerate"]]
+        status = [r for r in rows if r["method"] == method]
+
+        def mean(key, items):
+            return float(np.mean([r[key] for r in items])) if items else math.nan
+
+        lines.append({
+            "method": method, "ate": mean("ate", mine), "rte": mean("rte", mine),
+            "hdg_deg": mean("hdg_deg", mine), "wins": wins[method],
+            "drift_structured": mean("drift", structured),
+            "max_drift_structured": max((r["drift"] for r in structured), default=math.nan),
+            "ate_structured": mean("ate", structured),
+            "median_ms": (float(np.median([r["median_ms"] for r in mine])) if mine
+                          else math.nan),
+            "ok": len(mine), "failed": sum(r["status"] == "failed" for r in status),
+            "skipped": sum(r["status"] == "skipped" for r in status),
+            "deskews": next((r.get("deskews") for r in status if "deskews" in r), None),
+            "reasons": sorted({r["reason"] for r in status if r["reason"]}),
+        })
+    return lines
+
+
+def _fmt(value, digits: int) -> str:
+    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else (
+        f"{value:.{digits}f}")
+
+
+def table_text(lines: list[dict], markdown: bool = False) -> str:
+    """The table as aligned text (or a markdown table)."""
+    header = ["Algorithm", "ATE (m)", "RTE (m)", "HDG (deg)", "Wins", "drift (%)",
+              "ms/scan", "de-skews", "ok/failed/skipped"]
+    body = [[line["method"], _fmt(line["ate"], 3), _fmt(line["rte"], 3),
+             _fmt(line["hdg_deg"], 1), str(line["wins"]),
+             _fmt(100 * line["drift_structured"], 2), _fmt(line["median_ms"], 2),
+             {True: "yes", False: "no", None: "-"}[line["deskews"]],
+             f"{line['ok']}/{line['failed']}/{line['skipped']}"] for line in lines]
+    if markdown:
+        out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        out += ["| " + " | ".join(row) + " |" for row in body]
+        return "\n".join(out) + "\n"
+    widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
+    return "\n".join("  ".join(c.ljust(w) if i == 0 else c.rjust(w)
+                               for i, (c, w) in enumerate(zip(r, widths, strict=True)))
+                     for r in [header, *body]) + "\n"
+
+
+def goals(lines: list[dict]) -> dict:
+    """The issue's goals, measured: best ATE vs KISS-ICP's, drift, the real-time methods."""
+    ran = [line for line in lines if line["ok"] and not math.isnan(line["ate"])]
+    ours = [line for line in ran if line["method"] not in ("kiss_icp", "small_gicp")]
+    best = min(ours, key=lambda line: line["ate"], default=None)
+    kiss = next((line for line in ran if line["method"] == "kiss_icp"), None)
+    return {
+        "best_method": best and best["method"], "best_ate": best and best["ate"],
+        "kiss_icp_ate": kiss and kiss["ate"],
+        "best_at_or_below_kiss_icp": (None if best is None or kiss is None
+                                      else bool(best["ate"] <= kiss["ate"])),
+        "drift_structured_percent": {line["method"]: 100 * line["drift_structured"]
+                                     for line in ran},
+        "drift_goal_percent": 1.0,
+        "real_time_methods": [line["method"] for line in ran
+                              if line["median_ms"] <= REAL_TIME_MS],
+        "real_time_ms": REAL_TIME_MS,
+    }
+
+
+def figure(session, results: dict, file: Path, command: str) -> None:
+    """Three panels: XY (aligned estimates over the truth), ATE over time, heading error."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (xy, ate, hdg) = plt.subplots(1, 3, figsize=(15, 4.6))
+    for line in session.boundaries:
+        closed = np.vstack((line, line[:1]))
+        xy.plot(closed[:, 0], closed[:, 1], color="0.7", lw=0.8)
+    truth = next(iter(results.values())).truth if results else None
+    if truth is not None:
+        xy.plot(truth[:, 0], truth[:, 1], color="k", lw=2.0, label="ground truth")
+    for method, metrics in results.items():
+        t = metrics.times - metrics.times[0]
+        xy.plot(metrics.aligned[:, 0], metrics.aligned[:, 1], lw=1.0, label=method)
+        ate.plot(t, metrics.position_error, lw=1.0, label=method)
+        hdg.plot(t, np.degrees(metrics.heading_error), lw=1.0, label=method)
+    xy.set(xlabel="x [m]", ylabel="y [m]", title=f"{session.name}: XY (SE(2)-aligned)")
+    xy.set_aspect("equal", adjustable="datalim")
+    ate.set(xlabel="time [s]", ylabel="position error [m]", title="ATE over time")
+    hdg.set(xlabel="time [s]", ylabel="heading error [deg]",
+            title="heading error (zeroed at frame 0)")
+    for axis in (xy, ate, hdg):
+        axis.grid(True, alpha=0.3)
+    ate.legend(fontsize=7, loc="upper left")
+    fig.suptitle(command, fontsize=8, y=0.01, va="bottom")
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    file.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(file, "wb") as handle:
+        fig.savefig(handle, format="png", dpi=110)
+    plt.close(fig)
+
+
+def _pin_one_cpu():
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    previous = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(previous)})
+    return previous
+
+
+def run_benchmark(methods: list[str], out: Path, *, quick: bool = False, session_dir=None,
+                  names=None, figures: bool = True, command: str = "forceinv bench odometry"
+                  ) -> dict:
+    """Run ``methods`` on the sessions and write the outputs (module docstring); the summary."""
+    from forceinv.odometry import METHODS
+    from forceinv.odometry import sessions as sessions_module
+    from forceinv.progress import Progress
+
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise OptionError(f"unknown odometry method {unknown[0]!r}; choose from "
+                          f"{', '.join(METHODS)}")
+    out.mkdir(parents=True, exist_ok=True)
+    if session_dir is not None:
+        sessions = sessions_module.load_sessions(session_dir)
+    else:
+        count = len(sessions_module.session_specs(quick, names))
+        with Progress(count, "odometry sessions", unit="session") as progress:
+            sessions = synthetic_sessions(out, quick, names, progress)
+    rows = []
+    previous = _pin_one_cpu()
+    try:
+        with Progress(len(sessions) * len(methods), "bench odometry", unit="run") as progress:
+            for session in sessions:
+                results = {}
+                for method in methods:
+                    row, metrics = run_method(method, session)
+                    rows.append(row)
+                    if metrics is not None:
+                        results[method] = metrics
+                    progress.update(1, note=f"{session.name} {method} {row['status']}")
+                if figures:
+                    figure(session, results, out / "figures" / f"{session.name}.png", command)
+    finally:
+        if previous is not None:
+            os.sched_setaffinity(0, previous)
+    lines = table(rows, methods)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=COLUMNS, extrasaction="ignore")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: row.get(k, "") for k in COLUMNS})
+    atomic_write_text(out / "metrics.csv", buffer.getvalue())
+    summary = {
+        "command": command, "quick": quick,
+        "sessions": [{"name": s.name, "scans": len(s.scans), "distance": s.distance,
+                      "degenerate": bool(s.degenerate)} for s in sessions],
+        "methods": methods, "table": lines, "goals": goals(lines), "rows": rows,
+    }
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
+    atomic_write_text(out / "table.md", f"`{command}`\n\n" + table_text(lines, markdown=True))
+    return summary
+
+
+def run(args) -> int:
+    methods = _names(args.methods)
+    names = _names(args.names)
+    parts = ["forceinv bench odometry"] + (["--quick"] if args.quick else [])
+    if args.sessions is not None:
+        parts.append(f"--sessions {args.sessions}")
+    if names:
+        parts.append(f"--names {','.join(names)}")
+    command = " ".join(parts + [f"--methods {','.join(methods)}", f"--out {args.out}"])
+    summary = run_benchmark(methods, args.out, quick=args.quick, session_dir=args.sessions,
+                            names=names, figures=not args.no_figures, command=command)
+    print(f"LiDAR odometry, {len(summary['sessions'])} sessions (Table 16 layout; drift on the "
+          "non-degenerate sessions; ms/scan: median on one core)")
+    print(table_text(summary["table"]), end="")
+    g = summary["goals"]
+    if g["best_method"] is not None:
+        kiss = "-" if g["kiss_icp_ate"] is None else f"{g['kiss_icp_ate']:.3f} m"
+        print(f"best ATE: {g['best_method']} {g['best_ate']:.3f} m; KISS-ICP: {kiss}")
+    for line in summary["table"]:
+        for reason in line["reasons"]:
+            print(f"{line['method']}: {reason}")
+    print(f"wrote {args.out / 'metrics.csv'}, {args.out / 'summary.json'}")
+    return 0
