@@ -1,4 +1,4 @@
-"""`forceinv bench odometry`: every odometry method on every session, in the thesis' Table 16 layout.
+"""`forceinv bench odometry`: every odometry method on every session (thesis Table 16 layout).
 
 Sessions are the synthetic MuJoCo ones of :mod:`forceinv.odometry.sessions`
 (driven once and cached as ``OUT/sessions/<name>.npz``; ``--quick``: four
@@ -9,9 +9,12 @@ layout, or ``<name>_scans.csv`` with ``<name>_truth.csv``: see
 Each method runs on each session from the first scan (pose = identity); the
 metrics are those of App. C.2.4 (:func:`forceinv.odometry.evaluate`): ATE
 after SE(2) alignment, RTE, HDG, and the drift (final error over distance).
-``update`` is timed per scan with the process pinned to one CPU; the table
-gives the median.  A method that raises on a session is a ``failed`` row with
-the reason; one whose package is missing is ``skipped`` with the reason.
+``update`` is timed per scan with the process pinned to one CPU: the table
+gives the median CPU time of the calling thread (``median_ms``; it does not
+grow when other processes share the core), ``metrics.csv`` also the median
+wall-clock time (``wall_ms``).  The anchors are run with one thread.
+A method that raises on a session is a ``failed`` row with the reason; one
+whose package is missing is ``skipped`` with the reason.
 Wins: the sessions on which a method has the lowest ATE.
 
 Writes ``OUT/metrics.csv`` (one row per session and method),
@@ -36,7 +39,7 @@ from forceinv.errors import ForceinvError, OptionError
 from forceinv.files import atomic_write, atomic_write_text
 
 COLUMNS = ("session", "method", "status", "reason", "ate", "rte", "hdg_deg", "drift",
-           "distance", "frames", "median_ms", "p90_ms", "deskews", "degenerate")
+           "distance", "frames", "median_ms", "p90_ms", "wall_ms", "deskews", "degenerate")
 REAL_TIME_MS = 5.0
 """[ms] Median time per scan under which a method counts as real-time (issue 16's goal)."""
 
@@ -107,13 +110,15 @@ def run_method(method: str, session) -> tuple[dict, object]:
         return row, None
     row["deskews"] = bool(getattr(algorithm, "deskews", False))
     times = np.empty(len(session.scans))
+    wall = np.empty(len(session.scans))
     poses = np.zeros((len(session.scans), 3))
     pose = np.zeros(3)
     try:
         for k, scan in enumerate(session.scans):
-            started = time.perf_counter()
+            started, cpu = time.perf_counter(), time.thread_time()
             increment = algorithm.update(scan)
-            times[k] = time.perf_counter() - started
+            times[k] = time.thread_time() - cpu
+            wall[k] = time.perf_counter() - started
             increment = np.asarray(increment, float)
             if increment.shape != (3,) or not np.all(np.isfinite(increment)):
                 raise FloatingPointError(f"scan {k}: increment {increment!r} is not 3 finite "
@@ -127,8 +132,10 @@ def run_method(method: str, session) -> tuple[dict, object]:
         row.update(status="failed", reason=f"{type(error).__name__}: {error}")
         return row, None
     row.update(metrics.as_dict())
-    row["median_ms"] = 1e3 * float(np.median(times[1:] if len(times) > 1 else times))
-    row["p90_ms"] = 1e3 * float(np.percentile(times[1:] if len(times) > 1 else times, 90))
+    later = slice(1, None) if len(times) > 1 else slice(None)  # the first scan only stores
+    row["median_ms"] = 1e3 * float(np.median(times[later]))
+    row["p90_ms"] = 1e3 * float(np.percentile(times[later], 90))
+    row["wall_ms"] = 1e3 * float(np.median(wall[later]))
     return row, metrics
 
 
@@ -174,7 +181,7 @@ def _fmt(value, digits: int) -> str:
 def table_text(lines: list[dict], markdown: bool = False) -> str:
     """The table as aligned text (or a markdown table)."""
     header = ["Algorithm", "ATE (m)", "RTE (m)", "HDG (deg)", "Wins", "drift (%)",
-              "ms/scan", "de-skews", "ok/failed/skipped"]
+              "CPU ms/scan", "de-skews", "ok/failed/skipped"]
     body = [[line["method"], _fmt(line["ate"], 3), _fmt(line["rte"], 3),
              _fmt(line["hdg_deg"], 1), str(line["wins"]),
              _fmt(100 * line["drift_structured"], 2), _fmt(line["median_ms"], 2),
@@ -319,7 +326,7 @@ def run(args) -> int:
     summary = run_benchmark(methods, args.out, quick=args.quick, session_dir=args.sessions,
                             names=names, figures=not args.no_figures, command=command)
     print(f"LiDAR odometry, {len(summary['sessions'])} sessions (Table 16 layout; drift on the "
-          "non-degenerate sessions; ms/scan: median on one core)")
+          "non-degenerate sessions; CPU ms/scan: median on one core)")
     print(table_text(summary["table"]), end="")
     g = summary["goals"]
     if g["best_method"] is not None:

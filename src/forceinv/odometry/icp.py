@@ -68,7 +68,7 @@ class IcpSettings:
     ----------
     max_iterations : int, default 30
         Most ICP iterations per scan pair.
-    tolerance : float, default 1e-5
+    tolerance : float, default 1e-4
         [m, rad] Stop when an iteration changes the pose by less than this.
     max_correspondence : float, default 0.5
         [m] Pairs farther apart than this are not matched.
@@ -78,7 +78,9 @@ class IcpSettings:
         Fewest returns (and matches) to register a scan.
     deskew : bool, default True
         Correct the motion during the revolution (needs per-beam offsets).
-    densify : float, default 0.02
+    accelerate : bool, default True
+        Extrapolate consistent ICP steps (:func:`icp`).
+    densify : float, default 0.03
         [m] Spacing of the points added on the target between neighbouring
         returns (by angle) less than ``max_gap`` apart, so that a source point
         finds the surface rather than the nearest beam; 0: the raw returns only.
@@ -93,12 +95,13 @@ class IcpSettings:
     """
 
     max_iterations: int = 30
-    tolerance: float = 1e-5
+    tolerance: float = 1e-4
     max_correspondence: float = 0.5
     trim: float = 0.9
     min_points: int = 10
     deskew: bool = True
-    densify: float = 0.02
+    accelerate: bool = True
+    densify: float = 0.03
     max_gap: float = 0.3
     keyframe_distance: float = 0.3
     keyframe_angle: float = 0.2
@@ -118,6 +121,10 @@ class IcpSettings:
         if not isinstance(self.deskew, bool | np.bool_):
             raise OptionError(f"invalid {label} setting deskew={self.deskew!r}: must be a bool")
         set_(self, "deskew", bool(self.deskew))
+        if not isinstance(self.accelerate, bool | np.bool_):
+            raise OptionError(f"invalid {label} setting accelerate={self.accelerate!r}: "
+                              "must be a bool")
+        set_(self, "accelerate", bool(self.accelerate))
         set_(self, "densify", _check(label, "densify", self.densify, 0.0))
         set_(self, "max_gap", _check(label, "max_gap", self.max_gap, 0.0, low_open=True))
         set_(self, "keyframe_distance", _check(label, "keyframe_distance",
@@ -136,10 +143,48 @@ class IcpResult:
     converged: bool
 
 
+def _transform(pose, points) -> np.ndarray:
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return points @ np.array([[c, s], [-s, c]]) + pose[:2]
+
+
+def _fit(src, dst, w) -> np.ndarray:
+    """:func:`~forceinv.odometry.se2.fit_rigid` without the checks (the ICP inner loop)."""
+    if w is None:
+        mu_s, mu_d = src.mean(axis=0), dst.mean(axis=0)
+        h = (src - mu_s).T @ (dst - mu_d)
+    else:
+        w = w / w.sum()
+        mu_s, mu_d = w @ src, w @ dst
+        h = ((src - mu_s) * w[:, None]).T @ (dst - mu_d)
+    yaw = math.atan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1])
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([mu_d[0] - (c * mu_s[0] - s * mu_s[1]),
+                     mu_d[1] - (s * mu_s[0] + c * mu_s[1]), yaw])
+
+
+def _step(a, b) -> np.ndarray:
+    """``relative(a, b)`` for single poses (the ICP inner loop)."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy,
+                     (b[2] - a[2] + math.pi) % (2 * math.pi) - math.pi])
+
+
 def icp(source, target, initial=(0.0, 0.0, 0.0), *, tree=None, weights=None,
         max_iterations: int = 30, tolerance: float = 1e-5, max_correspondence: float = 0.5,
-        trim: float = 0.9, min_matches: int = 3) -> IcpResult:
+        trim: float = 0.9, min_matches: int = 3, accelerate: bool = True) -> IcpResult:
     """Trimmed point-to-point ICP: the pose T with ``T source ~ target``.
+
+    Each iteration matches every source point to its nearest target point,
+    keeps the pairs closer than ``max_correspondence`` and of those the
+    closest ``trim`` fraction, and solves the SE(2) least squares
+    (:func:`~forceinv.odometry.se2.fit_rigid`).  With ``accelerate``, the
+    step is extrapolated along its direction while successive steps agree
+    (Besl and McKay's accelerated ICP, with a doubling gain), and the
+    extrapolation is undone as soon as it raises the trimmed error; this
+    matters along weakly constrained directions (a curved corridor), where
+    plain ICP creeps.
 
     Parameters
     ----------
@@ -162,6 +207,8 @@ def icp(source, target, initial=(0.0, 0.0, 0.0), *, tree=None, weights=None,
     min_matches : int, default 3
         Fewest matches for an update; with fewer the pose stays and
         ``matches`` tells it.
+    accelerate : bool, default True
+        Extrapolate consistent steps (see above).
 
     Returns
     -------
@@ -175,10 +222,22 @@ def icp(source, target, initial=(0.0, 0.0, 0.0), *, tree=None, weights=None,
     pose = np.asarray(initial, float).copy()
     w_all = None if weights is None else np.asarray(weights, float)
     matches, rmse, converged, iterations = 0, math.nan, False, 0
+    keep_count = max(int(math.ceil(trim * len(source))), 1)
+    previous_step, gain, fallback, last_cost = None, 1.0, None, math.inf
     while iterations < max_iterations:
         iterations += 1
-        moved = se2.transform_points(pose, source)
-        dist, index = tree.query(moved, distance_upper_bound=max_correspondence)
+        dist, index = tree.query(_transform(pose, source),
+                                 distance_upper_bound=max_correspondence)
+        if accelerate:
+            capped = np.minimum(dist, max_correspondence)
+            cost = float(np.mean(np.partition(capped, keep_count - 1)[:keep_count] ** 2))
+            if fallback is not None and cost > last_cost:
+                pose, fallback, gain, previous_step = fallback, None, 1.0, None
+                dist, index = tree.query(_transform(pose, source),
+                                         distance_upper_bound=max_correspondence)
+                capped = np.minimum(dist, max_correspondence)
+                cost = float(np.mean(np.partition(capped, keep_count - 1)[:keep_count] ** 2))
+            last_cost, fallback = cost, None
         ok = np.flatnonzero(np.isfinite(dist))
         if ok.size < max(min_matches, 2):
             matches = int(ok.size)
@@ -189,14 +248,27 @@ def icp(source, target, initial=(0.0, 0.0, 0.0), *, tree=None, weights=None,
         w = None if w_all is None else w_all[ok]
         if w is not None and not w.sum() > 0:
             w = None
-        new = se2.fit_rigid(source[ok], target[index[ok]], w)
-        step = se2.relative(pose, new)
-        pose = new
+        new = _fit(source[ok], target[index[ok]], w)
+        step = _step(pose, new)
         matches = int(ok.size)
-        rmse = float(np.sqrt(np.mean(dist[ok] ** 2)))
         if math.hypot(step[0], step[1]) < tolerance and abs(step[2]) < tolerance:
+            pose = new
             converged = True
             break
+        pose = new
+        if accelerate:
+            if previous_step is not None:
+                norm = np.linalg.norm(step) * np.linalg.norm(previous_step)
+                agree = norm > 0 and float(step @ previous_step) / norm > 0.95
+                gain = min(2.0 * gain, 32.0) if agree else 1.0
+            if gain > 1.0:
+                fallback = new
+                pose = se2.compose(new, (gain - 1.0) * step)
+            previous_step = step
+    if matches:
+        dist, _ = tree.query(_transform(pose, source), distance_upper_bound=max_correspondence)
+        finite = dist[np.isfinite(dist)]
+        rmse = float(np.sqrt(np.mean(finite**2))) if finite.size else math.nan
     return IcpResult(pose, iterations, matches, rmse, converged)
 
 
@@ -319,7 +391,7 @@ class _FrameToFrameIcp(OdometryAlgorithm):
             result = icp(source, None, initial, tree=self._tree, weights=weights,
                          max_iterations=s.max_iterations, tolerance=s.tolerance,
                          max_correspondence=s.max_correspondence, trim=s.trim,
-                         min_matches=s.min_points)
+                         min_matches=s.min_points, accelerate=s.accelerate)
             self.last_result = result
             if result.matches < s.min_points:
                 self.skipped += 1
