@@ -299,7 +299,8 @@ def densify(points, angles, spacing: float, max_gap: float) -> np.ndarray:
     ordered = points[np.argsort(np.asarray(angles, float), kind="stable")]
     following = np.roll(ordered, -1, axis=0)
     gap = np.hypot(*(following - ordered).T)
-    count = np.where(gap < max_gap, np.floor(gap / spacing).astype(int), 0)
+    inner = np.maximum(np.ceil(gap / spacing - 1e-9).astype(int) - 1, 0)  # points per gap
+    count = np.where(gap < max_gap, inner, 0)
     if not count.any():
         return points
     start = np.repeat(np.arange(len(ordered)), count)
