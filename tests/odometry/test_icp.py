@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.odometry.synthetic import room_scan
 
 from forceinv.errors import OptionError
 from forceinv.odometry import estimate, se2
 from forceinv.odometry.icp import densify, deskew, icp, local_curvature
+
+from .synthetic import room_scan
 
 
 def test_icp_recovers_a_known_transform_on_a_room_scan():

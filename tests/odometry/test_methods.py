@@ -6,10 +6,11 @@ import importlib.util
 
 import numpy as np
 import pytest
-from tests.odometry.synthetic import room_scan
 
 from forceinv.errors import OptionError
 from forceinv.odometry import METHODS, estimate, make, method_class, methods, se2
+
+from .synthetic import room_scan
 
 THESIS = {"poly_ransac", "polyfit_shi", "fused", "temporal_cluster", "circulation_flux"}
 PACKAGES = {"kiss_icp": "kiss_icp", "small_gicp": "small_gicp"}

@@ -349,8 +349,7 @@ def generate(spec: SessionSpec) -> Session:
         with np.errstate(invalid="ignore"):
             ranges[(ranges < spec.range_min) | (ranges > spec.range_max)] = np.nan
         scans.append(Scan(start, angles[order], ranges[order], offsets=emission[order]))
-    fine = times <= times[0] + spec.duration + period
-    truth = PoseTrajectory(times[fine], poses[fine, 0], poses[fine, 1], yaw[fine])
+    truth = PoseTrajectory(times, poses[:, 0], poses[:, 1], yaw)
     boundaries = tuple(np.asarray(line) for line, _ in arena.boundaries)
     return Session(spec.name, scans, truth, spec.degenerate, {"spec": asdict(spec)}, boundaries)
 

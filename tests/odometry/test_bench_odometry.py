@@ -1,0 +1,88 @@
+"""`forceinv bench odometry --quick` on two sessions and two methods, and its failure rows."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from forceinv import cli
+
+SESSIONS = "room_figure8_2ms,corridor_2ms"
+METHODS = "svd_icp,curvature_icp"
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("odometry")
+    status = cli.main(["bench", "odometry", "--quick", "--names", SESSIONS, "--methods", METHODS,
+                       "--out", str(out), "--quiet"])
+    return status, out
+
+
+def test_quick_bench_writes_the_table_rows_and_figures(quick_run, capsys):
+    status, out = quick_run
+    assert status == 0
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    assert [(r["session"], r["method"]) for r in rows] == [
+        (s, m) for s in SESSIONS.split(",") for m in METHODS.split(",")]
+    assert all(r["status"] == "ok" for r in rows)
+    summary = json.loads((out / "summary.json").read_text())
+    assert [line["method"] for line in summary["table"]] == METHODS.split(",")
+    assert sum(line["wins"] for line in summary["table"]) == 2
+    room = next(r for r in rows if r["session"] == "room_figure8_2ms" and
+                r["method"] == "svd_icp")
+    assert float(room["ate"]) < 0.2 and float(room["median_ms"]) > 0
+    assert summary["goals"]["best_method"] in METHODS.split(",")
+    for name in SESSIONS.split(","):
+        assert (out / "figures" / f"{name}.png").stat().st_size > 10_000
+        assert (out / "sessions" / f"{name}_quick.npz").exists()
+    assert "svd_icp" in (out / "table.md").read_text()
+
+
+def test_a_method_that_raises_is_a_failed_row_with_its_reason(quick_run, monkeypatch):
+    _, out = quick_run
+    import forceinv.odometry as odometry
+    from forceinv.bench import odometry as bench
+
+    real_make = odometry.make
+
+    class Exploding:
+        deskews = False
+
+        def update(self, scan):
+            if scan.time > 1.0:
+                raise RuntimeError("lost track")
+            return np.zeros(3)
+
+    monkeypatch.setattr(odometry, "make",
+                        lambda name, **kw: Exploding() if name == "svd_icp" else real_make(name))
+    summary = bench.run_benchmark(["svd_icp", "curvature_icp"], out, quick=True,
+                                  names=["corridor_2ms"], figures=False)
+    failed = [r for r in summary["rows"] if r["status"] == "failed"]
+    assert len(failed) == 1 and "RuntimeError: lost track" in failed[0]["reason"]
+    line = summary["table"][0]
+    assert line["failed"] == 1 and line["ok"] == 0 and np.isnan(line["ate"])
+    assert summary["table"][1]["ok"] == 1
+
+
+def test_a_missing_package_is_a_skipped_row(quick_run, monkeypatch):
+    _, out = quick_run
+    from forceinv.bench import odometry as bench
+    from forceinv.odometry import methods
+
+    monkeypatch.setitem(methods._REGISTRY, "small_gicp", "forceinv.odometry.no_such:Thing")
+    summary = bench.run_benchmark(["small_gicp"], out, quick=True, names=["corridor_2ms"],
+                                  figures=False)
+    assert summary["rows"][0]["status"] == "skipped"
+    assert "not available" in summary["rows"][0]["reason"]
+
+
+def test_bad_command_lines_exit_with_one_clear_line(tmp_path, capsys):
+    assert cli.main(["bench", "odometry", "--methods", "warp", "--out", str(tmp_path)]) == 2
+    assert "unknown odometry method 'warp'" in capsys.readouterr().err
+    assert cli.main(["bench", "odometry", "--sessions", str(tmp_path / "none"), "--out",
+                     str(tmp_path)]) == 2
+    assert "does not exist" in capsys.readouterr().err
