@@ -11,7 +11,7 @@ $(BIN)/python:
 
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test,mcap,vision,envs]"
+	$(BIN)/python -m pip install --quiet -e ".[test,mcap,vision,envs,odometry]"
 	touch $(STAMP)
 
 # The main job: the model-fidelity benchmark (thesis Table 12) on the MuJoCo plant, default mode,
