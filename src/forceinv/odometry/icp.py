@@ -1,9 +1,11 @@
 """The ICP family of thesis App. C.2.4: SVD-ICP, Shi-Tomasi ICP and Curvature ICP.
 
-All three register each scan onto the previous one (frame to frame) with
-point-to-point ICP: nearest neighbours by ``scipy.spatial.cKDTree``, pairs
-farther apart than ``max_correspondence`` dropped, the closest ``trim``
-fraction of the rest kept (trimmed ICP), and the SE(2) least squares of
+All three register each scan onto a local map of the last keyframes (a
+keyframe every ``keyframe_distance`` or ``keyframe_angle``; ``map_keyframes=1,
+keyframe_distance=0`` is the thesis' scan-to-scan form) with point-to-point
+ICP: nearest neighbours by ``scipy.spatial.cKDTree``, pairs farther apart than
+``max_correspondence`` dropped, the closest ``trim`` fraction of the rest kept
+(trimmed ICP), and the SE(2) least squares of
 :func:`~forceinv.odometry.se2.fit_rigid` (the SVD step) solved again until the
 update is below ``tolerance``.  They differ in the source points:
 
@@ -24,7 +26,7 @@ prediction (the previous increment, scaled to this scan's time step).  With
 :class:`~forceinv.odometry.Scan`), each return is moved to the scan-start
 frame along that prediction before matching (a revolution's points are taken
 at different poses); once the increment is estimated, the scan is de-skewed
-again with it and kept as the next scan's target.  Scans with fewer than
+again with it before it joins the map as a keyframe.  Scans with fewer than
 ``min_points`` returns (or too few matches) keep the prediction and are
 counted in ``skipped``.
 """
@@ -66,8 +68,8 @@ class IcpSettings:
 
     Parameters
     ----------
-    max_iterations : int, default 30
-        Most ICP iterations per scan pair.
+    max_iterations : int, default 20
+        Most ICP iterations per scan.
     tolerance : float, default 1e-4
         [m, rad] Stop when an iteration changes the pose by less than this.
     max_correspondence : float, default 0.5
@@ -80,31 +82,35 @@ class IcpSettings:
         Correct the motion during the revolution (needs per-beam offsets).
     accelerate : bool, default True
         Extrapolate consistent ICP steps (:func:`icp`).
-    densify : float, default 0.03
+    densify : float, default 0.05
         [m] Spacing of the points added on the target between neighbouring
         returns (by angle) less than ``max_gap`` apart, so that a source point
         finds the surface rather than the nearest beam; 0: the raw returns only.
     max_gap : float, default 0.3
         [m] Neighbouring returns farther apart than this are not joined.
-    keyframe_distance : float, default 0.3
+    keyframe_distance : float, default 0.5
         [m] Register onto the last keyframe until the sensor has moved this
         far from it (or turned ``keyframe_angle``); 0: onto the previous scan
         (the thesis' frame-to-frame form).
     keyframe_angle : float, default 0.2
         [rad] Turn that starts a new keyframe.
+    map_keyframes : int, default 6
+        Keyframes that form the target (a local map, as KISS-ICP keeps one);
+        1: the last keyframe only.
     """
 
-    max_iterations: int = 30
+    max_iterations: int = 20
     tolerance: float = 1e-4
     max_correspondence: float = 0.5
     trim: float = 0.9
     min_points: int = 10
     deskew: bool = True
     accelerate: bool = True
-    densify: float = 0.03
+    densify: float = 0.05
     max_gap: float = 0.3
-    keyframe_distance: float = 0.3
+    keyframe_distance: float = 0.5
     keyframe_angle: float = 0.2
+    map_keyframes: int = 6
 
     def __post_init__(self) -> None:
         self._validate("icp")
@@ -130,6 +136,8 @@ class IcpSettings:
         set_(self, "keyframe_distance", _check(label, "keyframe_distance",
                                                self.keyframe_distance, 0.0))
         set_(self, "keyframe_angle", _check(label, "keyframe_angle", self.keyframe_angle, 0.0))
+        set_(self, "map_keyframes", _check(label, "map_keyframes", self.map_keyframes, 1,
+                                           integer=True))
 
 
 @dataclass(frozen=True)
@@ -348,8 +356,9 @@ class _FrameToFrameIcp(OdometryAlgorithm):
 
     def reset(self) -> None:
         super().reset()
-        self._tree = None
-        self._key = np.zeros(3)  # the keyframe's pose in the odometry frame
+        self._tree = None  # the local map: the last keyframes, in the odometry frame
+        self._map = []
+        self._key = np.zeros(3)  # the last keyframe's pose in the odometry frame
         self._pose = np.zeros(3)  # the latest scan's pose in the odometry frame
         self._increment = np.zeros(3)
         self._dt = None
@@ -368,7 +377,10 @@ class _FrameToFrameIcp(OdometryAlgorithm):
         if len(points) < s.min_points:
             return
         angles = np.arctan2(points[:, 1], points[:, 0])
-        self._tree = cKDTree(densify(points, angles, s.densify, s.max_gap))
+        dense = densify(points, angles, s.densify, s.max_gap)
+        self._map.append(se2.transform_points(self._pose, dense))  # in the odometry frame
+        del self._map[: -s.map_keyframes]
+        self._tree = cKDTree(np.vstack(self._map))
         self._key = self._pose.copy()
         self.keyframes += 1
 
@@ -388,7 +400,7 @@ class _FrameToFrameIcp(OdometryAlgorithm):
         else:
             moved = deskew(points, offsets, guess, dt) if s.deskew else points
             source, weights = self._source(moved)
-            initial = se2.relative(self._key, se2.compose(previous, guess))
+            initial = se2.compose(previous, guess)
             result = icp(source, None, initial, tree=self._tree, weights=weights,
                          max_iterations=s.max_iterations, tolerance=s.tolerance,
                          max_correspondence=s.max_correspondence, trim=s.trim,
@@ -397,7 +409,7 @@ class _FrameToFrameIcp(OdometryAlgorithm):
             if result.matches < s.min_points:
                 self.skipped += 1
             else:
-                increment = se2.relative(se2.relative(self._key, previous), result.pose)
+                increment = se2.relative(previous, result.pose)
         self._pose = se2.compose(previous, increment)
         self._increment, self._dt = np.asarray(increment, float), dt
         from_key = se2.relative(self._key, self._pose)
