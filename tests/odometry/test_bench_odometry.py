@@ -86,3 +86,29 @@ def test_bad_command_lines_exit_with_one_clear_line(tmp_path, capsys):
     assert cli.main(["bench", "odometry", "--sessions", str(tmp_path / "none"), "--out",
                      str(tmp_path)]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_recorded_csv_sessions_run_through_the_bench(tmp_path):
+    from forceinv.bench import odometry as bench
+    from forceinv.odometry import se2
+
+    from .synthetic import room_scan
+
+    motion = np.array([0.1, 0.0, 0.03])
+    poses = [np.array([-1.0, 0.0, 0.0])]
+    for _ in range(9):
+        poses.append(se2.compose(poses[-1], motion))
+    rows = ["time,angle,range"]
+    for k, pose in enumerate(poses):
+        scan = room_scan(pose, 0.1 * k)
+        rows += [f"{scan.time},{a},{r}" for a, r in zip(scan.angles, scan.ranges, strict=True)]
+    folder = tmp_path / "logs"
+    folder.mkdir()
+    (folder / "lab_scans.csv").write_text("\n".join(rows) + "\n")
+    truth = ["time,x,y,yaw"] + [f"{0.1 * k},{p[0]},{p[1]},{p[2]}" for k, p in enumerate(poses)]
+    (folder / "lab_truth.csv").write_text("\n".join(truth) + "\n")
+    summary = bench.run_benchmark(["svd_icp"], tmp_path / "out", session_dir=folder,
+                                  figures=True)
+    row = summary["rows"][0]
+    assert row["session"] == "lab" and row["status"] == "ok" and row["ate"] < 0.01
+    assert (tmp_path / "out" / "figures" / "lab.png").exists()

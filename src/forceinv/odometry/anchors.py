@@ -130,15 +130,15 @@ class KissIcp(OdometryAlgorithm):
         config.registration.max_num_threads = 1
         self._odometry = self._kiss.KissICP(config)
         self._pose = np.zeros(3)
+        self._increment = np.zeros(3)
         self.skipped = 0
 
     def _update(self, scan) -> np.ndarray:
         points = scan.points()
         previous = self._pose
-        if len(points) < 3:
+        if len(points) < 3:  # nothing to register: keep the last motion (constant velocity)
             self.skipped += 1
-            return np.zeros(3) if self._previous_time is None else se2.relative(
-                previous, previous)
+            return self._increment.copy()
         frame = np.column_stack((points, np.zeros(len(points))))
         offsets = scan.valid_offsets()
         span = float(offsets.max() - offsets.min()) if offsets.size else 0.0
@@ -157,7 +157,8 @@ class KissIcp(OdometryAlgorithm):
             self._pose = np.zeros(3)
             return np.zeros(3)
         self._pose = se2.relative(self._origin, pose)
-        return se2.relative(previous, self._pose)
+        self._increment = se2.relative(previous, self._pose)
+        return self._increment.copy()
 
 
 @dataclass(frozen=True)

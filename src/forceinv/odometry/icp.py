@@ -286,6 +286,22 @@ def deskew(points, offsets, increment, dt: float) -> np.ndarray:
     The sensor is assumed to move at the constant velocity ``increment / dt``
     (SE(2) exponential), so a point taken at offset ``tau`` is seen from the
     pose ``interpolate(increment, tau / dt)``.
+
+    Parameters
+    ----------
+    points : array_like
+        (n, 2) returns [m], each in the sensor frame of its own instant.
+    offsets : array_like
+        (n,) [s] each return's delay after the scan's start.
+    increment : array_like
+        (3,) the sensor's motion over ``dt`` (x, y, yaw).
+    dt : float
+        [s] The time ``increment`` takes; <= 0 leaves the points as they are.
+
+    Returns
+    -------
+    ndarray
+        (n, 2) the returns in the scan-start frame.
     """
     points = np.asarray(points, float).reshape(-1, 2)
     offsets = np.asarray(offsets, float)
@@ -298,8 +314,22 @@ def deskew(points, offsets, increment, dt: float) -> np.ndarray:
 def densify(points, angles, spacing: float, max_gap: float) -> np.ndarray:
     """``points`` plus points every ``spacing`` [m] between angular neighbours < ``max_gap`` apart.
 
-    ``angles`` [rad] orders the returns around the sensor (the wrap-around
-    pair, last to first, is joined too).
+    Parameters
+    ----------
+    points : array_like
+        (n, 2) returns [m].
+    angles : array_like
+        (n,) [rad] their bearing, which orders them around the sensor (the
+        wrap-around pair, last to first, is joined too).
+    spacing : float
+        [m] Spacing of the added points (<= 0: none are added).
+    max_gap : float
+        [m] Neighbours farther apart than this are not joined.
+
+    Returns
+    -------
+    ndarray
+        (m, 2) the returns in bearing order, then the added points.
     """
     points = np.asarray(points, float).reshape(-1, 2)
     if spacing <= 0 or len(points) < 2:
