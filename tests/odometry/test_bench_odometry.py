@@ -112,3 +112,16 @@ def test_recorded_csv_sessions_run_through_the_bench(tmp_path):
     row = summary["rows"][0]
     assert row["session"] == "lab" and row["status"] == "ok" and row["ate"] < 0.01
     assert (tmp_path / "out" / "figures" / "lab.png").exists()
+
+
+def test_method_lists_carry_settings_under_their_label():
+    from forceinv.bench.odometry import parse_methods
+    from forceinv.errors import OptionError
+
+    assert parse_methods("svd_icp, svd_icp[metric=line,map_keyframes=8,deskew=false]") == [
+        ("svd_icp", "svd_icp", {}),
+        ("svd_icp[metric=line,map_keyframes=8,deskew=false]", "svd_icp",
+         {"metric": "line", "map_keyframes": 8, "deskew": False})]
+    for bad in ("svd_icp[metric=line", "svd_icp[metric]", ","):
+        with pytest.raises(OptionError):
+            parse_methods(bad)

@@ -106,3 +106,53 @@ def test_a_scan_without_returns_keeps_the_constant_velocity_prediction():
     increments = [algorithm.update(s) for s in [*scans, blind]]
     assert np.allclose(increments[-1], increments[-2])
     assert algorithm.skipped == 1
+
+
+def test_point_to_line_icp_recovers_a_known_transform_on_a_room_scan():
+    from scipy.spatial import cKDTree
+
+    from forceinv.odometry.icp import icp_line, line_normals
+
+    truth = np.array([0.25, -0.12, 0.12])
+    first, second = room_scan([0.0, 0.0, 0.0]), room_scan(truth)
+    points = first.points()
+    normals = line_normals(points, np.arctan2(points[:, 1], points[:, 0]), 0.3)
+    ordered = points[np.argsort(np.arctan2(points[:, 1], points[:, 0]), kind="stable")]
+    result = icp_line(second.points(), cKDTree(ordered), normals, max_iterations=50,
+                      tolerance=1e-8)
+    assert np.allclose(result.pose[:2], truth[:2], atol=3e-3)
+    assert abs(result.pose[2] - truth[2]) < 1e-3
+
+
+def test_line_normals_are_perpendicular_to_a_wall():
+    from forceinv.odometry.icp import line_normals
+
+    wall = np.column_stack((np.full(11, 2.0), np.linspace(-1, 1, 11)))  # the wall x = 2
+    normals = line_normals(wall, np.arctan2(wall[:, 1], wall[:, 0]), 0.3)
+    assert np.allclose(np.abs(normals[:, 0]), 1.0) and np.allclose(normals[:, 1], 0.0)
+
+
+def test_point_to_line_keeps_the_prior_along_a_featureless_corridor():
+    # two parallel walls: the motion along them is unobservable, across them it is not
+    y = np.r_[np.full(200, 1.0), np.full(200, -1.0)]
+    x = np.r_[np.linspace(-6, 6, 200), np.linspace(-6, 6, 200)]
+    corridor = np.column_stack((x, y))
+    truth = np.array([0.3, 0.05, 0.0])
+    seen = se2.transform_points(se2.inverse(truth), corridor[np.abs(corridor[:, 0]) < 5])
+    from scipy.spatial import cKDTree
+
+    from forceinv.odometry.icp import icp_line
+
+    normals = np.column_stack((np.zeros(len(corridor)), np.ones(len(corridor))))
+    prior = np.array([0.25, 0.0, 0.0])
+    result = icp_line(seen, cKDTree(corridor), normals, prior, max_iterations=30)
+    assert abs(result.pose[1] - truth[1]) < 1e-6  # across: measured
+    assert abs(result.pose[0] - prior[0]) < 1e-6  # along: the prior, untouched
+
+
+def test_the_line_metric_is_a_setting_of_the_icp_family():
+    from forceinv.odometry import make
+
+    assert make("svd_icp", metric="line").settings.metric == "line"
+    with pytest.raises(OptionError, match="metric='plane'"):
+        make("curvature_icp", metric="plane")

@@ -17,6 +17,11 @@ A method that raises on a session is a ``failed`` row with the reason; one
 whose package is missing is ``skipped`` with the reason.
 Wins: the sessions on which a method has the lowest ATE.
 
+A method may carry settings: ``svd_icp[metric=line,map_keyframes=8]`` runs
+``svd_icp`` with those settings under that label.  The default list is every
+method of :data:`~forceinv.odometry.METHODS` with its defaults plus
+:data:`VARIANTS`.
+
 Writes ``OUT/metrics.csv`` (one row per session and method),
 ``OUT/summary.json`` (the table, the goals, the rows), ``OUT/table.md`` and
 ``OUT/figures/<session>.png`` (XY, ATE over time, heading error over time).
@@ -40,6 +45,8 @@ from forceinv.files import atomic_write, atomic_write_text
 
 COLUMNS = ("session", "method", "status", "reason", "ate", "rte", "hdg_deg", "drift",
            "distance", "frames", "median_ms", "p90_ms", "wall_ms", "deskews", "degenerate")
+VARIANTS = ("svd_icp[metric=line]",)
+"""Labelled settings the default run adds: SVD-ICP's loop with point-to-line steps."""
 REAL_TIME_MS = 5.0
 """[ms] Median time per scan under which a method counts as real-time (issue 16's goal)."""
 
@@ -49,8 +56,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--quick", action="store_true",
                         help="four short sessions (a smoke run that finishes in minutes)")
-    parser.add_argument("--methods", default=",".join(METHODS),
-                        help="comma-separated methods (default: all)")
+    parser.add_argument("--methods", default=",".join((*METHODS, *VARIANTS)),
+                        help="comma-separated methods, each optionally with settings "
+                             "(name[key=value,...]); default: all, plus "
+                             f"{', '.join(VARIANTS)}")
     parser.add_argument("--sessions", type=Path, default=None, metavar="DIR",
                         help="recorded sessions (*.npz, <name>_scans.csv + <name>_truth.csv) "
                              "instead of the synthetic ones")
@@ -60,6 +69,57 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-figures", action="store_true", help="skip the per-session figures")
     parser.add_argument("--out", type=Path, required=True, metavar="DIR",
                         help="output folder (sessions are cached in DIR/sessions)")
+
+
+def _value(text: str):
+    lowered = text.strip().lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text.strip()
+
+
+def parse_methods(text: str) -> list[tuple[str, str, dict]]:
+    """``"a,b[k=v,k2=v2]"`` -> [(label, name, settings)], labels as written.
+
+    Raises
+    ------
+    OptionError
+        For an empty list, unbalanced brackets or a setting without ``=``.
+    """
+    entries, depth, current = [], 0, ""
+    for char in text:
+        depth += {"[": 1, "]": -1}.get(char, 0)
+        if depth < 0 or depth > 1:
+            raise OptionError(f"unbalanced brackets in --methods {text!r}")
+        if char == "," and depth == 0:
+            entries.append(current)
+            current = ""
+        else:
+            current += char
+    if depth:
+        raise OptionError(f"unbalanced brackets in --methods {text!r}")
+    entries.append(current)
+    methods = []
+    for entry in (e.strip() for e in entries):
+        if not entry:
+            continue
+        name, _, rest = entry.partition("[")
+        settings = {}
+        if rest:
+            for item in rest.rstrip("]").split(","):
+                key, equals, value = item.partition("=")
+                if not equals or not key.strip():
+                    raise OptionError(f"invalid setting {item!r} in {entry!r}: expected key=value")
+                settings[key.strip()] = _value(value)
+        methods.append((entry, name.strip(), settings))
+    if not methods:
+        raise OptionError("the list of methods is empty")
+    return methods
 
 
 def _names(text: str | None) -> list[str] | None:
@@ -97,14 +157,16 @@ def synthetic_sessions(out: Path, quick: bool, names=None, progress=None) -> lis
     return result
 
 
-def run_method(method: str, session) -> tuple[dict, object]:
+def run_method(method: str, session, settings=None, label: str | None = None
+               ) -> tuple[dict, object]:
     """One method on one session: the metrics row and the estimate (None when it did not run)."""
-    from forceinv.odometry import PoseTrajectory, evaluate, make, se2
+    import forceinv.odometry as odometry
+    from forceinv.odometry import PoseTrajectory, evaluate, se2
 
-    row = {"session": session.name, "method": method, "status": "ok", "reason": "",
+    row = {"session": session.name, "method": label or method, "status": "ok", "reason": "",
            "degenerate": bool(session.degenerate)}
     try:
-        algorithm = make(method)
+        algorithm = odometry.make(method, **(settings or {}))
     except OptionError as error:
         row.update(status="skipped", reason=str(error))
         return row, None
@@ -200,9 +262,10 @@ def table_text(lines: list[dict], markdown: bool = False) -> str:
 def goals(lines: list[dict]) -> dict:
     """The issue's goals, measured: best ATE vs KISS-ICP's, drift, the real-time methods."""
     ran = [line for line in lines if line["ok"] and not math.isnan(line["ate"])]
-    ours = [line for line in ran if line["method"] not in ("kiss_icp", "small_gicp")]
+    ours = [line for line in ran
+            if line["method"].partition("[")[0] not in ("kiss_icp", "small_gicp")]
     best = min(ours, key=lambda line: line["ate"], default=None)
-    kiss = next((line for line in ran if line["method"] == "kiss_icp"), None)
+    kiss = next((line for line in ran if line["method"] == "kiss_icp"), None)  # its defaults
     return {
         "best_method": best and best["method"], "best_ate": best and best["ate"],
         "kiss_icp_ate": kiss and kiss["ate"],
@@ -260,18 +323,23 @@ def _pin_one_cpu():
     return previous
 
 
-def run_benchmark(methods: list[str], out: Path, *, quick: bool = False, session_dir=None,
+def run_benchmark(methods: list, out: Path, *, quick: bool = False, session_dir=None,
                   names=None, figures: bool = True, command: str = "forceinv bench odometry"
                   ) -> dict:
-    """Run ``methods`` on the sessions and write the outputs (module docstring); the summary."""
+    """Run ``methods`` on the sessions and write the outputs (module docstring); the summary.
+
+    ``methods``: names, or (label, name, settings) tuples as :func:`parse_methods` gives.
+    """
     from forceinv.odometry import METHODS
     from forceinv.odometry import sessions as sessions_module
     from forceinv.progress import Progress
 
-    unknown = [m for m in methods if m not in METHODS]
+    specs = [m if isinstance(m, tuple) else (m, m, {}) for m in methods]
+    unknown = [name for _, name, _ in specs if name not in METHODS]
     if unknown:
         raise OptionError(f"unknown odometry method {unknown[0]!r}; choose from "
                           f"{', '.join(METHODS)}")
+    labels = [label for label, _, _ in specs]
     out.mkdir(parents=True, exist_ok=True)
     if session_dir is not None:
         sessions = sessions_module.load_sessions(session_dir)
@@ -282,21 +350,21 @@ def run_benchmark(methods: list[str], out: Path, *, quick: bool = False, session
     rows = []
     previous = _pin_one_cpu()
     try:
-        with Progress(len(sessions) * len(methods), "bench odometry", unit="run") as progress:
+        with Progress(len(sessions) * len(specs), "bench odometry", unit="run") as progress:
             for session in sessions:
                 results = {}
-                for method in methods:
-                    row, metrics = run_method(method, session)
+                for label, method, settings in specs:
+                    row, metrics = run_method(method, session, settings, label)
                     rows.append(row)
                     if metrics is not None:
-                        results[method] = metrics
-                    progress.update(1, note=f"{session.name} {method} {row['status']}")
+                        results[label] = metrics
+                    progress.update(1, note=f"{session.name} {label} {row['status']}")
                 if figures:
                     figure(session, results, out / "figures" / f"{session.name}.png", command)
     finally:
         if previous is not None:
             os.sched_setaffinity(0, previous)
-    lines = table(rows, methods)
+    lines = table(rows, labels)
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=COLUMNS, extrasaction="ignore")
     writer.writeheader()
@@ -307,7 +375,7 @@ def run_benchmark(methods: list[str], out: Path, *, quick: bool = False, session
         "command": command, "quick": quick,
         "sessions": [{"name": s.name, "scans": len(s.scans), "distance": s.distance,
                       "degenerate": bool(s.degenerate)} for s in sessions],
-        "methods": methods, "table": lines, "goals": goals(lines), "rows": rows,
+        "methods": labels, "table": lines, "goals": goals(lines), "rows": rows,
     }
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
     atomic_write_text(out / "table.md", f"`{command}`\n\n" + table_text(lines, markdown=True))
@@ -315,14 +383,15 @@ def run_benchmark(methods: list[str], out: Path, *, quick: bool = False, session
 
 
 def run(args) -> int:
-    methods = _names(args.methods)
+    methods = parse_methods(args.methods)
     names = _names(args.names)
     parts = ["forceinv bench odometry"] + (["--quick"] if args.quick else [])
     if args.sessions is not None:
         parts.append(f"--sessions {args.sessions}")
     if names:
         parts.append(f"--names {','.join(names)}")
-    command = " ".join(parts + [f"--methods {','.join(methods)}", f"--out {args.out}"])
+    labels = ",".join(label for label, _, _ in methods)
+    command = " ".join(parts + [f"--methods '{labels}'", f"--out {args.out}"])
     summary = run_benchmark(methods, args.out, quick=args.quick, session_dir=args.sessions,
                             names=names, figures=not args.no_figures, command=command)
     print(f"LiDAR odometry, {len(summary['sessions'])} sessions (Table 16 layout; drift on the "

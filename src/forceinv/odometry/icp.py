@@ -44,7 +44,7 @@ from forceinv.odometry import se2
 from forceinv.odometry.methods import OdometryAlgorithm
 
 __all__ = ["CurvatureIcp", "IcpResult", "IcpSettings", "ShiTomasiIcp", "SvdIcp", "densify",
-           "deskew", "icp", "local_curvature"]
+           "deskew", "icp", "icp_line", "line_normals", "local_curvature"]
 
 
 def _check(label: str, name: str, value, low: float, high: float = math.inf, *,
@@ -97,6 +97,11 @@ class IcpSettings:
     map_keyframes : int, default 6
         Keyframes that form the target (a local map, as KISS-ICP keeps one);
         1: the last keyframe only.
+    metric : str, default "point"
+        ``"point"``: point-to-point, the SVD step of :func:`icp` (the thesis'
+        ICP); ``"line"``: point-to-line Gauss-Newton (:func:`icp_line`), the
+        distance to the target's wall through the matched point, which keeps
+        the information of weakly constrained geometry (curved corridors).
     """
 
     max_iterations: int = 20
@@ -111,6 +116,7 @@ class IcpSettings:
     keyframe_distance: float = 0.5
     keyframe_angle: float = 0.2
     map_keyframes: int = 6
+    metric: str = "point"
 
     def __post_init__(self) -> None:
         self._validate("icp")
@@ -138,6 +144,9 @@ class IcpSettings:
         set_(self, "keyframe_angle", _check(label, "keyframe_angle", self.keyframe_angle, 0.0))
         set_(self, "map_keyframes", _check(label, "map_keyframes", self.map_keyframes, 1,
                                            integer=True))
+        if self.metric not in ("point", "line"):
+            raise OptionError(f"invalid {label} setting metric={self.metric!r}: choose 'point' "
+                              "or 'line'")
 
 
 @dataclass(frozen=True)
@@ -280,6 +289,101 @@ def icp(source, target, initial=(0.0, 0.0, 0.0), *, tree=None, weights=None,
     return IcpResult(pose, iterations, matches, rmse, converged)
 
 
+def icp_line(source, tree, normals, initial=(0.0, 0.0, 0.0), *, weights=None,
+             max_iterations: int = 20, tolerance: float = 1e-4,
+             max_correspondence: float = 0.5, trim: float = 0.9,
+             min_matches: int = 3) -> IcpResult:
+    """Trimmed point-to-line ICP: Gauss-Newton on the distances ``n_j . (T p_i - q_j)``.
+
+    The correspondences are found as in :func:`icp`; each residual is the
+    distance of the moved source point to the line through its match ``q_j``
+    with the target's normal ``n_j`` there.  A direction the geometry does not
+    constrain (along a straight corridor) gets no update and keeps the
+    initial guess.
+
+    Parameters
+    ----------
+    source : array_like
+        (n, 2) points [m].
+    tree : cKDTree
+        Tree of the (m, 2) target points.
+    normals : array_like
+        (m, 2) unit normals of the target points.
+    initial : array_like, default (0, 0, 0)
+        (3,) starting pose.
+    weights : array_like or None, default None
+        (n,) weights of the source points.
+    max_iterations : int, default 20
+        Most iterations.
+    tolerance : float, default 1e-4
+        [m, rad] Convergence threshold on the pose update.
+    max_correspondence : float, default 0.5
+        [m] Largest matched distance.
+    trim : float, default 0.9
+        Fraction of matches kept, closest first.
+    min_matches : int, default 3
+        Fewest matches for an update.
+
+    Returns
+    -------
+    IcpResult
+        The pose and the last iteration's statistics (``rmse``: of the line distances).
+    """
+    source = np.asarray(source, float).reshape(-1, 2)
+    target, normals = tree.data, np.asarray(normals, float)
+    pose = np.asarray(initial, float).copy()
+    w_all = None if weights is None else np.asarray(weights, float)
+    matches, rmse, converged, iterations = 0, math.nan, False, 0
+    while iterations < max_iterations:
+        iterations += 1
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        moved = source @ np.array([[c, s], [-s, c]]) + pose[:2]
+        dist, index = tree.query(moved, distance_upper_bound=max_correspondence)
+        ok = np.flatnonzero(np.isfinite(dist))
+        if ok.size < max(min_matches, 3):
+            matches = int(ok.size)
+            break
+        if trim < 1.0 and ok.size > min_matches:
+            keep = max(int(math.ceil(trim * ok.size)), min_matches)
+            ok = ok[np.argpartition(dist[ok], keep - 1)[:keep]]
+        n, p = normals[index[ok]], source[ok]
+        residual = np.einsum("ij,ij->i", n, moved[ok] - target[index[ok]])
+        turn = np.column_stack((-s * p[:, 0] - c * p[:, 1], c * p[:, 0] - s * p[:, 1]))
+        jacobian = np.column_stack((n, np.einsum("ij,ij->i", n, turn)))
+        w = np.ones(ok.size) if w_all is None else w_all[ok]
+        hessian = (jacobian * w[:, None]).T @ jacobian
+        hessian += 1e-9 * max(np.trace(hessian), 1e-12) * np.eye(3)
+        delta = -np.linalg.solve(hessian, (jacobian * w[:, None]).T @ residual)
+        pose = pose + delta
+        pose[2] = (pose[2] + math.pi) % (2 * math.pi) - math.pi
+        matches = int(ok.size)
+        rmse = float(np.sqrt(np.mean(residual**2)))
+        if math.hypot(delta[0], delta[1]) < tolerance and abs(delta[2]) < tolerance:
+            converged = True
+            break
+    return IcpResult(pose, iterations, matches, rmse, converged)
+
+
+def line_normals(points, angles, max_gap: float) -> np.ndarray:
+    """Unit normals of returns ordered by ``angles``: across the line to their neighbours.
+
+    The tangent runs from the previous to the next return (by bearing), or to
+    the only neighbour closer than ``max_gap``; the normal is the tangent
+    turned by 90 degrees.  Returned in the order of ``densify`` (bearing order).
+    """
+    points = np.asarray(points, float).reshape(-1, 2)
+    ordered = points[np.argsort(np.asarray(angles, float), kind="stable")]
+    following, preceding = np.roll(ordered, -1, axis=0), np.roll(ordered, 1, axis=0)
+    ahead = np.hypot(*(following - ordered).T)
+    behind = np.hypot(*(ordered - preceding).T)
+    both = ((ahead < max_gap) & (behind < max_gap))[:, None]
+    tangent = np.where(both, following - preceding,
+                       np.where((ahead <= behind)[:, None], following - ordered,
+                                ordered - preceding))
+    normal = np.column_stack((-tangent[:, 1], tangent[:, 0]))
+    return normal / np.maximum(np.hypot(*normal.T), 1e-12)[:, None]
+
+
 def deskew(points, offsets, increment, dt: float) -> np.ndarray:
     """Points taken at ``offsets`` [s] moved into the frame of offset 0.
 
@@ -332,20 +436,31 @@ def densify(points, angles, spacing: float, max_gap: float) -> np.ndarray:
         (m, 2) the returns in bearing order, then the added points.
     """
     points = np.asarray(points, float).reshape(-1, 2)
-    if spacing <= 0 or len(points) < 2:
-        return points
     ordered = points[np.argsort(np.asarray(angles, float), kind="stable")]
+    if spacing <= 0 or len(points) < 2:
+        return ordered
     following = np.roll(ordered, -1, axis=0)
     gap = np.hypot(*(following - ordered).T)
     inner = np.maximum(np.ceil(gap / spacing - 1e-9).astype(int) - 1, 0)  # points per gap
     count = np.where(gap < max_gap, inner, 0)
     if not count.any():
-        return points
+        return ordered
     start = np.repeat(np.arange(len(ordered)), count)
     offsets = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
     fraction = (offsets + 1) / (np.repeat(count, count) + 1)
     extra = ordered[start] + fraction[:, None] * (following[start] - ordered[start])
     return np.vstack((ordered, extra))
+
+
+def _segment_starts(points, angles, spacing: float, max_gap: float) -> np.ndarray:
+    """For each point :func:`densify` adds, the index (bearing order) of its segment's start."""
+    ordered = np.asarray(points, float)[np.argsort(np.asarray(angles, float), kind="stable")]
+    if spacing <= 0 or len(ordered) < 2:
+        return np.zeros(0, int)
+    gap = np.hypot(*(np.roll(ordered, -1, axis=0) - ordered).T)
+    inner = np.maximum(np.ceil(gap / spacing - 1e-9).astype(int) - 1, 0)
+    count = np.where(gap < max_gap, inner, 0)
+    return np.repeat(np.arange(len(ordered)), count)
 
 
 def local_curvature(points, neighbours: int = 7, tree=None) -> np.ndarray:
@@ -408,9 +523,19 @@ class _FrameToFrameIcp(OdometryAlgorithm):
             return
         angles = np.arctan2(points[:, 1], points[:, 0])
         dense = densify(points, angles, s.densify, s.max_gap)
-        self._map.append(se2.transform_points(self._pose, dense))  # in the odometry frame
+        normals = None
+        if s.metric == "line":
+            raw = line_normals(points, angles, s.max_gap)
+            tangent = dense[len(points):] - dense[:len(points)][_segment_starts(
+                points, angles, s.densify, s.max_gap)]
+            extra = np.column_stack((-tangent[:, 1], tangent[:, 0]))
+            extra /= np.maximum(np.hypot(*extra.T), 1e-12)[:, None]
+            c, s_ = math.cos(self._pose[2]), math.sin(self._pose[2])
+            normals = np.vstack((raw, extra)) @ np.array([[c, s_], [-s_, c]])
+        self._map.append((se2.transform_points(self._pose, dense), normals))
         del self._map[: -s.map_keyframes]
-        self._tree = cKDTree(np.vstack(self._map))
+        self._tree = cKDTree(np.vstack([m for m, _ in self._map]))
+        self._normals = (np.vstack([n for _, n in self._map]) if s.metric == "line" else None)
         self._key = self._pose.copy()
         self.keyframes += 1
 
@@ -431,10 +556,16 @@ class _FrameToFrameIcp(OdometryAlgorithm):
             moved = deskew(points, offsets, guess, dt) if s.deskew else points
             source, weights = self._source(moved)
             initial = se2.compose(previous, guess)
-            result = icp(source, None, initial, tree=self._tree, weights=weights,
-                         max_iterations=s.max_iterations, tolerance=s.tolerance,
-                         max_correspondence=s.max_correspondence, trim=s.trim,
-                         min_matches=s.min_points, accelerate=s.accelerate)
+            if s.metric == "line":
+                result = icp_line(source, self._tree, self._normals, initial, weights=weights,
+                                  max_iterations=s.max_iterations, tolerance=s.tolerance,
+                                  max_correspondence=s.max_correspondence, trim=s.trim,
+                                  min_matches=s.min_points)
+            else:
+                result = icp(source, None, initial, tree=self._tree, weights=weights,
+                             max_iterations=s.max_iterations, tolerance=s.tolerance,
+                             max_correspondence=s.max_correspondence, trim=s.trim,
+                             min_matches=s.min_points, accelerate=s.accelerate)
             self.last_result = result
             if result.matches < s.min_points:
                 self.skipped += 1
