@@ -300,7 +300,11 @@ def figure(session, results: dict, file: Path, command: str) -> None:
         ate.plot(t, metrics.position_error, lw=1.0, label=method)
         hdg.plot(t, np.degrees(metrics.heading_error), lw=1.0, label=method)
     xy.set(xlabel="x [m]", ylabel="y [m]", title=f"{session.name}: XY (SE(2)-aligned)")
-    xy.set_aspect("equal", adjustable="datalim")
+    if truth is not None:  # the walls of a whole circuit would dwarf the drive
+        low, high = truth[:, :2].min(axis=0) - 2.0, truth[:, :2].max(axis=0) + 2.0
+        xy.set_xlim(low[0], high[0])
+        xy.set_ylim(low[1], high[1])
+    xy.set_aspect("equal", adjustable="box")
     ate.set(xlabel="time [s]", ylabel="position error [m]", title="ATE over time")
     hdg.set(xlabel="time [s]", ylabel="heading error [deg]",
             title="heading error (zeroed at frame 0)")
