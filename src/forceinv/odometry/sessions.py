@@ -391,7 +391,7 @@ def load_session(file) -> Session:
     """
     file = FilePath(file)
     try:
-        with np.load(file, allow_pickle=False) as data:
+        with np.load(file) as data:  # numbers only: object arrays are refused by default
             if int(data["version"]) != FORMAT_VERSION:
                 raise ScanError(f"{file}: session format {int(data['version'])}, expected "
                                 f"{FORMAT_VERSION}")
