@@ -12,7 +12,7 @@ PACKAGES = ["forceinv", "forceinv.control", "forceinv.plants", "forceinv.plants.
             "forceinv.planning", "forceinv.paths", "forceinv.sim", "forceinv.calibration",
             "forceinv.bench", "forceinv.params", "forceinv.interfaces", "forceinv.errors",
             "forceinv.adapters", "forceinv.envs", "forceinv.inverse", "forceinv.vehicle",
-            "forceinv.progress", "forceinv.files"]
+            "forceinv.progress", "forceinv.files", "forceinv.hardware", "forceinv.odometry"]
 
 
 @pytest.mark.parametrize("name", PACKAGES)

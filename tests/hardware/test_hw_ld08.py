@@ -120,6 +120,12 @@ def test_reader_builds_full_revolutions_of_a_rotating_sensor():
         assert np.all((scan.angles > -np.pi) & (scan.angles <= np.pi))
         assert scan.angles[-1] - scan.angles[0] > 2 * np.pi - 2 * np.radians(step) - 1e-9
         assert np.all(np.isfinite(scan.ranges)) and np.all(scan.intensities == 100)
+        # beam delays from the sweep at 3600 deg/s: 0 for the first beam, ~0.1 s for the last
+        assert scan.offsets.min() == 0.0
+        assert scan.offsets.max() == pytest.approx((360.0 - step) / 3600.0, abs=2 * step / 3600)
+        # the LD08 turns clockwise: later beams have smaller ISO angles (away from the wrap)
+        later = np.argsort(scan.offsets)
+        assert np.mean(np.diff(scan.angles[later]) < 0) > 0.99
     assert [s.time for s in scans] == sorted(s.time for s in scans)
     assert reader.scans == len(scans) and reader.crc_failures == 0
 
@@ -141,3 +147,13 @@ def test_invalid_returns_are_nan_or_removed():
             assert not np.isnan(ranges).any() and ranges.size == scan.angles.size
     with pytest.raises(ProtocolError):
         LD08Settings(min_range=2.0, max_range=1.0)
+
+
+def test_a_revolution_with_no_valid_beam_is_dropped_and_counted():
+    blind = encode_packet(3600, 350.0, 358.8, 0, [0] * 12, [200] * 12)
+    wrap = encode_packet(3600, 359.6, 8.4, 0, [0] * 12, [200] * 12)
+    reader = LD08Reader(LD08Settings(keep_invalid=False))
+    reader.feed(wrap, 0.0)
+    reader.feed(blind, 0.1)
+    assert reader.feed(wrap, 0.2) == []
+    assert reader.empty_scans == 1 and reader.scans == 0

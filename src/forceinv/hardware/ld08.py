@@ -240,6 +240,7 @@ class _Revolution:
     angles: list = field(default_factory=list)
     distances: list = field(default_factory=list)
     confidences: list = field(default_factory=list)
+    speeds: list = field(default_factory=list)
 
 
 class LD08Reader:
@@ -253,7 +254,10 @@ class LD08Reader:
     bytes past the inner candidate have arrived.  Point
     angles are interpolated per packet; a revolution closes when the sensor's angle wraps
     past 360 deg, and the points past the wrap begin the next one.  The first, partial
-    revolution (the reader started mid-turn) is dropped.
+    revolution (the reader started mid-turn) is dropped, and so is a revolution with no
+    beam left after filtering (counted in ``empty_scans``).  Each scan's ``offsets`` are
+    the beams' delays after its first beam, from the angle swept and the packets' rotation
+    speed (None when a packet reports no rotation), for de-skewing odometry.
 
     Parameters
     ----------
@@ -262,9 +266,9 @@ class LD08Reader:
 
     Attributes
     ----------
-    packets, crc_failures, bytes_skipped, scans : int
+    packets, crc_failures, bytes_skipped, scans, empty_scans : int
         Counters: valid packets, header candidates with a bad CRC (or angle field), bytes
-        discarded while resynchronising, scans emitted.
+        discarded while resynchronising, scans emitted, revolutions dropped as empty.
     """
 
     def __init__(self, settings: LD08Settings | None = None):
@@ -277,6 +281,7 @@ class LD08Reader:
         self.crc_failures = 0
         self.bytes_skipped = 0
         self.scans = 0
+        self.empty_scans = 0
 
     def read_packets(self, data: bytes) -> list[Packet]:
         """Append bytes and return the complete, valid packets now found (resynchronising)."""
@@ -325,7 +330,9 @@ class LD08Reader:
             if self._last_angle is not None and angle < self._last_angle - 180.0:
                 # wrapped past 360 deg: the revolution in progress is complete
                 if self._revolution is not None and self._started:
-                    scans.append(self._finish(self._revolution))
+                    scan = self._finish(self._revolution)
+                    if scan is not None:
+                        scans.append(scan)
                 self._started = True
                 self._revolution = _Revolution(time=now)
             if self._revolution is None:
@@ -333,6 +340,7 @@ class LD08Reader:
             self._revolution.angles.append(angle)
             self._revolution.distances.append(int(distance))
             self._revolution.confidences.append(int(confidence))
+            self._revolution.speeds.append(float(packet.speed))
             self._last_angle = angle
         return scans
 
@@ -357,8 +365,12 @@ class LD08Reader:
             scans.extend(self.add_packet(packet, now))
         return scans
 
-    def _finish(self, revolution: _Revolution) -> Scan:
+    def _finish(self, revolution: _Revolution) -> Scan | None:
         settings = self.settings
+        swept = np.asarray(revolution.angles, dtype=float)  # clockwise, ascending in a turn
+        speeds = np.asarray(revolution.speeds, dtype=float)
+        offsets = (np.maximum(swept - swept[0], 0.0) / speeds if np.all(speeds > 0.0)
+                   else None)
         angles = iso_angle(revolution.angles)
         ranges = np.asarray(revolution.distances, dtype=float) / 1000.0
         confidences = np.asarray(revolution.confidences, dtype=float)
@@ -368,7 +380,12 @@ class LD08Reader:
             ranges = np.where(valid, ranges, np.nan)
         else:
             angles, ranges, confidences = angles[valid], ranges[valid], confidences[valid]
+            offsets = None if offsets is None else offsets[valid]
+        if angles.size == 0:
+            self.empty_scans += 1
+            return None
         order = np.argsort(angles, kind="stable")
         self.scans += 1
         return Scan(time=revolution.time, angles=angles[order], ranges=ranges[order],
-                    intensities=confidences[order])
+                    intensities=confidences[order],
+                    offsets=None if offsets is None else offsets[order])

@@ -228,7 +228,8 @@ class Recorder:
     def scan(self, scan, time_ns=None) -> None:
         """Record a :class:`~forceinv.hardware.scan.Scan` on ``/scan``."""
         self.write("/scan", {"time": scan.time, "angles": scan.angles, "ranges": scan.ranges,
-                             "intensities": scan.intensities}, time_ns)
+                             "intensities": scan.intensities, "offsets": scan.offsets},
+                   time_ns)
 
     def mocap(self, body, frame_number: int = 0, time_ns=None) -> None:
         """Record a :class:`~forceinv.hardware.natnet.RigidBody` on ``/mocap``."""
