@@ -259,6 +259,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_quiet(cal)
     cal.set_defaults(func=calibration_command.run)
 
+    from forceinv.hardware.log_tools import add_log_commands  # the lead merges this group
+
+    hwg = _command(sub, "hardware", "the hardware pipeline: session logs")
+    add_log_commands(hwg.add_subparsers(dest="hardware_command", required=True,
+                                        metavar="ACTION"))
+
     from forceinv.bench import report
 
     rep = _command(sub, "report", "render DIR/report.html from a results folder")

@@ -24,8 +24,13 @@ from forceinv.progress import is_quiet
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plant", default="mujoco", choices=list(pipeline.PLANTS),
                         help="plant to calibrate against (default mujoco)")
-    parser.add_argument("--preset", default="thesis_sedan",
-                        help="vehicle preset or TOML file (default %(default)s)")
+    parser.add_argument("--preset", default=None,
+                        help="vehicle preset or TOML file (default thesis_sedan; f1tenth with "
+                             "--log)")
+    parser.add_argument("--log", default=None, metavar="LOG",
+                        help="fit from a recorded hardware session (MCAP with /commands and "
+                             "/mocap) instead of a plant; the preset's [hardware.pwm] maps "
+                             "convert its pulse widths")
     parser.add_argument("--out", type=Path, required=True, help="parameter file to write (.toml)")
     parser.add_argument("--tire", default=None, choices=list(pipeline.TIRES),
                         help="MuJoCo tire mode (default contact on the mujoco plant; mujoco "
@@ -53,6 +58,12 @@ def _check_out(out: Path) -> Path:
 
 
 def run(args) -> int:
+    if args.log is not None:
+        from forceinv.hardware import log_calibration
+
+        args.preset = "f1tenth" if args.preset is None else args.preset
+        return log_calibration.run(args)
+    args.preset = "thesis_sedan" if args.preset is None else args.preset
     out = _check_out(Path(args.out))
     pipeline.check_settings(args.plant, args.tire, args.plant_mu)
     preset = parameters.resolve(args.preset)  # ParameterError for an unknown preset or bad file

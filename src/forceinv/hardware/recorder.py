@@ -181,6 +181,7 @@ class Recorder:
         self.written = 0
         self.error: BaseException | None = None
         self._closed = False
+        self._metadata: dict[str, dict[str, str]] = {}
         self._thread = threading.Thread(target=self._run, name="Recorder", daemon=True)
         self._thread.start()
         atexit.register(_close_at_exit, weakref.ref(self))
@@ -244,6 +245,12 @@ class Recorder:
                              "translation": detection.translation,
                              "corners": list(detection.corners.ravel())}, time_ns)
 
+    def metadata(self, name: str, values: dict) -> None:
+        """Attach a named MCAP metadata record (string values), written at :meth:`close`
+        (a later call with the same name replaces it); ``forceinv hardware record`` stores its
+        stream counters as ``counters``."""
+        self._metadata[str(name)] = {str(k): str(v) for k, v in values.items()}
+
     def _run(self) -> None:
         while True:
             item = self._queue.get()
@@ -277,6 +284,8 @@ class Recorder:
         if threading.current_thread() is not self._thread:
             self._thread.join()
         try:
+            for name, values in self._metadata.items():
+                self._writer.add_metadata(name, values)
             self._writer.finish()
         finally:
             self._file.close()
