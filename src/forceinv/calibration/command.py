@@ -58,12 +58,12 @@ def _check_out(out: Path) -> Path:
 
 
 def run(args) -> int:
-    if args.log is not None:
+    if getattr(args, "log", None) is not None:
         from forceinv.hardware import log_calibration
 
         args.preset = "f1tenth" if args.preset is None else args.preset
         return log_calibration.run(args)
-    args.preset = "thesis_sedan" if args.preset is None else args.preset
+    args.preset = "thesis_sedan" if getattr(args, "preset", None) is None else args.preset
     out = _check_out(Path(args.out))
     pipeline.check_settings(args.plant, args.tire, args.plant_mu)
     preset = parameters.resolve(args.preset)  # ParameterError for an unknown preset or bad file

@@ -13,7 +13,7 @@
 * ``replay LOG --preset f1tenth --out DIR`` (thesis C.3.2) applies the log's pulse widths to
   the MuJoCo car and compares its IMUs with the logged ones (:mod:`.replay`): RMSE per
   channel (table and ``replay.json``), both series (``replay.csv``) and a figure
-  (``replay.png``).
+  (``replay.png``).  Its progress line goes to stderr (``forceinv -q`` silences it).
 
 ``docs/logs.md`` describes the files.  User errors (a missing or damaged log, a CSV of
 another layout, a log without the channels a command needs) end with one ``error:`` line
@@ -597,6 +597,4 @@ def add_log_commands(subparsers) -> None:
                      help="MuJoCo tire mode (default %(default)s)")
     rep.add_argument("--body-id", type=int, default=None,
                      help="motion-capture body of the car (default: the first)")
-    rep.add_argument("-q", "--quiet", action="store_true",
-                     help="no progress on stderr (results and errors still print)")
     rep.set_defaults(func=_cmd_replay)
