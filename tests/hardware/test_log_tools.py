@@ -89,6 +89,16 @@ def test_inspect_reads_thesis_csv_logs(tmp_path, capsys):
                             [[10**9 + f * 100_000_000 + b * 100_000, 1.0, b * 10.0, 1000.0,
                               0.0, 0.0] for f in range(3) for b in range(36)])
     assert inspect_log(lidar)["channels"]["/scan"]["count"] == 3
+    mocap = lines.write_log(tmp_path / "Telemetry_1.csv", lines.TELEMETRY_LOG,
+                            [[10**9 + k * 8_333_333, k, 2, 0.01 * k, 0.0, 0.0, 0.0, 0.0, 0.0,
+                              1.0, 0.0, 1] for k in range(12)])
+    mocap_report = inspect_log(mocap)["channels"]["/mocap"]
+    assert mocap_report["count"] == 12 and "body 2: 12 poses, 12 tracked, path 0.110 m" in \
+        mocap_report["summary"]
+    tags = lines.write_log(tmp_path / "apriltag_log1.csv", lines.APRILTAG_LOG,
+                           [[10**9 + k * 50_000_000, 7 + k % 2, 1.0, 0.0, 0.5, 0.0, 0.0, 0.0]
+                            for k in range(6)])
+    assert inspect_log(tags)["channels"]["/tags"]["summary"] == ["tag ids [7, 8]"]
     out = tmp_path / "csv"
     assert main(["hardware", "inspect", str(raw), "--csv", str(out)]) == 0
     exported = (out / "commands.csv").read_text().splitlines()
