@@ -53,7 +53,7 @@ PEAK_SHARE = 0.98
 """Share of the front peak force mu F_zf the guess asks for at most."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fiala_slip(force, stiffness, peak):
     """Slip angle at which the Fiala tire (stiffness C, peak P = mu F_z) gives ``force``.
 
@@ -74,7 +74,7 @@ PACEJKA_NEWTON_STEPS = 8
 stops once converged; near the peak of a flat curve, E close to 1, it needs more than four)."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pacejka_slip(force, load, stiffness, mu, nominal_load, shape, curvature, load_exponent):
     """Pre-peak slip angle at which the Magic Formula (eq. 33-34) gives ``force``.
 
@@ -103,7 +103,7 @@ def pacejka_slip(force, load, stiffness, mu, nominal_load, shape, curvature, loa
     return slip if force >= 0.0 else -slip
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _drive_for(need, cos_d, split, room_front, room_rear):
     """Drive force F with cos_d clip(split F, room_f) + clip((1-split) F, room_r) = need."""
     sign = 1.0 if need >= 0.0 else -1.0
@@ -125,7 +125,7 @@ def _drive_for(need, cos_d, split, room_front, room_rear):
     return sign * second
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _kinematic_steer(p, v_x, lateral_accel):
     """Kinematic body model: invert a_y = v_x^2 tan(delta) / L (tanh-limited at mu g)."""
     if p[pv.P_FRICTION_LIMITED] > 0.5:
@@ -136,7 +136,7 @@ def _kinematic_steer(p, v_x, lateral_accel):
     return min(max(steer, -p[pv.P_STEER_MAX]), p[pv.P_STEER_MAX])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def initial_guess(p, q):
     """``(F_in, delta)`` from the tire-law approximation above, inside the box of ``q``."""
     m = p[pv.P_MASS]

@@ -51,7 +51,7 @@ assert planar.N_RESPONSE == 21, "response_into() copies 21 response entries"
 assert _RESPONSE_ROWS == (0, 1, 2), "evaluate() reads the accelerations as rows 0..2"
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def response_into(p, q, force, steer, w, at):
     """The model's planar response at ``u = (force, steer)`` into ``w[at:at + N_RESPONSE]``."""
     if q[Q_MODEL] == MODEL_KINEMATIC_BODY:
@@ -82,7 +82,7 @@ def response_into(p, q, force, steer, w, at):
     w[at + 20] = values[20]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def evaluate(p, q, z0, z1, w, at_buf, at_res, at_jac, at_scratch):
     """Residual and Jacobian (w.r.t. the scaled inputs) at ``z``; returns the cost.
 
@@ -127,7 +127,7 @@ def evaluate(p, q, z0, z1, w, at_buf, at_res, at_jac, at_scratch):
     return 0.5 * (q[Q_W0] * r0 * r0 + q[Q_W1] * r1 * r1 + q[Q_W2] * r2 * r2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def friction_usage(w, at, p):
     """max over axles of sqrt(F_x^2 + F_y^2) / (mu F_z) of the response at ``w[at:]`` (Table 4).
 

@@ -107,7 +107,7 @@ BOUND_SHARE = 1e-9
 """A coordinate within this share of the box width from a bound counts as on it."""
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, w2, s0, s1,
                   tol, jac_mode, accel_limits, plain, model):
     """The flat problem description ``q`` (layout ``Q_*`` of :mod:`.jacobian`)."""
@@ -137,7 +137,7 @@ def build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, 
     return q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def report_point(p, q, force, steer, w, out):
     """Residual, weighted norm and friction usage at ``(force, steer)`` into ``out``.
 
@@ -176,7 +176,7 @@ MODEL_CODES = {dynamic: MODEL_DYNAMIC, enhanced: MODEL_ENHANCED,
 BAD_INPUT = -1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, out):
     """Compiled solve from a model state; fills ``out`` (layout ``O_*``).
 
@@ -298,14 +298,14 @@ def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, 
     return int(out[O_REASON])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_state_cold(p, state, settings, a_x, a_y, yaw_accel, out):
     """:func:`solve_state` from the tire-law guess (no warm start): three fewer
     arguments to type-check on every call from Python."""
     return solve_state(p, state, settings, a_x, a_y, yaw_accel, 0.0, 0.0, 0.0, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_state_weighted(p, state, settings, a_x, a_y, yaw_accel, w0, w1, w2, force0, steer0,
                          start, out):
     """:func:`solve_state` with the weights diag(W) = (w0, w1, w2) in place of the
@@ -317,7 +317,7 @@ def solve_state_weighted(p, state, settings, a_x, a_y, yaw_accel, w0, w1, w2, fo
     return solve_state(p, state, local, a_x, a_y, yaw_accel, force0, steer0, start, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_prepared(prepared, state, a_x, a_y, yaw_accel, out):
     """:func:`solve_state` from the tire-law guess, with the settings and the parameters in
     one vector ``prepared = [settings (N_SETTINGS), p]``: the fast path of
@@ -344,7 +344,7 @@ the read-only prepared vector, a float64 state of any strides (so no layout chec
 needed from Python), the target and the output vector."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve_from(p, state, settings, targets, starts, out, i):
     """Demand ``i`` of a batch with these settings: from its warm start, if any."""
     if starts.shape[0] > 0:
@@ -355,7 +355,7 @@ def _solve_from(p, state, settings, targets, starts, out, i):
                        0.0, 0.0, out[i])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve_row(p, states, settings, targets, starts, weights, out, i):
     """Demand ``i`` of a batch (see :func:`solve_batch_kernel`); returns its code."""
     state = states[i if states.shape[0] > 1 else 0]
@@ -375,7 +375,7 @@ PARALLEL_MIN_DEMANDS = 64
 than it saves there)."""
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def solve_batch_parallel(p, states, settings, targets, starts, weights, out):
     """:func:`solve_batch_kernel` with the demands spread over numba's threads (``prange``).
 
@@ -393,7 +393,7 @@ def solve_batch_parallel(p, states, settings, targets, starts, weights, out):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_batch_kernel(p, states, settings, targets, starts, weights, out):
     """:func:`solve_state` for every row of ``targets`` (n, 3) into ``out`` (n, N_OUT).
 

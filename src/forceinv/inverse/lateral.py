@@ -71,13 +71,13 @@ class LateralResult:
     reason: str
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _front(p, v_x, v_y, yaw_rate, transfer, drive_force, steer, buf):
     planar.planar_response(v_x, v_y, yaw_rate, drive_force, steer, transfer, p, buf)
     return buf[planar.R_FY_FRONT], buf[planar.R_DFYF_DSLIP]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def front_force_steer(p, v_x, v_y, yaw_rate, transfer, drive_force, demand, tol, max_iter,
                       out):
     """Compiled Fig. 13 loop; ``out`` = [steer, slip, force, iterations, reason]."""

@@ -89,7 +89,7 @@ LINE_SEARCH_STEPS = 12
 MIN_STEP_SHARE = 1e-10
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def new_work(q):
     """The work vector of one solve: box (from ``q``) set, tracker zeroed (the history ring
     is read only where it was written, see :func:`_stagnated`)."""
@@ -103,12 +103,12 @@ def new_work(q):
     return w
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _clip(value, low, high):
     return min(max(value, low), high)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _normal(w, at_jac, at_res, q):
     """Gradient g = J^T W rho and Gauss-Newton matrix H = J^T W J (h00, h01, h11)."""
     g0 = g1 = h00 = h01 = h11 = 0.0
@@ -125,7 +125,7 @@ def _normal(w, at_jac, at_res, q):
     return g0, g1, h00, h01, h11
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _gradient_scale(w, q, cost):
     """|J|_W |rho|_W at the current point: the natural size of the gradient there."""
     jmax = 0.0
@@ -135,7 +135,7 @@ def _gradient_scale(w, q, cost):
     return jmax * math.sqrt(2.0 * cost)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _stationary(w, g0, g1, scale):
     """First-order optimality on the box: the projected gradient vanishes."""
     z0 = w[W_Z]
@@ -145,7 +145,7 @@ def _stationary(w, g0, g1, scale):
     return max(abs(pg0), abs(pg1)) <= STATIONARY_GRADIENT * scale
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _free(w, g0, g1):
     """Which coordinates may move: not on a bound with the gradient pushing outward."""
     z0 = w[W_Z]
@@ -155,7 +155,7 @@ def _free(w, g0, g1):
     return free0, free1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve_free(h00, h01, h11, g0, g1, damping, free0, free1):
     """Solve (H + damping I) d = -g on the free coordinates; returns (d0, d1, ok)."""
     a = h00 + damping
@@ -176,13 +176,13 @@ def _solve_free(h00, h01, h11, g0, g1, damping, free0, free1):
     return 0.0, 0.0, True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _largest_eigenvalue(h00, h01, h11):
     half = 0.5 * (h00 - h11)
     return 0.5 * (h00 + h11) + math.sqrt(half * half + h01 * h01)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cap(d0, d1, limit):
     """Scale the step so that no coordinate moves more than ``limit``."""
     size = max(abs(d0), abs(d1))
@@ -191,7 +191,7 @@ def _cap(d0, d1, limit):
     return d0, d1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _stagnated(w, window):
     """The best residual norm fell by less than STAGNATION_SHARE over the last ``window``
     accepted steps (ring buffer of the best cost after each accepted step, see _accept).
@@ -207,7 +207,7 @@ def _stagnated(w, window):
     return w[T_BEST_COST] > past * (1.0 - 2.0 * STAGNATION_SHARE)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _trial(p, q, w, t0, t1):
     """Evaluate a trial point into the trial slots (one iteration); inf if not finite."""
     w[T_ITER] += 1.0
@@ -220,7 +220,7 @@ def _trial(p, q, w, t0, t1):
     return cost
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _accept(p, w, t0, t1, cost):
     """Make the trial point the current one; friction-ellipse check, best point, history."""
     w[W_Z] = t0
@@ -244,7 +244,7 @@ def _accept(p, w, t0, t1, cost):
     w[T_ACCEPTED] += 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _start(p, q, w):
     """Evaluate the start point ``w[W_Z]`` (not an iteration) and make it the current one."""
     z0 = w[W_Z]
@@ -265,7 +265,7 @@ RUNNING = -1
 """Status of a rule that goes on iterating (the ST_* codes end it)."""
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _begin(p, q, w):
     """Start-up shared by every rule: evaluate the start point ``w[W_Z]``.
 
@@ -282,7 +282,7 @@ def _begin(p, q, w):
     return cost, goal, RUNNING
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _descend(p, w, t0, t1, cost_t, cost, goal):
     """Accept a trial that lowered the cost from ``cost`` to ``cost_t`` (shared by the
     monotone rules): ST_CONVERGED at the goal, ST_STATIONARY when the step stalled
@@ -295,19 +295,19 @@ def _descend(p, w, t0, t1, cost_t, cost, goal):
     return RUNNING
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _project(w, x0, x1):
     """The point (x0, x1) projected onto the box in z (the operator P)."""
     return (_clip(x0, w[W_BOX], w[W_BOX + 2]), _clip(x1, w[W_BOX + 1], w[W_BOX + 3]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _step_to(w, d0, d1):
     """The trial point P(z + d)."""
     return _project(w, w[W_Z] + d0, w[W_Z + 1] + d1)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _compass_probe(p, q, w, max_iter):
     """Probe a MAX_STEP step along each coordinate from the best point (a compass search
     step); returns (found, z0, z1): the first probe that lowers the best cost."""

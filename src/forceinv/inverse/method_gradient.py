@@ -43,7 +43,7 @@ RMSPROP_RHO = 0.9
 RMSPROP_ETA = 0.05
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def first_order(p, q, w, max_iter, rule):
     """Gradient rules: heavy-ball momentum, Nesterov, Adam, RMSProp (see module docstring)."""
     cost, goal, status = _begin(p, q, w)

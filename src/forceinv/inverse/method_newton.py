@@ -103,7 +103,7 @@ LM_TAU_PLAIN = 1e-3
 NEWTON_PLAIN_DAMPING = 1e-6
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def levenberg_marquardt(p, q, w, max_iter, tau, limit, window):
     """Projected LM with Nielsen's damping update (lm_scaled, lm_plain).
 
@@ -157,7 +157,7 @@ def levenberg_marquardt(p, q, w, max_iter, tau, limit, window):
     return ST_LIMIT
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lm_from(p, q, w, max_iter, z0, z1, status):
     """Run lm_scaled's LM again from (z0, z1) on the budget left; the tracker keeps the
     better of the two runs (best point and its status), iterations and violations add up."""
@@ -178,7 +178,7 @@ def _lm_from(p, q, w, max_iter, z0, z1, status):
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _weighted_model(q, w, at_res, at_jac, r, jac):
     """The weighted residual W^1/2 rho and Jacobian W^1/2 J (row-major) from the slots
     ``at_res``/``at_jac`` into ``r`` (3) and ``jac`` (6); returns |W^1/2 J|_F."""
@@ -192,7 +192,7 @@ def _weighted_model(q, w, at_res, at_jac, r, jac):
     return math.sqrt(size)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _kink_line(q, w, r, jac, jac_size, h0, h1):
     """The step from a point ``b`` (weighted model ``r``, ``jac``) to the minimiser of its
     linear model on the kink line between ``b`` and ``b + h``, whose evaluation is in the
@@ -255,7 +255,7 @@ def _kink_line(q, w, r, jac, jac_size, h0, h1):
     return True, c * n0 + s * tan0, c * n1 + s * tan1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _kink_step(p, q, w, max_iter):
     """One Gauss-Newton step along the kink line through the best point (lm_scaled).
 
@@ -314,7 +314,7 @@ def _kink_step(p, q, w, max_iter):
     return False, b0, b1, math.inf
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _kink_slide(p, q, w, max_iter):
     """Up to KINK_STEPS :func:`_kink_step` from the best point while they gain (lm_scaled);
     each better trial point becomes the current and best one."""
@@ -330,7 +330,7 @@ def _kink_slide(p, q, w, max_iter):
             return
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lm_with_fold_restart(p, q, w, max_iter):
     """lm_scaled: projected LM with compass probes at kinks, plus one restart on the far
     side of the front tire's peak.
@@ -386,7 +386,7 @@ def lm_with_fold_restart(p, q, w, max_iter):
                     _clip(mirrored / s1, w[W_BOX + 1], w[W_BOX + 3]), status)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gauss_newton(p, q, w, max_iter):
     """Projected Gauss-Newton with Armijo backtracking (newton)."""
     cost, goal, status = _begin(p, q, w)
@@ -424,7 +424,7 @@ def gauss_newton(p, q, w, max_iter):
     return ST_LIMIT
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def damped_newton_plain(p, q, w, max_iter):
     """Damped least squares with fixed damping and full steps (newton_plain)."""
     cost, goal, status = _begin(p, q, w)

@@ -39,14 +39,14 @@ from forceinv.inverse.method_common import (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _copy_jacobian(w):
     """B <- the exact Jacobian at the current point (quasi-Newton refresh)."""
     for i in range(6):
         w[W_APPROX + i] = w[W_JAC + i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quasi_newton(p, q, w, max_iter, rank_one):
     """Gauss-Newton on an approximate Jacobian B: Good Broyden (rank_one) or chord (secant)."""
     cost, goal, status = _begin(p, q, w)

@@ -188,13 +188,13 @@ def operating_point(model: ModuleType, state: np.ndarray, p: np.ndarray):
             transfer)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def derivative_target(v_x, v_y, yaw_rate, a_x, a_y, yaw_accel):
     """Eq. (80): body-frame accelerations -> targets for (dv_x/dt, dv_y/dt, dr/dt)."""
     return a_x + yaw_rate * v_y, a_y - yaw_rate * v_x, yaw_accel
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def force_box(p, accel_limits):
     """``(F_min, F_max, steer_max)`` of the input box (see module docstring)."""
     grip = p[pv.P_MU] * p[pv.P_MASS] * p[pv.P_GRAVITY]
