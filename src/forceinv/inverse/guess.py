@@ -34,19 +34,21 @@ from numba import njit
 
 from forceinv.inverse.jacobian import (
     MODEL_KINEMATIC_BODY,
+    Q_FLOW_FRONT,
     Q_HI0,
     Q_HI1,
     Q_LO0,
     Q_LO1,
     Q_MODEL,
     Q_R,
+    Q_RESIST,
+    Q_SLIP_REAR,
     Q_VX,
     Q_VY,
     Q_Y0,
     Q_Y1,
 )
 from forceinv.vehicle import parameter_vector as pv
-from forceinv.vehicle import planar
 from forceinv.vehicle.tires import PACEJKA, lateral_force
 
 PEAK_SHARE = 0.98
@@ -68,6 +70,9 @@ def fiala_slip(force, stiffness, peak):
     slip = math.atan(tan_slip)
     return slip if force >= 0.0 else -slip
 
+
+GUESS_PASSES = 2
+"""Passes of steps 2-4 (they depend on each other through the load transfer and the steer)."""
 
 PACEJKA_NEWTON_STEPS = 8
 """Most Newton steps of the Magic Formula inverse (it converges monotonically from below and
@@ -140,8 +145,6 @@ def _kinematic_steer(p, v_x, lateral_accel):
 def initial_guess(p, q):
     """``(F_in, delta)`` from the tire-law approximation above, inside the box of ``q``."""
     m = p[pv.P_MASS]
-    a = p[pv.P_CG_TO_FRONT]
-    b = p[pv.P_CG_TO_REAR]
     mu = p[pv.P_MU]
     split = p[pv.P_DRIVE_SPLIT]
     tire = int(p[pv.P_TIRE_MODEL])
@@ -151,15 +154,15 @@ def initial_guess(p, q):
     dload = 0.0
     if p[pv.P_LONGITUDINAL_TRANSFER] > 0.5:
         dload = p[pv.P_CG_HEIGHT] / p[pv.P_WHEELBASE]
-    need_x = m * (q[Q_Y0] - yaw_rate * v_y) + planar.resistance_force(v_x, p)
+    need_x = m * (q[Q_Y0] - yaw_rate * v_y) + q[Q_RESIST]
     need_y = m * (q[Q_Y1] + yaw_rate * v_x)
-    flow_front = math.atan2(v_y + a * yaw_rate, v_x)
-    slip_rear = -math.atan2(v_y - b * yaw_rate, v_x)
+    flow_front = q[Q_FLOW_FRONT]
+    slip_rear = q[Q_SLIP_REAR]
     force = min(max(need_x, q[Q_LO0]), q[Q_HI0])
     steer = 0.0
     if q[Q_MODEL] == MODEL_KINEMATIC_BODY:
         return force, _kinematic_steer(p, v_x, need_y / m)
-    for _ in range(2):
+    for _ in range(GUESS_PASSES):
         load_front = p[pv.P_LOAD_FRONT] - dload * force
         load_rear = p[pv.P_LOAD_REAR] + dload * force
         fy_rear = lateral_force(tire, slip_rear, load_rear, p[pv.P_STIFFNESS_REAR], mu,

@@ -29,8 +29,11 @@ from forceinv.vehicle import kinematic_body, planar
 from forceinv.vehicle import parameter_vector as pv
 
 (Q_VX, Q_VY, Q_R, Q_LT, Q_Y0, Q_Y1, Q_Y2, Q_W0, Q_W1, Q_W2, Q_S0, Q_S1, Q_LO0, Q_LO1,
- Q_HI0, Q_HI1, Q_TOL, Q_JAC, Q_MODEL) = range(19)
-N_Q = 19
+ Q_HI0, Q_HI1, Q_TOL, Q_JAC, Q_MODEL, Q_RESIST, Q_FLOW_FRONT, Q_SLIP_REAR) = range(22)
+N_Q = 22
+"""``Q_RESIST``, ``Q_FLOW_FRONT``, ``Q_SLIP_REAR``: the state-only terms of the planar
+model (F_resist(v_x), atan2(v_y + a r, v_x), -atan2(v_y - b r, v_x)), computed once per
+solve and handed to :func:`forceinv.vehicle.planar.planar_forces_from`."""
 
 MODEL_DYNAMIC, MODEL_ENHANCED, MODEL_KINEMATIC_BODY = 0, 1, 2
 """Model codes (``q[Q_MODEL]``): which force kernel :func:`response_into` evaluates."""
@@ -57,7 +60,9 @@ def response_into(p, q, force, steer, w, at):
     if q[Q_MODEL] == MODEL_KINEMATIC_BODY:
         values = kinematic_body._forces(q[Q_VX], q[Q_VY], q[Q_R], force, steer, p)
     else:
-        values = planar.planar_forces(q[Q_VX], q[Q_VY], q[Q_R], force, steer, q[Q_LT], p)
+        values = planar.planar_forces_from(q[Q_VX], q[Q_VY], q[Q_R], force, steer, q[Q_LT],
+                                           0.0, 0.0, q[Q_RESIST], q[Q_FLOW_FRONT],
+                                           q[Q_SLIP_REAR], p)
     # Constant indices: a tuple indexed by a loop variable compiles to a branch per element.
     w[at + 0] = values[0]
     w[at + 1] = values[1]

@@ -23,6 +23,7 @@ from forceinv.inverse.jacobian import (
     MODEL_ENHANCED,
     MODEL_KINEMATIC_BODY,
     N_Q,
+    Q_FLOW_FRONT,
     Q_HI0,
     Q_HI1,
     Q_JAC,
@@ -31,8 +32,10 @@ from forceinv.inverse.jacobian import (
     Q_LT,
     Q_MODEL,
     Q_R,
+    Q_RESIST,
     Q_S0,
     Q_S1,
+    Q_SLIP_REAR,
     Q_TOL,
     Q_VX,
     Q_VY,
@@ -100,7 +103,7 @@ from forceinv.inverse.result import (
     SATURATION_USAGE,
 )
 from forceinv.inverse.target import STEER_SCALE, derivative_target, force_box
-from forceinv.vehicle import dynamic, enhanced, kinematic_body
+from forceinv.vehicle import dynamic, enhanced, kinematic_body, planar
 from forceinv.vehicle import parameter_vector as pv
 
 BOUND_SHARE = 1e-9
@@ -134,6 +137,10 @@ def build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, 
     q[Q_TOL] = tol
     q[Q_JAC] = jac_mode
     q[Q_MODEL] = model
+    # The planar model's state-only terms, as planar.planar_forces4 computes them.
+    q[Q_RESIST] = planar.resistance_force(v_x, p)
+    q[Q_FLOW_FRONT] = math.atan2(v_y + p[pv.P_CG_TO_FRONT] * yaw_rate, v_x)
+    q[Q_SLIP_REAR] = -math.atan2(v_y - p[pv.P_CG_TO_REAR] * yaw_rate, v_x)
     return q
 
 

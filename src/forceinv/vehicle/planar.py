@@ -136,12 +136,30 @@ def planar_forces4(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, bra
     differentiates through the brakes).  With brake = handbrake = 0 (or the brakes
     layer off) every operation is the two-channel kernel's.
     """
+    a = p[pv.P_CG_TO_FRONT]
+    b = p[pv.P_CG_TO_REAR]
+    return planar_forces_from(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, brake,
+                              handbrake, resistance_force(v_x, p),
+                              math.atan2(v_y + a * yaw_rate, v_x),
+                              -math.atan2(v_y - b * yaw_rate, v_x), p)
+
+
+@njit(cache=True, error_model="numpy")
+def planar_forces_from(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, brake,
+                       handbrake, resist, flow_front, slip_rear, p):
+    """:func:`planar_forces4` with the quantities that depend on the state alone given.
+
+    ``resist`` = F_resist(v_x), ``flow_front`` = atan2(v_y + a r, v_x) (the front
+    slip is ``steer - flow_front``, eq. 14) and ``slip_rear`` =
+    -atan2(v_y - b r, v_x): a caller that evaluates many inputs at one state
+    (the inverse) computes them once; the results are those of
+    :func:`planar_forces4` bit for bit.
+    """
     m = p[pv.P_MASS]
     a = p[pv.P_CG_TO_FRONT]
     b = p[pv.P_CG_TO_REAR]
     wheelbase = p[pv.P_WHEELBASE]
     iz = p[pv.P_YAW_INERTIA]
-    resist = resistance_force(v_x, p)
 
     brake_front = brake_rear = 0.0
     if brake > 0.0 or handbrake > 0.0:
@@ -167,8 +185,7 @@ def planar_forces4(v_x, v_y, yaw_rate, drive_force, steer, lateral_transfer, bra
 
     cos_d = math.cos(steer)
     sin_d = math.sin(steer)
-    slip_front = steer - math.atan2(v_y + a * yaw_rate, v_x)
-    slip_rear = -math.atan2(v_y - b * yaw_rate, v_x)
+    slip_front = steer - flow_front
     split = p[pv.P_DRIVE_SPLIT]
     mu = p[pv.P_MU]
     # Contact velocities in each wheel frame: the rolling speed, and the sliding of a locked wheel.
