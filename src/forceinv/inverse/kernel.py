@@ -53,6 +53,7 @@ from forceinv.inverse.methods import (
     LM_PLAIN,
     LM_SCALED,
     LM_TAU_PLAIN,
+    N_WORK,
     NEWTON,
     NEWTON_PLAIN,
     SECANT,
@@ -76,8 +77,8 @@ from forceinv.inverse.methods import (
     gauss_newton,
     levenberg_marquardt,
     lm_with_fold_restart,
-    new_work,
     quasi_newton,
+    reset_work,
 )
 from forceinv.inverse.result import (
     O_FORCE,
@@ -115,6 +116,15 @@ def build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, 
                   tol, jac_mode, accel_limits, plain, model):
     """The flat problem description ``q`` (layout ``Q_*`` of :mod:`.jacobian`)."""
     q = np.empty(N_Q)
+    fill_problem(q, p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, w2, s0, s1,
+                 tol, jac_mode, accel_limits, plain, model)
+    return q
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fill_problem(q, p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, w2, s0, s1,
+                 tol, jac_mode, accel_limits, plain, model):
+    """:func:`build_problem` into ``q`` (length N_Q; a batch reuses one vector)."""
     q[Q_VX] = v_x
     q[Q_VY] = v_y
     q[Q_R] = yaw_rate
@@ -141,7 +151,6 @@ def build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, 
     q[Q_RESIST] = planar.resistance_force(v_x, p)
     q[Q_FLOW_FRONT] = math.atan2(v_y + p[pv.P_CG_TO_FRONT] * yaw_rate, v_x)
     q[Q_SLIP_REAR] = -math.atan2(v_y - p[pv.P_CG_TO_REAR] * yaw_rate, v_x)
-    return q
 
 
 @njit(cache=True, error_model="numpy")
@@ -187,6 +196,18 @@ BAD_INPUT = -1.0
 def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, out):
     """Compiled solve from a model state; fills ``out`` (layout ``O_*``).
 
+    :func:`solve_state_in` with its own problem and work vectors.
+    """
+    return solve_state_in(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, out,
+                          np.empty(N_Q), np.empty(N_WORK))
+
+
+@njit(cache=True, error_model="numpy")
+def solve_state_in(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, out, q, w):
+    """The solve of :func:`solve_state` in the given problem vector ``q`` (length N_Q) and
+    work vector ``w`` (length N_WORK), both overwritten (a batch reuses them: no allocation
+    per demand).
+
     ``start`` > 0.5 starts from ``(force0, steer0)`` (warm start, projected
     into the box), otherwise from the tire-law guess (a float flag: a literal
     bool argument would make numba compile a second specialisation).
@@ -216,10 +237,9 @@ def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, 
     if settings[C_MODEL] == MODEL_ENHANCED:
         transfer = enhanced.lateral_transfer(state, p)
     plain = method == LM_PLAIN or method == NEWTON_PLAIN
-    q = build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, settings[C_W0],
-                      settings[C_W1], settings[C_W2], settings[C_S0], settings[C_S1], tol,
-                      settings[C_JAC], settings[C_ACCEL_LIMITS] > 0.5, plain,
-                      settings[C_MODEL])
+    fill_problem(q, p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, settings[C_W0],
+                 settings[C_W1], settings[C_W2], settings[C_S0], settings[C_S1], tol,
+                 settings[C_JAC], settings[C_ACCEL_LIMITS] > 0.5, plain, settings[C_MODEL])
     if start > 0.5:
         force = min(max(force0, q[Q_LO0]), q[Q_HI0])
         steer = min(max(steer0, q[Q_LO1]), q[Q_HI1])
@@ -228,7 +248,7 @@ def solve_state(p, state, settings, a_x, a_y, yaw_accel, force0, steer0, start, 
         steer = 0.0
     else:
         force, steer = initial_guess(p, q)
-    w = new_work(q)
+    reset_work(w, q)
     if v_x < min_speed:
         cost = evaluate(p, q, force / q[Q_S0], steer / q[Q_S1], w, W_BUF, W_RES, W_JAC,
                         W_SCRATCH)
@@ -352,28 +372,27 @@ needed from Python), the target and the output vector."""
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_from(p, state, settings, targets, starts, out, i):
-    """Demand ``i`` of a batch with these settings: from its warm start, if any."""
-    if starts.shape[0] > 0:
-        row = i if starts.shape[0] > 1 else 0
-        return solve_state(p, state, settings, targets[i, 0], targets[i, 1], targets[i, 2],
-                           starts[row, 0], starts[row, 1], 1.0, out[i])
-    return solve_state(p, state, settings, targets[i, 0], targets[i, 1], targets[i, 2], 0.0,
-                       0.0, 0.0, out[i])
-
-
-@njit(cache=True, error_model="numpy")
-def _solve_row(p, states, settings, targets, starts, weights, out, i):
-    """Demand ``i`` of a batch (see :func:`solve_batch_kernel`); returns its code."""
-    state = states[i if states.shape[0] > 1 else 0]
-    if weights.shape[0] > 0:
-        row = i if weights.shape[0] > 1 else 0
-        local = settings.copy()  # per demand: the rows may run on different threads
-        local[C_W0] = weights[row, 0]
-        local[C_W1] = weights[row, 1]
-        local[C_W2] = weights[row, 2]
-        return _solve_from(p, state, local, targets, starts, out, i)
-    return _solve_from(p, state, settings, targets, starts, out, i)
+def _solve_rows(p, states, settings, targets, starts, weights, out, first, stop, codes):
+    """Demands ``first`` to ``stop - 1`` of a batch (see :func:`solve_batch_kernel`) in one
+    problem and one work vector; their codes into ``codes``."""
+    local = settings.copy()  # per call: the rows of a parallel batch run on several threads
+    q = np.empty(N_Q)
+    w = np.empty(N_WORK)
+    for i in range(first, stop):
+        state = states[i if states.shape[0] > 1 else 0]
+        if weights.shape[0] > 0:
+            row = i if weights.shape[0] > 1 else 0
+            local[C_W0] = weights[row, 0]
+            local[C_W1] = weights[row, 1]
+            local[C_W2] = weights[row, 2]
+        if starts.shape[0] > 0:
+            row = i if starts.shape[0] > 1 else 0
+            codes[i] = solve_state_in(p, state, local, targets[i, 0], targets[i, 1],
+                                      targets[i, 2], starts[row, 0], starts[row, 1], 1.0, out[i],
+                                      q, w)
+        else:
+            codes[i] = solve_state_in(p, state, local, targets[i, 0], targets[i, 1],
+                                      targets[i, 2], 0.0, 0.0, 0.0, out[i], q, w)
 
 
 PARALLEL_MIN_DEMANDS = 64
@@ -381,19 +400,25 @@ PARALLEL_MIN_DEMANDS = 64
 (:func:`solve_batch_parallel`); smaller ones run in one loop (starting threads costs more
 than it saves there)."""
 
+BATCH_BLOCKS = 64
+"""Most blocks of rows :func:`solve_batch_parallel` hands to the threads (each block
+allocates its problem and work vectors once)."""
+
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def solve_batch_parallel(p, states, settings, targets, starts, weights, out):
     """:func:`solve_batch_kernel` with the demands spread over numba's threads (``prange``).
 
-    Every demand is solved independently (its own work vectors), exactly as
-    the serial loop solves it, so the results are identical; only the order
-    in which rows are filled differs.
+    The rows are cut into up to ``BATCH_BLOCKS`` contiguous blocks, each solved in
+    its own problem and work vectors; every demand is solved independently,
+    exactly as the serial loop solves it, so the results are identical.
     """
     n = targets.shape[0]
     codes = np.empty(n, dtype=np.int64)
-    for i in prange(n):
-        codes[i] = _solve_row(p, states, settings, targets, starts, weights, out, np.int64(i))
+    blocks = min(n, BATCH_BLOCKS)
+    for k in prange(blocks):
+        _solve_rows(p, states, settings, targets, starts, weights, out, k * n // blocks,
+                    (k + 1) * n // blocks, codes)
     for i in range(n):
         if codes[i] < 0:
             return i
@@ -410,23 +435,10 @@ def solve_batch_kernel(p, states, settings, targets, starts, weights, out):
     Returns -1, or the index of the first demand with a non-finite state,
     target or start (its row of ``out`` is left unfilled, the rest are solved).
     """
-    local = settings.copy()
     n = targets.shape[0]
-    bad = -1
+    codes = np.empty(n, dtype=np.int64)
+    _solve_rows(p, states, settings, targets, starts, weights, out, 0, n, codes)
     for i in range(n):
-        state = states[i if states.shape[0] > 1 else 0]
-        if weights.shape[0] > 0:
-            row = i if weights.shape[0] > 1 else 0
-            local[C_W0] = weights[row, 0]
-            local[C_W1] = weights[row, 1]
-            local[C_W2] = weights[row, 2]
-        if starts.shape[0] > 0:
-            row = i if starts.shape[0] > 1 else 0
-            code = solve_state(p, state, local, targets[i, 0], targets[i, 1], targets[i, 2],
-                               starts[row, 0], starts[row, 1], 1.0, out[i])
-        else:
-            code = solve_state(p, state, local, targets[i, 0], targets[i, 1], targets[i, 2],
-                               0.0, 0.0, 0.0, out[i])
-        if code < 0 and bad < 0:
-            bad = i
-    return bad
+        if codes[i] < 0:
+            return i
+    return -1

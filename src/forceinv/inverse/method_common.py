@@ -94,13 +94,20 @@ def new_work(q):
     """The work vector of one solve: box (from ``q``) set, tracker zeroed (the history ring
     is read only where it was written, see :func:`_stagnated`)."""
     w = np.empty(N_WORK)
+    reset_work(w, q)
+    return w
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def reset_work(w, q):
+    """Prepare the work vector ``w`` (length N_WORK) for a solve of ``q``: what
+    :func:`new_work` does, in a vector that a batch reuses from one demand to the next."""
     for i in range(W_TRACK, T_HISTORY):
         w[i] = 0.0
     w[W_BOX] = q[Q_LO0] / q[Q_S0]
     w[W_BOX + 1] = q[Q_LO1] / q[Q_S1]
     w[W_BOX + 2] = q[Q_HI0] / q[Q_S0]
     w[W_BOX + 3] = q[Q_HI1] / q[Q_S1]
-    return w
 
 
 @njit(cache=True, error_model="numpy")

@@ -139,6 +139,7 @@ from forceinv.inverse.method_common import (
     W_TRACK,
     W_Z,
     new_work,
+    reset_work,
 )
 from forceinv.inverse.method_gradient import (
     ADAM_ALPHA,
@@ -242,6 +243,7 @@ __all__ = [
     "LINE_SEARCH_STEPS",
     "MIN_STEP_SHARE",
     "new_work",
+    "reset_work",
     "RUNNING",
     "levenberg_marquardt",
     "lm_with_fold_restart",
