@@ -231,3 +231,24 @@ def test_the_fast_path_keeps_every_input_check(p_enhanced):
     _same(solver.solve(x, [1.0, 3.0, 0.0]), reference)  # the checked path agrees
     _same(solver.solve(x.astype(np.float32).astype(np.float64), target), reference)
     assert solver.solve(x, Target(40.0, 0.0, 0.0)).reason == "unreachable"
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_batch_rows_do_not_depend_on_their_neighbours(method, p_enhanced):
+    """A batch reuses one problem and one work vector per block of rows: solving the rows in
+    another order (other neighbours, other blocks) gives every row bit for bit."""
+    from forceinv.inverse.kernel import BATCH_BLOCKS
+
+    rng = np.random.default_rng(21)
+    n = 3 * BATCH_BLOCKS + 5  # several rows per block, blocks of unequal size
+    targets = rng.uniform(-1.3 * GRIP_ACCEL, 1.3 * GRIP_ACCEL, size=(n, 3))
+    x = np.array([enhanced_state(rng.uniform(0.2, 30.0), rng.uniform(-0.5, 0.5),
+                                 rng.uniform(-0.5, 0.5), roll=0.01) for _ in range(n)])
+    solver = Solver(enhanced, p_enhanced, method, max_iter=60)
+    batch = solver.solve_batch(x, targets)
+    order = rng.permutation(n)
+    shuffled = solver.solve_batch(x[order], targets[order])
+    np.testing.assert_array_equal(shuffled._out, batch._out[order])
+    serial = solver.solve_batch(x[:40], targets[:40])  # below PARALLEL_MIN_DEMANDS: one loop
+    np.testing.assert_array_equal(serial._out, batch._out[:40])
+    assert len(set(batch.reasons)) >= 2
