@@ -29,8 +29,11 @@ from forceinv.vehicle import kinematic_body, planar
 from forceinv.vehicle import parameter_vector as pv
 
 (Q_VX, Q_VY, Q_R, Q_LT, Q_Y0, Q_Y1, Q_Y2, Q_W0, Q_W1, Q_W2, Q_S0, Q_S1, Q_LO0, Q_LO1,
- Q_HI0, Q_HI1, Q_TOL, Q_JAC, Q_MODEL) = range(19)
-N_Q = 19
+ Q_HI0, Q_HI1, Q_TOL, Q_JAC, Q_MODEL, Q_RESIST, Q_FLOW_FRONT, Q_SLIP_REAR) = range(22)
+N_Q = 22
+"""``Q_RESIST``, ``Q_FLOW_FRONT``, ``Q_SLIP_REAR``: the state-only terms of the planar
+model (F_resist(v_x), atan2(v_y + a r, v_x), -atan2(v_y - b r, v_x)), computed once per
+solve and handed to :func:`forceinv.vehicle.planar.planar_forces_from`."""
 
 MODEL_DYNAMIC, MODEL_ENHANCED, MODEL_KINEMATIC_BODY = 0, 1, 2
 """Model codes (``q[Q_MODEL]``): which force kernel :func:`response_into` evaluates."""
@@ -51,13 +54,15 @@ assert planar.N_RESPONSE == 21, "response_into() copies 21 response entries"
 assert _RESPONSE_ROWS == (0, 1, 2), "evaluate() reads the accelerations as rows 0..2"
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def response_into(p, q, force, steer, w, at):
     """The model's planar response at ``u = (force, steer)`` into ``w[at:at + N_RESPONSE]``."""
     if q[Q_MODEL] == MODEL_KINEMATIC_BODY:
         values = kinematic_body._forces(q[Q_VX], q[Q_VY], q[Q_R], force, steer, p)
     else:
-        values = planar.planar_forces(q[Q_VX], q[Q_VY], q[Q_R], force, steer, q[Q_LT], p)
+        values = planar.planar_forces_from(q[Q_VX], q[Q_VY], q[Q_R], force, steer, q[Q_LT],
+                                           0.0, 0.0, q[Q_RESIST], q[Q_FLOW_FRONT],
+                                           q[Q_SLIP_REAR], p)
     # Constant indices: a tuple indexed by a loop variable compiles to a branch per element.
     w[at + 0] = values[0]
     w[at + 1] = values[1]
@@ -82,7 +87,7 @@ def response_into(p, q, force, steer, w, at):
     w[at + 20] = values[20]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def evaluate(p, q, z0, z1, w, at_buf, at_res, at_jac, at_scratch):
     """Residual and Jacobian (w.r.t. the scaled inputs) at ``z``; returns the cost.
 
@@ -127,7 +132,7 @@ def evaluate(p, q, z0, z1, w, at_buf, at_res, at_jac, at_scratch):
     return 0.5 * (q[Q_W0] * r0 * r0 + q[Q_W1] * r1 * r1 + q[Q_W2] * r2 * r2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def friction_usage(w, at, p):
     """max over axles of sqrt(F_x^2 + F_y^2) / (mu F_z) of the response at ``w[at:]`` (Table 4).
 
