@@ -21,8 +21,9 @@ from forceinv.inverse.lateral import (
                                       steer_for_lateral_accel,
 )
 from forceinv.inverse.methods import METHODS
+from forceinv.inverse.one_shot import initial_input, solve
 from forceinv.inverse.result import REASONS, BatchResult, InverseResult
-from forceinv.inverse.solver import Solver, initial_input, solve
+from forceinv.inverse.solver import Solver
 from forceinv.inverse.target import (
                                       DEFAULT_WEIGHTS,
                                       MIN_SPEED,

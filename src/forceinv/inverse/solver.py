@@ -8,7 +8,8 @@ Two entry points for the same job:
   reads its fields from the kernel's output vector when they are asked for.
   :meth:`Solver.solve_batch` solves many demands in one compiled loop.
 * :func:`solve` -- the one-shot call, built over :class:`Solver` (for
-  scripts and tests; repeated callers should hold a :class:`Solver`).
+  scripts and tests; repeated callers should hold a :class:`Solver`), in
+  :mod:`.one_shot`; the options' validation is :mod:`.solver_options`.
 
 The problem (eq. 80): minimise ``0.5 sum_i w_i rho_i(u)^2`` over the input
 box, ``rho = y_hat(u) - y*``, in the scaled variables ``z = S^-1 u``; the
@@ -77,33 +78,18 @@ themselves check nothing per step.
 
 from __future__ import annotations
 
-import math
 from types import ModuleType
 
 import numpy as np
 from numba import typeof
 
 from forceinv.errors import SolverError
-from forceinv.inverse.guess import initial_guess
-from forceinv.inverse.jacobian import JACOBIAN_MODES
 from forceinv.inverse.kernel import (
-    C_ACCEL_LIMITS,
-    C_JAC,
     C_MAX_ITER,
-    C_METHOD,
-    C_MIN_SPEED,
-    C_MODEL,
-    C_N_STATE,
-    C_S0,
-    C_S1,
-    C_TOL,
     C_W0,
     C_W2,
-    MODEL_CODES,
-    N_SETTINGS,
     PARALLEL_MIN_DEMANDS,
     PREPARED_SIGNATURE,
-    build_problem,
     solve_batch_kernel,
     solve_batch_parallel,
     solve_prepared,
@@ -111,114 +97,27 @@ from forceinv.inverse.kernel import (
     solve_state_cold,
     solve_state_weighted,
 )
-from forceinv.inverse.methods import METHOD_CODES, METHODS
 from forceinv.inverse.result import N_OUT, REASONS, BatchResult, InverseResult, wrap_result
+from forceinv.inverse.solver_options import DEFAULT_MAX_ITER, DEFAULT_TOL
+from forceinv.inverse.solver_options import prepare as _prepare
+from forceinv.inverse.solver_options import rows as _rows
+from forceinv.inverse.solver_options import start_values as _start_values
+from forceinv.inverse.solver_options import target_matrix as _target_matrix
+from forceinv.inverse.solver_options import weights_triple as _weights_triple
 from forceinv.inverse.target import (
-    _INVERTIBLE,
     MIN_SPEED,
     Target,
-    operating_point,
     packed_params,
-    resolve_model,
     state_vector,
     target_values,
-    weights_vector,
 )
 
-DEFAULT_MAX_ITER = 50
-DEFAULT_TOL = 1e-6
-"""Default tolerance on the weighted residual norm [m/s^2]."""
-
-_MODULES = {**_INVERTIBLE, **{module: module for module in _INVERTIBLE.values()}}
 _F64 = np.dtype(np.float64)
 _ndarray = np.ndarray
 _empty = np.empty
-_INF = math.inf
 _NO_ROWS = np.empty((0, 3))
 _NO_STARTS = np.empty((0, 2))
 _new_result = object.__new__
-
-
-def _method_code(method) -> int:
-    code = METHOD_CODES.get(method) if isinstance(method, str) else None
-    if code is None:
-        raise SolverError(f"unknown inverse method {method!r}; choose one of {', '.join(METHODS)}")
-    return code
-
-
-def _positive_finite(name: str, value) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        number = math.nan
-    if not (number > 0.0 and math.isfinite(number)):
-        raise SolverError(f"{name} must be a positive finite number, got {value!r}")
-    return number
-
-
-def _prepare(model, method, max_iter, tol, weights, scale, jacobian, accel_limits,
-             min_speed) -> tuple:
-    """Validate the options once: ``(module, settings vector, state shape, tol)``.
-
-    Raises ``ValueError`` naming the bad option.  The settings vector (layout
-    ``C_*`` of :mod:`.kernel`) is read-only.
-    """
-    module = _MODULES.get(model) if isinstance(model, (str, ModuleType)) else None
-    if module is None:
-        module = resolve_model(model)  # ValueError naming the choices
-    settings = np.empty(N_SETTINGS)
-    settings[C_METHOD] = _method_code(method)
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-        raise SolverError(f"max_iter must be a non-negative integer, got {max_iter!r}")
-    settings[C_MAX_ITER] = int(max_iter)
-    tol_value = _positive_finite("tol", tol)
-    settings[C_TOL] = tol_value
-    jac_mode = JACOBIAN_MODES.get(jacobian) if isinstance(jacobian, str) else None
-    if jac_mode is None:
-        raise SolverError(f"unknown jacobian {jacobian!r}; choose one of "
-                         f"{', '.join(JACOBIAN_MODES)}")
-    settings[C_JAC] = jac_mode
-    settings[C_W0:C_W2 + 1] = weights_vector(weights)
-    settings[C_S0] = settings[C_S1] = 0.0
-    if scale is not None:
-        try:
-            values = np.asarray(scale, dtype=float).ravel()
-        except (TypeError, ValueError):
-            values = np.full(1, math.nan)
-        if values.shape != (2,) or not np.all(np.isfinite(values)) or not np.all(values > 0):
-            raise SolverError(f"scale must be two positive numbers (force N, steer rad), "
-                             f"got {scale!r}")
-        settings[C_S0], settings[C_S1] = values
-    settings[C_ACCEL_LIMITS] = 1.0 if accel_limits else 0.0
-    try:
-        speed = float(min_speed)
-    except (TypeError, ValueError):
-        speed = math.nan
-    if not (speed >= 0.0 and math.isfinite(speed)):
-        raise SolverError(f"min_speed must be a finite number >= 0, got {min_speed!r}")
-    settings[C_MIN_SPEED] = speed
-    settings[C_MODEL] = MODEL_CODES[module]
-    settings[C_N_STATE] = len(module.STATE)
-    settings.flags.writeable = False
-    return module, settings, (len(module.STATE),), tol_value
-
-
-_ONE_SHOT_SOLVERS: dict = {}
-"""Memo of :func:`solve`: prepared :class:`Solver` per option set (hashable options only,
-at most 64).  A hit is used only with the very parameter vector it was built around, so it
-changes no result, only the cost of validating the options again."""
-
-
-def _weights_triple(weights) -> tuple[float, float, float]:
-    """Per-call weights: a tuple of three floats passes a few comparisons; anything else
-    goes through :func:`~forceinv.inverse.target.weights_vector`."""
-    if type(weights) is tuple and len(weights) == 3:
-        w0, w1, w2 = weights
-        if (type(w0) is float and type(w1) is float and type(w2) is float
-                and 0.0 <= w0 < _INF and 0.0 <= w1 < _INF and 0.0 <= w2 < _INF
-                and (w0 > 0.0 or w1 > 0.0 or w2 > 0.0)):
-            return w0, w1, w2
-    return weights_vector(weights)
 
 
 _ENTRY_POINTS: dict = {}
@@ -264,21 +163,6 @@ def _prepared_entry():
     if not _PREPARED_ENTRY:
         _PREPARED_ENTRY.append(solve_prepared.compile(PREPARED_SIGNATURE))
     return _PREPARED_ENTRY[0]
-
-
-def _start_values(u0) -> tuple[float, float]:
-    """``u0`` as two floats (ValueError unless it is two numbers)."""
-    if type(u0) is _ndarray and u0.shape == (2,):
-        force0, steer0 = u0.tolist()
-    else:
-        try:
-            start = np.asarray(u0, dtype=float).ravel()
-        except (TypeError, ValueError):
-            start = np.empty(0)
-        if start.shape != (2,):
-            raise SolverError(f"u0 must be 2 values [drive_force, steer], got {u0!r}")
-        force0, steer0 = start.tolist()
-    return float(force0), float(steer0)
 
 
 class Solver:
@@ -532,133 +416,15 @@ class Solver:
         return BatchResult._wrap(out, self._tol, self._method)
 
 
-def _target_matrix(targets):
-    if isinstance(targets, (list, tuple)) and targets and type(targets[0]) is Target:
-        return [target.as_array() for target in targets]
-    return targets
-
-
-def _rows(name: str, values, width: int, n: int | None = None) -> np.ndarray:
-    """``values`` as a C-contiguous float64 (rows, width) matrix: one row (shared) or n."""
-    try:
-        matrix = np.ascontiguousarray(values, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise SolverError(f"{name} must be numbers, got {values!r}") from None
-    if matrix.ndim == 1 and matrix.shape[0] == width:
-        matrix = matrix.reshape(1, width)
-    if matrix.ndim != 2 or matrix.shape[1] != width or (
-            n is not None and matrix.shape[0] not in (1, n)):
-        expected = f"({width},) or ({'n' if n is None else n}, {width})"
-        raise SolverError(f"{name} must have shape {expected}, got {matrix.shape}")
-    return matrix
-
-
-def solve(model, params, state, target, method: str = "lm_scaled", u0=None,
-          max_iter: int = DEFAULT_MAX_ITER, tol: float = DEFAULT_TOL, weights=None, config=None,
-          *, scale=None, jacobian: str = "exact", accel_limits: bool = False,
-          min_speed: float = MIN_SPEED) -> InverseResult:
-    """Find ``u = [F_in, delta]`` whose accelerations match ``target`` at ``state``.
-
-    The one-shot form of :class:`Solver` (same options, same result as
-    ``Solver(model, params, method, ...).solve(state, target, u0)``): the
-    weighted eq. (80) residual is minimised over the input box with the
-    chosen rule of Table 7.  Callers that solve repeatedly should hold a
-    :class:`Solver`, which validates the options once.
-
-    Parameters
-    ----------
-    model : module or str
-        :mod:`forceinv.vehicle.dynamic`, :mod:`~forceinv.vehicle.enhanced` or
-        :mod:`~forceinv.vehicle.kinematic_body` (or its name).
-    params : VehicleParams or numpy.ndarray
-        Parameters (packed with ``config`` and cached) or a packed vector.
-    state : numpy.ndarray
-        The model's state vector.
-    target : Target or sequence of 3 floats
-        ``[a_x, a_y, yaw_accel]`` (body-frame CG accelerations, eq. 80).
-    method : str, default "lm_scaled"
-        One of :data:`~forceinv.inverse.methods.METHODS`.
-    u0 : sequence of 2 floats, optional
-        Warm start (e.g. the previous solution); None starts from the
-        tire-law guess of :mod:`forceinv.inverse.guess`.
-    max_iter : int, default 50
-        The most model evaluations after the start point.
-    tol : float, default 1e-6
-        Tolerance on the weighted residual norm [m/s^2].
-    weights : sequence of 3 floats or (3, 3) array, optional
-        diag(W), default (1, 1, 0.2); (1, 1, 0) frees the yaw channel.
-    config : ModelConfig, optional
-        Model options used to pack ``params``.
-    scale : sequence of 2 floats, optional
-        S as (force [N], steer [rad]), default (m g, 0.3).
-    jacobian : {"exact", "fd"}, default "exact"
-        Exact Jacobian or eq. (81) finite differences.
-    accel_limits : bool, default False
-        Also clip the force range to [accel_min, accel_max] m.
-    min_speed : float, default 0.5
-        Decline below this v_x [m/s].
-
-    Returns
-    -------
-    InverseResult
-        See the module docstring for ``reason``.
-
-    Raises
-    ------
-    SolverError
-        Unknown method or model, malformed or non-finite state, target or
-        u0, or a bad option.
-    ParameterError
-        A bad packed ``params`` vector (checked the first time this call sees
-        the array; a memoised solver reuses that check).
-    """
-    if weights is not None and type(weights) is not tuple:
-        weights = weights_vector(weights)  # arrays and lists -> a hashable tuple
-    if scale is not None and type(scale) is not tuple:
-        try:
-            scale = tuple(np.asarray(scale, dtype=float).ravel().tolist())
-        except (TypeError, ValueError):
-            pass  # _prepare names it
-    # type(max_iter): 1 == 1.0 == True as keys, but only an int is a valid max_iter.
-    key = (model, method, max_iter, type(max_iter), tol, weights, scale, jacobian,
-           accel_limits, min_speed)
-    try:
-        solver = _ONE_SHOT_SOLVERS.get(key)
-    except TypeError:  # unhashable options: no memo
-        key = solver = None
-    if solver is not None:
-        if params is solver._p:  # the very vector this solver was built around (checked then)
-            return solver.solve(state, target, warm_start=u0)
-        p = packed_params(solver._module, params, config)  # checks a packed vector
-        if p is solver._p:
-            return solver.solve(state, target, warm_start=u0)
-        prepared = (solver._module, solver._settings, solver._state_shape, solver._tol)
-    else:
-        prepared = _prepare(model, method, max_iter, tol, weights, scale, jacobian,
-                            accel_limits, min_speed)
-        p = packed_params(prepared[0], params, config)
-    solver = Solver._from_prepared(prepared, p, method)
-    if key is not None:
-        if len(_ONE_SHOT_SOLVERS) >= 64:
-            _ONE_SHOT_SOLVERS.clear()
-        _ONE_SHOT_SOLVERS[key] = solver
-    return solver.solve(state, target, warm_start=u0)
-
-
-def initial_input(model, params, state, target, weights=None, config=None, *,
-                  accel_limits: bool = False) -> np.ndarray:
-    """The tire-law start point ``u(0)`` the solvers use without a warm start."""
-    module = resolve_model(model)
-    p = packed_params(module, params, config)
-    state = state_vector(module, state)
-    a_x, a_y, yaw_accel = target_values(target)
-    w0, w1, w2 = weights_vector(weights)
-    v_x, v_y, yaw_rate, transfer = operating_point(module, state, p)
-    q = build_problem(p, v_x, v_y, yaw_rate, transfer, a_x, a_y, yaw_accel, w0, w1, w2, 0.0,
-                      0.0, DEFAULT_TOL, 0.0, bool(accel_limits), False,
-                      float(MODEL_CODES[module]))
-    return np.array(initial_guess(p, q))
-
-
 __all__ = ["DEFAULT_MAX_ITER", "DEFAULT_TOL", "BatchResult", "InverseResult", "REASONS",
-           "Solver", "initial_input", "solve", "solve_state", "solve_state_cold"]
+           "Solver", "initial_input", "solve", "solve_state", "solve_state_cold"]  # noqa: F822
+
+
+def __getattr__(name):
+    """``solve`` and ``initial_input`` live in :mod:`.one_shot` (built over :class:`Solver`);
+    served from here on first use for code that imports them from this module."""
+    if name in ("solve", "initial_input"):
+        from forceinv.inverse import one_shot
+
+        return getattr(one_shot, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
