@@ -35,6 +35,8 @@ from forceinv.plants import ModelPlant
 from forceinv.sim.rollout import reference_time, rollout, start_observation
 
 MODES = ("default", "faithful")
+ESTIMATORS = ("none", "ekf")
+"""What drives the controller: the true state or the EKF estimate (:mod:`forceinv.estimation`)."""
 PLANTS = ("model", "mujoco")
 INTERNAL_MODELS = internal_model_names()
 """The internal-model names a spec may give (or a TOML parameter file for the enhanced model)."""
@@ -57,6 +59,7 @@ class RunSpec:
     start_speed: float = 0.0
     distance: float | None = None
     options: tuple = field(default_factory=tuple)
+    estimator: str = "none"
 
     def __post_init__(self):
         if not (
@@ -73,6 +76,12 @@ class RunSpec:
             math.isfinite(self.mu_assumed) and self.mu_assumed > 0
         ):
             raise OptionError(f"invalid mu_assumed={self.mu_assumed!r}: must be > 0")
+        if self.estimator not in ESTIMATORS:
+            raise OptionError(f"invalid estimator={self.estimator!r}: choose "
+                              f"{' or '.join(ESTIMATORS)}")
+        if self.estimator != "none" and self.plant != "mujoco":
+            raise OptionError(f"estimator={self.estimator!r} needs the MuJoCo plant's sensors "
+                              "(plant='mujoco')")
         if self.plant_mu is not None and not (math.isfinite(self.plant_mu) and self.plant_mu > 0):
             raise OptionError(f"invalid plant_mu={self.plant_mu!r}: must be > 0")
         if not (math.isfinite(self.start_speed)
@@ -93,7 +102,10 @@ class RunSpec:
 
     def run_id(self) -> str:
         """A stable key identifying the run (used to resume sweeps)."""
-        return json.dumps(asdict(self), sort_keys=True, default=list)
+        fields = asdict(self)
+        if fields["estimator"] == "none":  # the key of runs without one, as before it existed
+            del fields["estimator"]
+        return json.dumps(fields, sort_keys=True, default=list)
 
     def labels(self) -> dict:
         return {"controller": self.controller, "internal_model": self.internal_model or "",
@@ -239,8 +251,10 @@ def make_controller(spec: RunSpec, vehicle: VehicleParams) -> control.Controller
 def make_plant(spec: RunSpec, vehicle: VehicleParams) -> Plant:
     """The spec's plant (the model plant with its seed, or MuJoCo) with its friction."""
     if spec.plant == "mujoco":
-        from forceinv.plants.mujoco import MujocoPlant
-        return MujocoPlant(vehicle, mu=1.0 if spec.plant_mu is None else spec.plant_mu)
+        from forceinv.plants.mujoco import MujocoPlant, SensorConfig
+        sensors = None if spec.estimator == "none" else SensorConfig(lidar=None, seed=spec.seed)
+        return MujocoPlant(vehicle, mu=1.0 if spec.plant_mu is None else spec.plant_mu,
+                           sensors=sensors)
     plant_params = vehicle if spec.plant_mu is None else vehicle.replace(mu=spec.plant_mu)
     return ModelPlant(plant_params, seed=spec.seed)
 
@@ -346,9 +360,12 @@ def resolve(spec: RunSpec) -> ResolvedRun:
     prepared = FrontEnd(vehicle, enabled=spec.mode == "default").prepare(
         original, start_speed=spec.start_speed)
     controller, internal = build_controller(spec, vehicle)
+    plant = make_plant(spec, vehicle)
+    if spec.estimator == "ekf":
+        from forceinv.estimation import EstimatingController, EstimatorSettings
+        controller = EstimatingController(controller, plant, EstimatorSettings(seed=spec.seed))
     return ResolvedRun(spec=spec, vehicle=vehicle, original=original, prepared=prepared,
-                       internal_model=internal, controller=controller,
-                       plant=make_plant(spec, vehicle))
+                       internal_model=internal, controller=controller, plant=plant)
 
 
 def execute(spec: RunSpec, progress: bool = False):

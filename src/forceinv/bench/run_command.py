@@ -36,6 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the simulated car: the enhanced model or MuJoCo (default "
                              "%(default)s)")
     parser.add_argument(
+        "--estimator", default="none", choices=["none", "ekf"],
+        help="what the controller sees: the true state (none) or the EKF estimate from the "
+             "MuJoCo car's IMUs, wheel speeds and motion capture (ekf; needs --plant mujoco; "
+             "the log keeps the true state, with the estimate's errors as info columns) "
+             "(default %(default)s)")
+    parser.add_argument(
         "--internal-model",
         default=None,
         help="kinematic, kinematic_friction, dynamic, enhanced, enhanced_calibrated or a TOML "
@@ -80,6 +86,7 @@ def run(args) -> int:
         preset=args.preset,
         start_speed=args.start_speed,
         options=options,
+        estimator=args.estimator,
     )
     row, trajectory, prepared = execute(spec, progress=True)
     out.mkdir(parents=True, exist_ok=True)
