@@ -46,14 +46,14 @@ def run_one(controller: str, path: str, speed: float, estimator: str, internal: 
            "rms_cte": row["rms_cte"], "max_cte": row["max_cte"],
            "rms_speed_error": row["rms_speed_error"]}
     if estimator != "none":
-        ex = trajectory.info_series("estimate.error_x")
-        ey = trajectory.info_series("estimate.error_y")
+        ex = trajectory.info_series("estimate_error_x")
+        ey = trajectory.info_series("estimate_error_y")
         out.update(est_rms_position=_rms(np.hypot(ex, ey)),
                    est_rms_yaw_deg=math.degrees(_rms(trajectory.info_series(
-                       "estimate.error_yaw"))),
-                   est_rms_v_x=_rms(trajectory.info_series("estimate.error_v_x")),
-                   est_rms_v_y=_rms(trajectory.info_series("estimate.error_v_y")),
-                   rejected=int(np.nanmax(trajectory.info_series("estimate.rejected"))))
+                       "estimate_error_yaw"))),
+                   est_rms_v_x=_rms(trajectory.info_series("estimate_error_v_x")),
+                   est_rms_v_y=_rms(trajectory.info_series("estimate_error_v_y")),
+                   rejected=int(np.nanmax(trajectory.info_series("estimate_rejected"))))
     return out
 
 

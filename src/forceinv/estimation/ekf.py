@@ -185,9 +185,10 @@ class EkfSettings:
         Wheel-speed noise.
     recover_after : int or None, default 10
         After this many consecutive rejections of one kind of update the
-        next one is applied without the gate (counted in
-        ``UpdateStats.forced``): a filter that has lost track takes the
-        measurements back instead of rejecting them for ever.  None: never.
+        next one is applied after scaling the covariance up until it just
+        passes the gate (counted in ``UpdateStats.forced``): a filter that has
+        lost track takes the measurements back instead of rejecting them for
+        ever.  None: never.
     """
 
     accel_noise: float = 0.05
@@ -383,6 +384,9 @@ class PlanarEkf:
                 stats.rejected += 1
                 stats.consecutive += 1
                 return False
+            # lost track: inflate the covariance until the measurement just passes the gate
+            P = P * (d2 / self.settings.threshold(residual.size))
+            S = H @ P @ H.T + R
             stats.forced += 1
         stats.consecutive = 0
         K = np.linalg.solve(S, H @ P).T  # P H^T S^-1 (S symmetric)
