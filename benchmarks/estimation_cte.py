@@ -9,7 +9,8 @@ Usage::
 Each run is ``forceinv run --plant mujoco --controller CONTROLLER --path P
 --speed V [--estimator ekf]`` for the 4 x 4 grid (ellipse, circle, figure8,
 slalom at 4, 5.5, 7 and 8.5 m/s), one row per run appended to ``--out`` as it
-finishes (a rerun skips the runs already there).  ``--table`` prints the
+finishes (a rerun skips the runs already there); ``--mocap-rate 0`` drops the
+motion-capture fixes (IMUs and wheel speeds alone: dead reckoning).  ``--table`` prints the
 per-run RMS CTE side by side with the difference and the estimate's errors.
 """
 
@@ -18,12 +19,14 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from forceinv.bench.experiment import RunSpec, default_internal_model, resolve
 from forceinv.bench.suites import PATHS, SPEEDS
+from forceinv.estimation import EstimatingController, EstimatorSettings
 from forceinv.progress import Progress
 
 FIELDS = ("path", "speed", "estimator", "internal_model", "diverged", "completed", "rms_cte",
@@ -37,10 +40,16 @@ def _rms(values) -> float:
     return float(np.sqrt(np.mean(values ** 2))) if values.size else math.nan
 
 
-def run_one(controller: str, path: str, speed: float, estimator: str, internal: str) -> dict:
+def run_one(controller: str, path: str, speed: float, estimator: str, internal: str,
+            settings: EstimatorSettings | None = None) -> dict:
     extra = {} if estimator == "none" else {"estimator": estimator}
     spec = RunSpec(controller, path, speed, internal_model=internal, plant="mujoco", **extra)
-    row, trajectory, _ = resolve(spec).execute()
+    resolved = resolve(spec)
+    if settings is not None and estimator != "none":
+        inner = resolved.controller.controller
+        resolved = replace(resolved, controller=EstimatingController(inner, resolved.plant,
+                                                                      settings))
+    row, trajectory, _ = resolved.execute()
     out = {"path": path, "speed": speed, "estimator": estimator, "internal_model": internal,
            "diverged": row["diverged"], "completed": row["completed"],
            "rms_cte": row["rms_cte"], "max_cte": row["max_cte"],
@@ -85,6 +94,8 @@ def main() -> None:
     parser.add_argument("--controller", default="curvature_feedback_inverse")
     parser.add_argument("--internal-model", default=None,
                         help="default: the controller's own on MuJoCo (enhanced_calibrated)")
+    parser.add_argument("--mocap-rate", type=float, default=20.0,
+                        help="[Hz] motion-capture pose updates (0: none, IMU and wheels only)")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--table", nargs="+", default=None, metavar="CSV")
     args = parser.parse_args()
@@ -101,7 +112,8 @@ def main() -> None:
     todo = [(p, v) for p in PATHS for v in SPEEDS if (p, v) not in done]
     bar = Progress(len(todo), f"estimator {args.estimator}", unit="run")
     for path, speed in todo:
-        row = run_one(args.controller, path, speed, args.estimator, internal)
+        settings = EstimatorSettings(mocap_rate=args.mocap_rate or None)
+        row = run_one(args.controller, path, speed, args.estimator, internal, settings)
         new = not args.out.exists()
         with open(args.out, "a", newline="") as handle:
             writer = csv.DictWriter(handle, FIELDS)

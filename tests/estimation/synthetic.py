@@ -29,9 +29,9 @@ def step_truth(s, accel, yaw_rate, dt):
 
 
 def run(duration=120.0, dt=0.01, seed=0, truth_settings=None, filter_settings=None,
-        gyro_bias=0.02, mocap_every: int | None = 10, wheel_every=2, odometry_every=None, outliers=(),
-        nees_every=500, initial_yaw=3.0):
-    """Drive a wavy path; returns (ekf, nees samples, truth, true bias).
+        gyro_bias=0.02, mocap_every: int | None = 10, wheel_every=2, odometry_every=None,
+        outliers=(), nees_every=500, initial_yaw=3.0):
+    """Drive a wavy path; returns (ekf, NEES samples, final true state).
 
     ``outliers``: mocap update indices whose pose is moved by 3 m (injected outliers).
     """

@@ -16,7 +16,8 @@ from forceinv.estimation import (
     chi2_bounds,
     level_acceleration,
 )
-from tests.estimation import synthetic
+
+from . import synthetic
 
 
 @pytest.fixture(scope="module")
