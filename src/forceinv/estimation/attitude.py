@@ -266,6 +266,7 @@ class AttitudeFilter:
         self.quaternion = q / np.linalg.norm(q)
         self.bias = np.zeros(3) if bias is None else np.array(bias, float).reshape(3)
         self._accel = None
+        self._alpha_dt = self._alpha = math.nan
 
     @classmethod
     def from_yaw(cls, yaw: float, settings: AttitudeSettings | None = None) -> AttitudeFilter:
@@ -276,8 +277,25 @@ class AttitudeFilter:
         """Take one sample: gyroscope [rad/s] and accelerometer [m/s^2] over ``dt`` [s].
 
         Returns the new quaternion (a copy).
+
+        Raises
+        ------
+        OptionError
+            When a sample is not three finite numbers or ``dt`` is not positive.
         """
-        return self.run(np.reshape(gyro, (1, 3)), np.reshape(accel, (1, 3)), dt)[0][-1].copy()
+        gyro = np.asarray(gyro, float).reshape(3)
+        accel = np.asarray(accel, float).reshape(3)
+        if not (dt > 0.0 and math.isfinite(dt) and math.isfinite(gyro.sum() + accel.sum())):
+            raise OptionError(f"an IMU sample needs finite readings and dt > 0 (dt={dt!r})")
+        if self._accel is None:
+            self._accel = accel.copy()
+        if dt != self._alpha_dt:
+            self._alpha_dt, self._alpha = dt, float(self.settings.lowpass_alpha(dt))
+        s = self.settings
+        step = madgwick_step if self._method == 0 else mahony_step
+        step(self.quaternion, self.bias, self._accel, gyro, accel, dt, s.gain, s.bias_gain,
+             self._alpha, s.accel_gate)
+        return self.quaternion.copy()
 
     def run(self, gyro, accel, dt) -> tuple[np.ndarray, np.ndarray]:
         """Filter arrays of samples (N x 3 each, ``dt`` a scalar or N steps) in one compiled loop.

@@ -40,8 +40,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
+from numba import njit
 from scipy.stats import chi2
 
 from forceinv.errors import OptionError
@@ -51,6 +53,68 @@ STATE_NAMES = ("x", "y", "yaw", "v_x", "v_y", "gyro_bias")
 """The EKF state, in order (units: m, m, rad, m/s, m/s, rad/s)."""
 GRAVITY = 9.80665
 _N = 6  # filter state; the odometry clone (x, y, psi) takes entries 6..8
+
+
+@lru_cache(maxsize=64)
+def _chi2_quantile(probability: float, dimension: int) -> float:
+    return float(chi2.ppf(probability, dimension))
+
+
+@njit(cache=True)
+def _wrap(angle):
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def _predict(s, P, ax, ay, omega, dt, accel_noise, gyro_noise, velocity_walk, bias_walk):
+    """The prediction of the module docstring, in place on ``s`` and ``P`` (9 x 9 with the
+    odometry clone, which the motion leaves where it is); returns the corrected yaw rate."""
+    x, y, psi, vx, vy, b = s[0], s[1], s[2], s[3], s[4], s[5]
+    r = omega - b
+    c, sn = math.cos(psi), math.sin(psi)
+    s[0] = x + (vx * c - vy * sn) * dt
+    s[1] = y + (vx * sn + vy * c) * dt
+    s[2] = _wrap(psi + r * dt)
+    s[3] = vx + (ax + r * vy) * dt
+    s[4] = vy + (ay - r * vx) * dt
+    n = s.shape[0]
+    F = np.eye(n)
+    F[0, 2] = (-vx * sn - vy * c) * dt
+    F[0, 3], F[0, 4] = c * dt, -sn * dt
+    F[1, 2] = (vx * c - vy * sn) * dt
+    F[1, 3], F[1, 4] = sn * dt, c * dt
+    F[2, 5] = -dt
+    F[3, 4], F[3, 5] = r * dt, -vy * dt
+    F[4, 3], F[4, 5] = -r * dt, vx * dt
+    G = np.zeros((n, 3))  # input noise: a_x, a_y, omega_z
+    G[3, 0] = dt
+    G[4, 1] = dt
+    G[2, 2], G[3, 2], G[4, 2] = dt, vy * dt, -vx * dt
+    noise = np.array([accel_noise ** 2, accel_noise ** 2, gyro_noise ** 2])
+    Q = (G * noise) @ G.T
+    Q[3, 3] += velocity_walk ** 2 * dt
+    Q[4, 4] += velocity_walk ** 2 * dt
+    Q[5, 5] += bias_walk ** 2 * dt
+    P[:, :] = F @ P @ F.T + Q
+    return r
+
+
+@njit(cache=True)
+def _innovation(P, H, R, residual):
+    """The innovation covariance ``S = H P H^T + R`` and ``d^2 = nu^T S^-1 nu``."""
+    S = H @ P @ H.T + R
+    return S, float(residual @ np.linalg.solve(S, residual))
+
+
+@njit(cache=True)
+def _correct(s, P, residual, H, R, S):
+    """Apply an accepted update in place on ``s``; returns the Joseph-form covariance."""
+    K = np.linalg.solve(S, H @ P).T  # P H^T S^-1 (S symmetric)
+    s += K @ residual
+    s[2] = _wrap(s[2])
+    s[8] = _wrap(s[8])
+    A = np.eye(s.shape[0]) - K @ H
+    return A @ P @ A.T + K @ R @ K.T
 
 
 def _number(owner: str, name: str, value, *, positive: bool = False) -> float:
@@ -236,7 +300,7 @@ class EkfSettings:
 
     def threshold(self, dimension: int) -> float:
         """The gate's squared Mahalanobis distance for an update of ``dimension`` (inf: none)."""
-        return math.inf if self.gate is None else float(chi2.ppf(self.gate, dimension))
+        return math.inf if self.gate is None else _chi2_quantile(self.gate, dimension)
 
 
 def level_acceleration(specific_force, rotation) -> np.ndarray:
@@ -338,32 +402,9 @@ class PlanarEkf:
         omega = float(yaw_rate)
         if not (dt > 0.0 and math.isfinite(dt)) or not all(map(math.isfinite, (ax, ay, omega))):
             raise OptionError(f"EKF prediction needs finite inputs and dt > 0 (dt={dt!r})")
-        s, st = self._s, self.settings
-        x, y, psi, vx, vy, b = s[:_N]
-        r = omega - b
-        c, sn = math.cos(psi), math.sin(psi)
-        s[0] = x + (vx * c - vy * sn) * dt
-        s[1] = y + (vx * sn + vy * c) * dt
-        s[2] = float(wrap_angle(psi + r * dt))
-        s[3] = vx + (ax + r * vy) * dt
-        s[4] = vy + (ay - r * vx) * dt
-        self.yaw_rate = r
-        F = np.eye(_N + 3)
-        F[0, 2] = (-vx * sn - vy * c) * dt
-        F[0, 3], F[0, 4] = c * dt, -sn * dt
-        F[1, 2] = (vx * c - vy * sn) * dt
-        F[1, 3], F[1, 4] = sn * dt, c * dt
-        F[2, 5] = -dt
-        F[3, 4], F[3, 5] = r * dt, -vy * dt
-        F[4, 3], F[4, 5] = -r * dt, vx * dt
-        G = np.zeros((_N + 3, 3))  # input noise: a_x, a_y, omega_z
-        G[3, 0] = G[4, 1] = dt
-        G[2, 2], G[3, 2], G[4, 2] = dt, vy * dt, -vx * dt
-        Q = G @ np.diag([st.accel_noise ** 2, st.accel_noise ** 2, st.gyro_noise ** 2]) @ G.T
-        Q[3, 3] += st.velocity_walk ** 2 * dt
-        Q[4, 4] += st.velocity_walk ** 2 * dt
-        Q[5, 5] += st.bias_walk ** 2 * dt
-        self._P = F @ self._P @ F.T + Q
+        st = self.settings
+        self.yaw_rate = _predict(self._s, self._P, ax, ay, omega, dt, st.accel_noise,
+                                 st.gyro_noise, st.velocity_walk, st.bias_walk)
         self.time += dt
 
     # --------------------------------------------------------------- updates
@@ -372,9 +413,9 @@ class PlanarEkf:
         for i in angles:
             residual[i] = wrap_angle(residual[i])
         P = self._P
-        S = H @ P @ H.T + R
-        S_inv_residual = np.linalg.solve(S, residual)
-        d2 = float(residual @ S_inv_residual)
+        H = np.ascontiguousarray(H, float)
+        R = np.ascontiguousarray(R, float)
+        S, d2 = _innovation(P, H, R, residual)
         stats = self.stats.setdefault(kind, UpdateStats(dimension=residual.size))
         if not math.isfinite(d2):
             raise OptionError(f"{kind} update: non-finite innovation")
@@ -386,15 +427,10 @@ class PlanarEkf:
                 return False
             # lost track: inflate the covariance until the measurement just passes the gate
             P = P * (d2 / self.settings.threshold(residual.size))
-            S = H @ P @ H.T + R
+            S, _ = _innovation(P, H, R, residual)
             stats.forced += 1
         stats.consecutive = 0
-        K = np.linalg.solve(S, H @ P).T  # P H^T S^-1 (S symmetric)
-        self._s += K @ residual
-        self._s[2] = float(wrap_angle(self._s[2]))
-        self._s[6 + 2] = float(wrap_angle(self._s[6 + 2]))
-        A = np.eye(_N + 3) - K @ H
-        self._P = A @ P @ A.T + K @ R @ K.T
+        self._P = _correct(self._s, P, residual, H, R, S)
         stats.accepted += 1
         stats.nis_sum += d2
         if self.keep_nis:
