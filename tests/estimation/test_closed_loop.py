@@ -65,6 +65,22 @@ def test_estimate_on_the_mujoco_car_without_motion_capture_tracks_the_truth():
     assert errors[-1, 2] < 0.5
 
 
+def test_apriltag_poses_from_the_camera_frames_pull_the_estimate():
+    from types import SimpleNamespace
+
+    from forceinv.plants.mujoco.sensors import SensorReadings
+
+    estimator = SensorEstimator({"front": (1.0, 0, 0), "rear": (-1.0, 0, 0)}, 0.3, 1.2,
+                                EstimatorSettings(mocap_rate=None))
+    start = Observation(time=0.0, x=0.0, y=0.0, yaw=0.0, v_x=0.0)
+    estimator.reset(start)
+    tag_fix = SimpleNamespace(time=0.0, pose=(0.08, -0.05, 0.02))
+    unseen = SimpleNamespace(time=0.0, pose=None)  # a frame without a known tag
+    estimate = estimator.process(SensorReadings(camera=[unseen, tag_fix]), start)
+    assert estimator.ekf.stats["apriltag"].accepted == 1
+    assert 0.0 < estimate.x < 0.08 and -0.05 < estimate.y < 0.0 and 0.0 < estimate.yaw < 0.02
+
+
 def test_estimator_needs_the_mujoco_plant_and_a_known_name():
     with pytest.raises(OptionError, match="MuJoCo"):
         RunSpec("stanley", "circle", 5.0, estimator="ekf")

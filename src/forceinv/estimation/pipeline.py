@@ -21,6 +21,8 @@
 
 * each wheel-speed sample updates the EKF with the axle-mean ground speeds
   (wheel radius times spin; the front axle with the measured steer);
+* each camera frame whose AprilTags gave a car pose updates the EKF with
+  that pose (``apriltag`` noise model);
 * optional motion-capture poses at ``mocap_rate``: the plant's ground-truth
   pose plus white Gaussian noise of the EKF's own ``mocap`` noise model
   (the thesis' OptiTrack, which the simulator does not otherwise have).
@@ -59,6 +61,9 @@ class EstimatorSettings:
         [Hz] Rate of the motion-capture pose updates (None: none).
     wheel_speeds : bool, default True
         Use the wheel-speed sensors.
+    apriltags : bool, default True
+        Use the car poses the camera's AprilTag detections give (when the
+        plant has a camera and tag boards).
     seed : int or None, default 0
         Seed of the motion-capture noise.
     kinematic_cutoff : float, default 1.0
@@ -72,6 +77,7 @@ class EstimatorSettings:
     ekf: EkfSettings = field(default_factory=EkfSettings)
     mocap_rate: float | None = 20.0
     wheel_speeds: bool = True
+    apriltags: bool = True
     seed: int | None = 0
     kinematic_cutoff: float = 1.0
 
@@ -196,12 +202,17 @@ class SensorEstimator:
             events.append((imu[k].time, 0, (imu[k], imu[k + 1])))
         if self.settings.wheel_speeds:
             events += [(w.time, 1, w) for w in readings.wheel_speeds]
+        if self.settings.apriltags:
+            events += [(f.time, 2, f) for f in readings.camera if f.pose is not None]
         events.sort(key=lambda e: (e[0], e[1]))
-        for _, kind, payload in events:
+        for time, kind, payload in events:
             if kind == 0:
                 self._imu(*payload)
-            else:
+            elif kind == 1:
                 self._wheels(payload, truth.steer)
+            else:
+                self._advance(time)
+                self.ekf.update_pose(np.asarray(payload.pose, float)[:3], kind="apriltag")
         self._advance(truth.time)
         rate = self.settings.mocap_rate
         if rate is not None and truth.time + 1e-9 >= self._next_mocap:
