@@ -105,3 +105,23 @@ def test_the_cli_refuses_the_estimator_on_the_model_plant(tmp_path, capsys):
     code = main(["run", "--controller", "stanley", "--path", "circle", "--speed", "5",
                  "--estimator", "ekf", "--out", str(tmp_path / "out")])
     assert code != 0 and "MuJoCo" in capsys.readouterr().err
+
+
+def test_forceinv_run_with_the_ekf_writes_the_errors_beside_the_true_state(tmp_path):
+    pyarrow_parquet = pytest.importorskip("pyarrow.parquet")
+    from forceinv.cli import main
+
+    out = tmp_path / "ekf"
+    code = main(["-q", "run", "--controller", "curvature_feedback_inverse", "--path",
+                 "circle(radius=15)", "--speed", "5", "--plant", "mujoco", "--estimator", "ekf",
+                 "--out", str(out)])
+    assert code == 0
+    table = pyarrow_parquet.read_table(out / "trajectory.parquet")
+    metadata = {k.decode(): v.decode() for k, v in table.schema.metadata.items()}
+    assert metadata["estimator"] == "ekf" and "--estimator ekf" in metadata["command"]
+    columns = table.column_names
+    for name in ("x", "y", "yaw", "info.estimate_error_x", "info.estimate_error_yaw",
+                 "info.estimate_rejected"):
+        assert name in columns
+    radius = np.hypot(np.asarray(table["x"]), np.asarray(table["y"]))  # about the origin
+    assert np.sqrt(np.mean((radius - 15.0) ** 2)) < 0.3  # the true car stays on the circle

@@ -123,8 +123,9 @@ def command_line(args) -> str:
 
 def run_metadata(spec: RunSpec, args) -> dict:
     """What a run's ``trajectory.parquet`` records about it: controller, path, preset,
-    plant, mode, internal model, speed, start speed and the command line."""
+    plant, mode, internal model, estimator, speed, start speed and the command line."""
     return {"controller": spec.controller, "path": spec.path, "preset": spec.preset,
             "plant": spec.plant, "mode": spec.mode, "internal_model": spec.internal_model or "",
+            "estimator": spec.estimator,
             "speed": spec.speed, "start_speed": spec.start_speed,
             "command": command_line(args)}
