@@ -277,7 +277,7 @@ class EstimatingController:
                                          plant.params.cg_to_front, settings)
 
     def __getattr__(self, name):
-        if name == "controller":  # not yet set (copy/pickle): no recursion
+        if name == "controller":  # not set yet (a copy being built): no recursion
             raise AttributeError(name)
         return getattr(self.controller, name)
 
