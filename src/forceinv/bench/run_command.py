@@ -36,6 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the simulated car: the enhanced model or MuJoCo (default "
                              "%(default)s)")
     parser.add_argument(
+        "--estimator", default="none", choices=["none", "ekf"],
+        help="what the controller sees: the true state (none) or the EKF estimate from the "
+             "MuJoCo car's IMUs, wheel speeds and motion capture (ekf; needs --plant mujoco; "
+             "the log keeps the true state, with the estimate's errors as info columns) "
+             "(default %(default)s)")
+    parser.add_argument(
         "--internal-model",
         default=None,
         help="kinematic, kinematic_friction, dynamic, enhanced, enhanced_calibrated or a TOML "
@@ -80,6 +86,7 @@ def run(args) -> int:
         preset=args.preset,
         start_speed=args.start_speed,
         options=options,
+        estimator=args.estimator,
     )
     row, trajectory, prepared = execute(spec, progress=True)
     out.mkdir(parents=True, exist_ok=True)
@@ -116,8 +123,9 @@ def command_line(args) -> str:
 
 def run_metadata(spec: RunSpec, args) -> dict:
     """What a run's ``trajectory.parquet`` records about it: controller, path, preset,
-    plant, mode, internal model, speed, start speed and the command line."""
+    plant, mode, internal model, estimator, speed, start speed and the command line."""
     return {"controller": spec.controller, "path": spec.path, "preset": spec.preset,
             "plant": spec.plant, "mode": spec.mode, "internal_model": spec.internal_model or "",
+            "estimator": spec.estimator,
             "speed": spec.speed, "start_speed": spec.start_speed,
             "command": command_line(args)}
