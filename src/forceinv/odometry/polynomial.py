@@ -1,0 +1,700 @@
+"""Polynomial-curve odometry: Poly-RANSAC and PolyFit-Shi (thesis App. C.2.2, C.2.4, A.5).
+
+Both algorithms follow the thesis' ``cluster_chain_methods`` pipeline: cluster
+a scan, fit each cluster with a robust polynomial in its PCA frame
+(:func:`~forceinv.odometry.curves.curve_from_cluster`, after cutting clusters
+at their corners), match the curves to the previous scan's and solve the
+SE(2) rigid-body least squares between the matched curves
+(``ego_delta_from_reports``).
+
+Matching (C.2.2: "nearest-centroid + orientation guard").  The current
+curves are moved into the previous frame by the motion prior; each is paired
+with the previous curve nearest to its centroid (distance from the centroid
+to the previous curve, within ``max_match_distance``) whose axis direction
+differs by less than ``max_match_angle`` (modulo pi).
+
+SE(2) least squares (:func:`align_curves`).  Points sampled along each
+current curve are projected onto their partner (closest curve point, inside
+its support) and :func:`forceinv.odometry.se2.fit_rigid` solves the weighted
+rigid fit; projection and fit alternate until the pose settles.  A direction
+no curve constrains (along a straight corridor) keeps the prior's motion.
+
+The motion prior is the previous increment scaled to the new time step
+(constant velocity).  ``deskew`` removes the sensor's motion during the
+revolution from the points under that prior when the scan carries per-beam
+time offsets.  When a scan yields too few curves or matches, the increment is
+the prior (``last_status`` says why).
+
+Reading of the two names (the thesis lists them in C.2.4 without details):
+
+- **Poly-RANSAC**: DBSCAN clusters (A.5.2), then RANSAC over the matched
+  curve pairs: each hypothesis is the fit on two non-parallel pairs, its
+  consensus the pairs whose residual stays within ``ransac_tolerance``, and
+  the best consensus is refitted.  RANSAC guards the step the thesis leaves
+  weakest, the nearest-centroid match.
+- **PolyFit-Shi**: clusters from Shi-Tomasi features (A.5.1): corners of the
+  rasterised scan (:func:`forceinv.odometry.raster.shi_tomasi_features`) are
+  tracked into the new scan by pyramidal Lucas-Kanade, whose median rigid
+  motion replaces the constant-velocity prior when enough features track; the
+  scan points near the features form the clusters; one weighted least-squares
+  fit over all matched pairs (no RANSAC).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from forceinv.errors import OptionError
+from forceinv.odometry.curves import HUBER_DELTA, PolyModel, curves_from_labels
+from forceinv.odometry.se2 import compose, fit_rigid, wrap_angle
+
+__all__ = ["AlignResult", "PolyFitShi", "PolyRansac", "align_curves", "match_curves"]
+
+
+# ----------------------------------------------------------------------------- shared helpers
+
+def transform(pose, points) -> np.ndarray:
+    """(n, 2) points of frame ``pose`` in its parent frame (``R(yaw) p + (x, y)``)."""
+    points = np.asarray(points, float).reshape(-1, 2)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.column_stack((pose[0] + c * points[:, 0] - s * points[:, 1],
+                            pose[1] + s * points[:, 0] + c * points[:, 1]))
+
+
+def scale_increment(increment, fraction: float) -> np.ndarray:
+    """The pose after ``fraction`` of the constant-twist motion ``increment`` (SE(2) exp/log)."""
+    x, y, yaw = (float(v) for v in increment)
+    if abs(yaw) < 1e-9:
+        return np.array([fraction * x, fraction * y, fraction * yaw])
+    # twist (vx, vy, w) with exp(twist) = increment, then exp(fraction * twist)
+    a, b = math.sin(yaw) / yaw, (1.0 - math.cos(yaw)) / yaw
+    det = a * a + b * b
+    vx, vy = (a * x + b * y) / det, (-b * x + a * y) / det
+    w = fraction * yaw
+    a, b = math.sin(w) / w, (1.0 - math.cos(w)) / w
+    return np.array([fraction * (a * vx - b * vy), fraction * (b * vx + a * vy), w])
+
+
+def deskew_points(points, offsets, increment, dt: float) -> np.ndarray:
+    """Points taken at ``offsets`` [s] after the scan start, moved into the start frame under
+    the constant-velocity motion ``increment`` over ``dt`` [s]."""
+    points = np.asarray(points, float)
+    if offsets is None or not dt or len(points) == 0:
+        return points
+    offsets = np.asarray(offsets, float)
+    out = np.empty_like(points)
+    fractions = offsets / dt
+    twist_yaw = float(increment[2])
+    if abs(twist_yaw) < 1e-9:
+        poses = np.outer(fractions, np.asarray(increment, float))
+    else:
+        poses = np.array([scale_increment(increment, f) for f in fractions])
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    out[:, 0] = poses[:, 0] + c * points[:, 0] - s * points[:, 1]
+    out[:, 1] = poses[:, 1] + s * points[:, 0] + c * points[:, 1]
+    return out
+
+
+def scan_points(scan) -> tuple[np.ndarray, np.ndarray | None]:
+    """A scan's valid sensor-frame points and their time offsets (None without offsets)."""
+    points = np.asarray(scan.points(), float)
+    offsets = getattr(scan, "offsets", None)
+    if offsets is not None:
+        offsets = np.asarray(offsets, float)[np.isfinite(np.asarray(scan.ranges, float))]
+    return points, offsets
+
+
+def settings_from(cls, options: dict, label: str):
+    """``cls.Settings(**options)``; an unknown setting is an OptionError naming it."""
+    known = [item.name for item in dataclasses.fields(cls.Settings)]
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise OptionError(f"unknown setting {unknown[0]!r} of odometry method {label!r}; "
+                          f"known: {', '.join(sorted(known))}")
+    return cls.Settings(**options)
+
+
+def check_setting(label: str, name: str, value, low: float, high: float = math.inf, *,
+                  integer: bool = False, low_open: bool = False):
+    """One numeric setting checked into [low, high] (``(low, high]`` with ``low_open``)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise OptionError(f"invalid {label} setting {name}={value!r}: must be a number")
+    if integer and int(value) != value:
+        raise OptionError(f"invalid {label} setting {name}={value!r}: must be an integer")
+    number = int(value) if integer else float(value)
+    below = number <= low if low_open else number < low
+    if not math.isfinite(number) or below or number > high:
+        bracket = "(" if low_open else "["
+        raise OptionError(f"invalid {label} setting {name}={value!r}: must lie in "
+                          f"{bracket}{low}, {high}]")
+    return number
+
+
+def check_flag(label: str, name: str, value) -> bool:
+    """One boolean setting."""
+    if not isinstance(value, bool | np.bool_):
+        raise OptionError(f"invalid {label} setting {name}={value!r}: must be True or False")
+    return bool(value)
+
+
+class ThesisAlgorithm:
+    """Common part of the thesis algorithms: settings, the motion prior and the contract.
+
+    Subclasses set ``Settings``, ``name`` and implement ``_estimate(points, offsets, prior,
+    dt) -> (3,)``; :meth:`update` de-skews nothing itself.
+    """
+
+    Settings: type = None
+    name = "odometry"
+    deskews = False
+
+    def __init__(self, **settings):
+        self.settings = settings_from(type(self), settings, self.name)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every scan seen so far."""
+        self._previous_time = None
+        self._increment = np.zeros(3)
+        self._dt = None
+        self.last_status = "first scan"
+
+    def prior(self, dt: float) -> np.ndarray:
+        """The constant-velocity prediction of the next increment over ``dt`` [s]."""
+        if not self._dt:
+            return np.zeros(3)
+        return scale_increment(self._increment, dt / self._dt)
+
+    def update(self, scan) -> np.ndarray:
+        """The motion (x, y, yaw) from the previous scan to ``scan``, in the previous frame.
+
+        Parameters
+        ----------
+        scan : Scan
+            The next revolution (its time later than the previous one's).
+
+        Returns
+        -------
+        ndarray
+            (3,) increment; zeros for the first scan after :meth:`reset`.
+
+        Raises
+        ------
+        OptionError
+            When the scan's time is not later than the previous scan's.
+        """
+        time = float(scan.time)
+        if self._previous_time is not None and not time > self._previous_time:
+            raise OptionError(f"scan times must increase: t={time:.6g} s follows "
+                              f"t={self._previous_time:.6g} s")
+        dt = None if self._previous_time is None else time - self._previous_time
+        points, offsets = scan_points(scan)
+        increment = np.asarray(self._estimate(points, offsets, dt), float)
+        if dt is not None:
+            self._increment, self._dt = increment.copy(), dt
+        self._previous_time = time
+        return increment
+
+    def _estimate(self, points, offsets, dt):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+# ----------------------------------------------------------------------------- curve matching
+
+@dataclass(frozen=True)
+class AlignResult:
+    """The SE(2) least squares between matched curves.
+
+    Attributes
+    ----------
+    pose : ndarray
+        (3,) the current frame in the previous one (the increment).
+    rms : float
+        [m] RMS distance of the current curves' samples to their partners.
+    pair_rms : ndarray
+        (pairs,) the same per matched pair (inf for a pair with no sample inside its partner).
+    samples : int
+        Samples used in the last fit.
+    information : ndarray
+        (3, 3) ``sum w J^T J`` of the point-to-curve normals (x, y, yaw), a measure of how
+        well the curves constrain each direction.
+    iterations : int
+        Projection-fit passes done.
+    """
+
+    pose: np.ndarray
+    rms: float
+    pair_rms: np.ndarray
+    samples: int
+    information: np.ndarray
+    iterations: int
+
+
+def match_curves(previous: list[PolyModel], current: list[PolyModel], prior,
+                 max_distance: float = 0.5, max_angle: float = 0.35) -> list[tuple[int, int]]:
+    """Pairs (previous index, current index): nearest centroid with an orientation guard.
+
+    Parameters
+    ----------
+    previous, current : list of PolyModel
+        The curves of the previous and current scans, each in its own sensor frame.
+    prior : array_like
+        (3,) predicted increment (current frame in the previous one).
+    max_distance : float, default 0.5
+        [m] Largest distance from a current centroid (moved by the prior) to its partner curve.
+    max_angle : float, default 0.35
+        [rad] Largest difference of axis directions (modulo pi).
+
+    Returns
+    -------
+    list of tuple of int
+        One pair per matched current curve (a previous curve may take several).
+    """
+    prior = np.asarray(prior, float)
+    pairs = []
+    for j, curve in enumerate(current):
+        centre = transform(prior, curve.centroid[None, :])
+        direction = curve.angle + prior[2]
+        best, best_distance = None, max_distance
+        for i, other in enumerate(previous):
+            turn = abs(wrap_angle(2.0 * (direction - other.angle))) / 2.0
+            if turn > max_angle:
+                continue
+            foot = other.closest(centre)[0]
+            distance = float(np.hypot(*(foot[0] - centre[0])))
+            if distance <= best_distance:
+                best, best_distance = i, distance
+        if best is not None:
+            pairs.append((best, j))
+    return pairs
+
+
+def align_curves(previous: list[PolyModel], current: list[PolyModel], pairs, initial,
+                 max_iterations: int = 40, tolerance: float = 1e-6, spacing: float = 0.05,
+                 max_distance: float = 0.3) -> AlignResult | None:
+    """The SE(2) least squares between matched curves (thesis App. C.2.2).
+
+    Parameters
+    ----------
+    previous, current : list of PolyModel
+        Curves of the two scans, each in its own sensor frame.
+    pairs : list of (int, int)
+        Matched (previous, current) indices.
+    initial : array_like
+        (3,) starting increment.
+    max_iterations : int, default 40
+        Most projection-fit passes.
+    tolerance : float, default 1e-6
+        [m, rad] Stop when a pass changes the pose by less than this.
+    spacing : float, default 0.05
+        [m] Spacing of the samples along the current curves.
+    max_distance : float, default 0.3
+        [m] Samples farther than this from their partner are left out.
+
+    Returns
+    -------
+    AlignResult or None
+        The fit; None when fewer than three samples project inside their partners.
+    """
+    pose = np.asarray(initial, float).copy()
+    samples = [current[j].sample(spacing) for _, j in pairs]
+    weights = [1.0 / (previous[i].mse + current[j].mse + 1e-4) for i, j in pairs]
+    iterations = 0
+    for iterations in range(1, max_iterations + 2):  # noqa: B007 - the count is reported
+        sources, targets, w, normals, pair_rms = [], [], [], [], []
+        for (i, _), points, weight in zip(pairs, samples, weights, strict=True):
+            moved = transform(pose, points)
+            feet, normal, inside = previous[i].closest(moved)
+            gap = np.hypot(*(feet - moved).T)
+            keep = inside & (gap <= max_distance)
+            pair_rms.append(float(np.sqrt(np.mean(gap[keep] ** 2))) if keep.any() else math.inf)
+            sources.append(points[keep])
+            targets.append(feet[keep])
+            normals.append(np.column_stack((normal[keep], moved[keep])))
+            w.append(np.full(int(keep.sum()), weight))
+        source, target = np.concatenate(sources), np.concatenate(targets)
+        if len(source) < 3:
+            return None
+        if iterations > max_iterations:
+            break
+        updated = fit_rigid(source, target, np.concatenate(w))
+        change = max(abs(updated[0] - pose[0]), abs(updated[1] - pose[1]),
+                     abs(wrap_angle(updated[2] - pose[2])))
+        pose = updated
+        if change < tolerance:
+            # one more projection at the final pose for the statistics
+            max_iterations = iterations
+    moved = transform(pose, source)
+    rms = float(np.sqrt(np.mean(np.sum((moved - target) ** 2, axis=1))))
+    stacked, weight = np.concatenate(normals), np.concatenate(w)
+    n, p = stacked[:, :2], stacked[:, 2:]
+    jacobian = np.column_stack((n, n[:, 1] * p[:, 0] - n[:, 0] * p[:, 1]))
+    information = (jacobian * weight[:, None]).T @ jacobian
+    return AlignResult(pose=pose, rms=rms, pair_rms=np.array(pair_rms), samples=len(source),
+                       information=information, iterations=iterations)
+
+
+def _axis_gap(a: PolyModel, b: PolyModel) -> float:
+    return abs(float(wrap_angle(2.0 * (a.angle - b.angle)))) / 2.0
+
+
+# ----------------------------------------------------------------------------- Poly-RANSAC
+
+def _check_curve_settings(s, label: str) -> None:
+    set_ = object.__setattr__
+    for name, low, integer, low_open in (
+            ("degree", 1, True, False), ("min_cluster_points", 4, True, False),
+            ("split_tolerance", 0.0, False, True), ("max_match_distance", 0.0, False, True),
+            ("max_match_angle", 0.0, False, True), ("spacing", 0.0, False, True),
+            ("max_iterations", 1, True, False), ("min_pairs", 1, True, False),
+            ("max_points", 10, True, False)):
+        set_(s, name, check_setting(label, name, getattr(s, name), low, integer=integer,
+                                    low_open=low_open))
+    set_(s, "deskew", check_flag(label, "deskew", s.deskew))
+
+
+@dataclass(frozen=True)
+class PolyRansacSettings:
+    """Settings of :class:`PolyRansac`.
+
+    Parameters
+    ----------
+    eps : float, default 0.2
+        [m] DBSCAN neighbourhood radius (thesis nominal 0.12 m for its denser scans).
+    min_samples : int, default 3
+        DBSCAN core-point count (thesis nominal 10 for 2000-8000 points per scan).
+    min_cluster_points : int, default 10
+        Smallest cluster or corner-free piece that is fitted.
+    degree : int, default 2
+        Polynomial degree of the curves.
+    split_tolerance : float, default 0.05
+        [m] A cluster is cut at corners until 95 % of its residuals are within this.
+    max_match_distance : float, default 0.5
+        [m] Match gate (centroid to partner curve, after the prior).
+    max_match_angle : float, default 0.35
+        [rad] Orientation guard of the match.
+    spacing : float, default 0.05
+        [m] Sample spacing along the curves in the SE(2) fit.
+    max_iterations : int, default 40
+        Most projection-fit passes of one SE(2) fit.
+    min_pairs : int, default 2
+        Fewest matched pairs to estimate; fewer: the prior is returned.
+    ransac_iterations : int, default 60
+        Most hypotheses (all pairs of pairs are tried when there are fewer).
+    ransac_tolerance : float, default 0.05
+        [m] A pair whose RMS residual under a hypothesis is within this is in its consensus.
+    seed : int, default 0
+        Seed of the hypothesis sampling.
+    max_points : int, default 4000
+        Scans with more returns are randomly subsampled (thesis A.5.2).
+    deskew : bool, default True
+        Remove the motion during the revolution (scans with per-beam offsets only).
+    """
+
+    eps: float = 0.2
+    min_samples: int = 3
+    min_cluster_points: int = 10
+    degree: int = 2
+    split_tolerance: float = 0.05
+    max_match_distance: float = 0.5
+    max_match_angle: float = 0.35
+    spacing: float = 0.05
+    max_iterations: int = 40
+    min_pairs: int = 2
+    ransac_iterations: int = 60
+    ransac_tolerance: float = 0.05
+    seed: int = 0
+    max_points: int = 4000
+    deskew: bool = True
+
+    def __post_init__(self) -> None:
+        label = "poly_ransac"
+        _check_curve_settings(self, label)
+        set_ = object.__setattr__
+        set_(self, "eps", check_setting(label, "eps", self.eps, 0.0, low_open=True))
+        set_(self, "min_samples", check_setting(label, "min_samples", self.min_samples, 1,
+                                                integer=True))
+        set_(self, "ransac_iterations", check_setting(label, "ransac_iterations",
+                                                      self.ransac_iterations, 1, integer=True))
+        set_(self, "ransac_tolerance", check_setting(label, "ransac_tolerance",
+                                                     self.ransac_tolerance, 0.0, low_open=True))
+        set_(self, "seed", check_setting(label, "seed", self.seed, 0, integer=True))
+
+
+class CurveOdometry(ThesisAlgorithm):
+    """Shared pipeline of the polynomial algorithms: curves per scan, match, SE(2) fit."""
+
+    deskews = True
+
+    def __init__(self, **settings):
+        super().__init__(**settings)
+        self.deskews = self.settings.deskew
+
+    def reset(self) -> None:
+        super().reset()
+        self._curves = None
+        self.curves = []
+        self.last_result = None
+
+    def _labels(self, points) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _prepare(self, points, offsets, dt):
+        """The de-skewed (and subsampled) points of the current scan under the prior."""
+        s = self.settings
+        prior = self.prior(dt) if dt else np.zeros(3)
+        if s.deskew and dt:
+            points = deskew_points(points, offsets, prior, dt)
+        if len(points) > s.max_points:
+            from forceinv.odometry.clustering import subsample
+
+            points = points[subsample(points, s.max_points)]
+        return points, prior
+
+    def _curves_of(self, points) -> list[PolyModel]:
+        s = self.settings
+        if len(points) < s.min_cluster_points:
+            return []
+        labels = self._labels(points)
+        return curves_from_labels(points, labels, s.degree, s.min_cluster_points, True,
+                                  s.split_tolerance, HUBER_DELTA)
+
+    def _solve(self, previous, current, pairs, prior):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _estimate(self, points, offsets, dt):
+        self.last_result = None
+        points, prior = self._prepare(points, offsets, dt)
+        curves = self._curves_of(points)
+        self.curves = curves
+        previous, self._curves = self._curves, curves
+        if dt is None:
+            self.last_status = "first scan"
+            return np.zeros(3)
+        prior = self._motion_prior(prior)
+        if not previous or not curves:
+            self.last_status = "no curves: constant-velocity prior"
+            return prior
+        s = self.settings
+        pairs = match_curves(previous, curves, prior, s.max_match_distance, s.max_match_angle)
+        if len(pairs) < s.min_pairs:
+            self.last_status = f"{len(pairs)} matched curves: constant-velocity prior"
+            return prior
+        result = self._solve(previous, curves, pairs, prior)
+        if result is None:
+            self.last_status = "SE(2) fit failed: constant-velocity prior"
+            return prior
+        self.last_status = f"{len(pairs)} matched curves, rms {result.rms:.3g} m"
+        self.last_result = result
+        return result.pose
+
+    def _motion_prior(self, prior):
+        return prior
+
+
+class PolyRansac(CurveOdometry):
+    """Poly-RANSAC (thesis App. C.2.4 algorithm 3; reading in the module docstring).
+
+    Parameters
+    ----------
+    **settings
+        Fields of :class:`PolyRansacSettings`.
+    """
+
+    Settings = PolyRansacSettings
+    name = "poly_ransac"
+
+    def _labels(self, points):
+        from forceinv.odometry.clustering import cluster_points
+
+        s = self.settings
+        return cluster_points(points, "dbscan", s.min_cluster_points, eps=s.eps,
+                              min_samples=s.min_samples)
+
+    def _fit(self, previous, current, pairs, initial):
+        s = self.settings
+        return align_curves(previous, current, pairs, initial, s.max_iterations,
+                            spacing=s.spacing, max_distance=max(s.max_match_distance, 0.1))
+
+    def _solve(self, previous, current, pairs, prior):
+        s = self.settings
+        candidates = [(a, b) for a, b in itertools.combinations(range(len(pairs)), 2)
+                      if _axis_gap(current[pairs[a][1]], current[pairs[b][1]]) > 0.35]
+        if len(pairs) <= 2 or not candidates:
+            return self._fit(previous, current, pairs, prior)
+        if len(candidates) > s.ransac_iterations:
+            rng = np.random.default_rng(s.seed)
+            chosen = rng.choice(len(candidates), s.ransac_iterations, replace=False)
+            candidates = [candidates[k] for k in sorted(chosen)]
+        sizes = np.array([current[j].support for _, j in pairs])
+        best_support, best_set, best_pose = -1.0, None, prior
+        for a, b in candidates:
+            hypothesis = self._fit(previous, current, [pairs[a], pairs[b]], prior)
+            if hypothesis is None:
+                continue
+            check = align_curves(previous, current, pairs, hypothesis.pose, 0,
+                                 spacing=s.spacing, max_distance=max(s.max_match_distance, 0.1))
+            if check is None:
+                continue
+            consensus = np.flatnonzero(check.pair_rms <= s.ransac_tolerance)
+            support = float(sizes[consensus].sum())
+            if support > best_support:
+                best_support, best_set, best_pose = support, consensus, hypothesis.pose
+        if best_set is None or len(best_set) < 2:
+            return self._fit(previous, current, pairs, prior)
+        return self._fit(previous, current, [pairs[k] for k in best_set], best_pose)
+
+
+# ----------------------------------------------------------------------------- PolyFit-Shi
+
+@dataclass(frozen=True)
+class PolyFitShiSettings:
+    """Settings of :class:`PolyFitShi`.
+
+    Parameters
+    ----------
+    resolution : float, default 0.05
+        [m] Pixel size of the scan raster.
+    max_corners : int, default 48
+        Most Shi-Tomasi features per scan.
+    quality : float, default 0.05
+        Feature threshold as a fraction of the strongest score (eq. 98).
+    min_feature_distance : float, default 0.25
+        [m] Smallest distance between two features.
+    feature_radius : float, default 0.8
+        [m] Scan points this close to a feature belong to its cluster.
+    link_radius : float, default 0.2
+        [m] Radius of the connected components that group those points.
+    min_tracks : int, default 4
+        Fewest Lucas-Kanade tracks for the tracked prior (else constant velocity).
+    min_cluster_points : int, default 10
+        Smallest cluster or corner-free piece that is fitted.
+    degree : int, default 2
+        Polynomial degree of the curves.
+    split_tolerance : float, default 0.05
+        [m] A cluster is cut at corners until 95 % of its residuals are within this.
+    max_match_distance : float, default 0.5
+        [m] Match gate (centroid to partner curve, after the prior).
+    max_match_angle : float, default 0.35
+        [rad] Orientation guard of the match.
+    spacing : float, default 0.05
+        [m] Sample spacing along the curves in the SE(2) fit.
+    max_iterations : int, default 40
+        Most projection-fit passes of the SE(2) fit.
+    min_pairs : int, default 2
+        Fewest matched pairs to estimate; fewer: the prior is returned.
+    max_points : int, default 4000
+        Scans with more returns are randomly subsampled (thesis A.5.2).
+    deskew : bool, default True
+        Remove the motion during the revolution (scans with per-beam offsets only).
+    """
+
+    resolution: float = 0.05
+    max_corners: int = 48
+    quality: float = 0.05
+    min_feature_distance: float = 0.25
+    feature_radius: float = 0.8
+    link_radius: float = 0.2
+    min_tracks: int = 4
+    min_cluster_points: int = 10
+    degree: int = 2
+    split_tolerance: float = 0.05
+    max_match_distance: float = 0.5
+    max_match_angle: float = 0.35
+    spacing: float = 0.05
+    max_iterations: int = 40
+    min_pairs: int = 2
+    max_points: int = 4000
+    deskew: bool = True
+
+    def __post_init__(self) -> None:
+        label = "polyfit_shi"
+        _check_curve_settings(self, label)
+        set_ = object.__setattr__
+        for name, low, integer, low_open, high in (
+                ("resolution", 0.0, False, True, math.inf), ("max_corners", 1, True, False,
+                                                             math.inf),
+                ("quality", 0.0, False, True, 1.0),
+                ("min_feature_distance", 0.0, False, False, math.inf),
+                ("feature_radius", 0.0, False, True, math.inf),
+                ("link_radius", 0.0, False, True, math.inf),
+                ("min_tracks", 2, True, False, math.inf)):
+            set_(self, name, check_setting(label, name, getattr(self, name), low, high,
+                                           integer=integer, low_open=low_open))
+
+
+class PolyFitShi(CurveOdometry):
+    """PolyFit-Shi (thesis App. C.2.4 algorithm 4; reading in the module docstring).
+
+    Parameters
+    ----------
+    **settings
+        Fields of :class:`PolyFitShiSettings`.
+    """
+
+    Settings = PolyFitShiSettings
+    name = "polyfit_shi"
+
+    def reset(self) -> None:
+        super().reset()
+        self._previous_points = None
+        self._previous_features = None
+        self.tracks = 0
+
+    def _labels(self, points):
+        from forceinv.odometry.clustering import feature_clusters
+        from forceinv.odometry.raster import shi_tomasi_features
+
+        s = self.settings
+        features = shi_tomasi_features(points, resolution=s.resolution,
+                                       max_corners=s.max_corners, quality=s.quality,
+                                       min_distance=s.min_feature_distance)
+        self._features = features
+        return feature_clusters(points, features, s.feature_radius, s.link_radius,
+                                s.min_cluster_points)
+
+    def _estimate(self, points, offsets, dt):
+        self._tracked_prior = None
+        increment = super()._estimate(points, offsets, dt)
+        self._previous_points, self._previous_features = self._current_points, self._features
+        return increment
+
+    def _prepare(self, points, offsets, dt):
+        points, prior = super()._prepare(points, offsets, dt)
+        self._current_points = points
+        return points, prior
+
+    def _motion_prior(self, prior):
+        from forceinv.odometry.clustering import track_features
+
+        s = self.settings
+        self.tracks = 0
+        if self._previous_points is None or self._previous_features is None:
+            return prior
+        if len(self._previous_features) < s.min_tracks:
+            return prior
+        start, end = track_features(self._previous_points, self._current_points,
+                                    self._previous_features, s.resolution, prior)
+        self.tracks = len(start)
+        if len(start) < s.min_tracks:
+            return prior
+        # tracked features: previous-frame position ``start`` seen at ``end`` in the current one
+        return fit_rigid(end, start)
+
+    def _solve(self, previous, current, pairs, prior):
+        s = self.settings
+        return align_curves(previous, current, pairs, prior, s.max_iterations,
+                            spacing=s.spacing, max_distance=max(s.max_match_distance, 0.1))
+
+
+def compose_increments(increments) -> np.ndarray:
+    """(n + 1, 3) poses from the identity composed with each (3,) increment in turn."""
+    poses = [np.zeros(3)]
+    for increment in increments:
+        poses.append(compose(poses[-1], increment))
+    return np.array(poses)
