@@ -27,7 +27,10 @@ formulas.  This module's reading:
    Huber weights.  The refinement starts from both the moment estimate and the
    constant-velocity prior, and the one with the smaller residual wins.
 
-``last_moments`` keeps the moment estimate and ``last_status`` which start won.
+``deskew`` corrects the new scan with the prior and, once its increment is
+estimated, rebuilds it as the next reference with that estimate (both scans
+of a pair corrected with nearly the same motion).  ``last_moments`` keeps the
+moment estimate and ``last_status`` which start won.
 """
 
 from __future__ import annotations
@@ -282,6 +285,7 @@ class CirculationFlux(ThesisAlgorithm):
     def _estimate(self, points, offsets, dt):
         s = self.settings
         prior = self.prior(dt) if dt else np.zeros(3)
+        raw = points
         if s.deskew and dt:
             points = deskew_points(points, offsets, prior, dt)
         contour = _Contour(points, s.max_edge, s.density) if len(points) >= s.min_points else None
@@ -303,4 +307,8 @@ class CirculationFlux(ThesisAlgorithm):
             self.last_status = "no overlap with the previous contour: constant-velocity prior"
             return prior
         self.last_status = f"refined from the {best_name} start, cost {best_cost:.3g} m^2"
+        if s.deskew and offsets is not None:
+            # the reference of the next pair, de-skewed with this pair's estimated motion
+            self._contour = _Contour(deskew_points(raw, offsets, best_pose, dt), s.max_edge,
+                                     s.density)
         return best_pose

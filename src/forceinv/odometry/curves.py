@@ -131,6 +131,14 @@ class PolyModel:
     mse: float
     n_points: int
 
+    def __post_init__(self) -> None:
+        coefficients = np.asarray(self.coefficients, float)
+        first = coefficients[1:] * np.arange(1, len(coefficients))
+        second = first[1:] * np.arange(1, len(first))
+        object.__setattr__(self, "coefficients", coefficients)
+        object.__setattr__(self, "_first", first)
+        object.__setattr__(self, "_second", second)
+
     @property
     def degree(self) -> int:
         """The polynomial's degree."""
@@ -153,12 +161,11 @@ class PolyModel:
 
     def value(self, u) -> np.ndarray:
         """``p(u)``: the local v coordinate of the curve at local u."""
-        return np.polynomial.polynomial.polyval(np.asarray(u, float), self.coefficients)
+        return _horner(self.coefficients, np.asarray(u, float))
 
     def slope(self, u) -> np.ndarray:
         """``p'(u)``."""
-        derivative = np.polynomial.polynomial.polyder(self.coefficients)
-        return np.polynomial.polynomial.polyval(np.asarray(u, float), derivative)
+        return _horner(self._first, np.asarray(u, float))
 
     def sample(self, spacing: float = 0.05) -> np.ndarray:
         """(m, 2) parent-frame points along the curve over its support, about ``spacing`` apart."""
@@ -188,14 +195,14 @@ class PolyModel:
         """
         local = self.frame.to_local(points)
         u = local[:, 0].copy()
-        second = np.polynomial.polynomial.polyder(self.coefficients, 2)
-        for _ in range(4):
+        for _ in range(3):
             value, slope = self.value(u), self.slope(u)
-            curvature = np.polynomial.polynomial.polyval(u, second)
+            curvature = _horner(self._second, u)
             gradient = (u - local[:, 0]) + (value - local[:, 1]) * slope
             hessian = 1.0 + slope * slope + (value - local[:, 1]) * curvature
             u = u - gradient / np.where(hessian > 0.1, hessian, 1.0)
-        inside = (u >= self.u_min) & (u <= self.u_max)
+        slack = 1e-9 * (1.0 + self.support)
+        inside = (u >= self.u_min - slack) & (u <= self.u_max + slack)
         u = np.clip(u, self.u_min, self.u_max)
         slope = self.slope(u)
         feet = self.frame.to_parent(np.column_stack((u, self.value(u))))
@@ -207,6 +214,14 @@ class PolyModel:
                  min_support: float = MIN_SUPPORT) -> bool:
         """True when the curve passes the thesis' rejection rules (App. C.2.2)."""
         return self.inlier_ratio >= min_inlier_ratio and self.support >= min_support
+
+
+def _horner(coefficients: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``sum_k coefficients[k] u^k`` (zeros for no coefficients)."""
+    result = np.zeros_like(u)
+    for coefficient in coefficients[::-1]:
+        result = result * u + coefficient
+    return result
 
 
 def _checked_points(points) -> np.ndarray:

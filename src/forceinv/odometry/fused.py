@@ -17,7 +17,7 @@ that estimator's own residuals (the ICP's at its matched points with the
 normals of the previous scan, the curves' at their samples with the curve
 normals), so a direction that one estimator cannot see (along a straight
 wall) is taken from the other, and an estimator that fails (no curves, too
-few matches) drops out.  With both failing the increment is the ICP's prior.
+few matches) drops out.  With both failing the increment is the constant-velocity prior.
 """
 
 from __future__ import annotations
@@ -289,8 +289,8 @@ class Fused(ThesisAlgorithm):
         info_poly = result.information if result is not None else None
         icp_ok = info_icp is not None and np.trace(info_icp) > 0
         if not icp_ok and info_poly is None:
-            self.last_status = "both halves failed: ICP prior"
-            return x_icp
+            self.last_status = "both halves failed: constant-velocity prior"
+            return self.prior(dt)
         if info_poly is None:
             self.last_status = "ICP only"
             return x_icp

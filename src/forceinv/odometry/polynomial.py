@@ -15,14 +15,20 @@ differs by less than ``max_match_angle`` (modulo pi).
 
 SE(2) least squares (:func:`align_curves`).  Points sampled along each
 current curve are projected onto their partner (closest curve point, inside
-its support) and :func:`forceinv.odometry.se2.fit_rigid` solves the weighted
-rigid fit; projection and fit alternate until the pose settles.  A direction
-no curve constrains (along a straight corridor) keeps the prior's motion.
+its support); Gauss-Newton steps on the point-to-curve distances converge
+in a few passes, and :func:`forceinv.odometry.se2.fit_rigid` then solves the
+weighted rigid fit on the converged pairs (whose solution it is: alternating
+projection and ``fit_rigid`` alone reaches the same pose, only in many more
+passes).  A direction no curve constrains (along a straight corridor) keeps
+the prior's motion.
 
 The motion prior is the previous increment scaled to the new time step
 (constant velocity).  ``deskew`` removes the sensor's motion during the
-revolution from the points under that prior when the scan carries per-beam
-time offsets.  When a scan yields too few curves or matches, the increment is
+revolution when the scan carries per-beam time offsets: the new scan under
+the prior, and, once its increment is estimated, the scan again under that
+estimate for its role as the next pair's reference (so both scans of a pair
+are corrected with nearly the same motion; correcting only the new one lets
+an error in the prior feed back).  When a scan yields too few curves or matches, the increment is
 the prior (``last_status`` says why).
 
 Reading of the two names (the thesis lists them in C.2.4 without details):
@@ -34,10 +40,11 @@ Reading of the two names (the thesis lists them in C.2.4 without details):
   weakest, the nearest-centroid match.
 - **PolyFit-Shi**: clusters from Shi-Tomasi features (A.5.1): corners of the
   rasterised scan (:func:`forceinv.odometry.raster.shi_tomasi_features`) are
-  tracked into the new scan by pyramidal Lucas-Kanade, whose median rigid
-  motion replaces the constant-velocity prior when enough features track; the
-  scan points near the features form the clusters; one weighted least-squares
-  fit over all matched pairs (no RANSAC).
+  tracked into the new scan by pyramidal Lucas-Kanade, whose trimmed rigid
+  motion is a second starting guess beside the constant-velocity prior (the
+  start whose curve fit has more samples at a lower residual wins); the scan
+  points near the features form the clusters; one weighted least-squares fit
+  over all matched pairs (no RANSAC).
 """
 
 from __future__ import annotations
@@ -66,18 +73,22 @@ def transform(pose, points) -> np.ndarray:
                             pose[1] + s * points[:, 0] + c * points[:, 1]))
 
 
+def _v_factors(angle: float) -> tuple[float, float]:
+    """``(sin a / a, (1 - cos a) / a)``, by their series near zero."""
+    if abs(angle) < 1e-6:
+        return 1.0 - angle * angle / 6.0, 0.5 * angle
+    return math.sin(angle) / angle, (1.0 - math.cos(angle)) / angle
+
+
 def scale_increment(increment, fraction: float) -> np.ndarray:
     """The pose after ``fraction`` of the constant-twist motion ``increment`` (SE(2) exp/log)."""
     x, y, yaw = (float(v) for v in increment)
-    if abs(yaw) < 1e-9:
-        return np.array([fraction * x, fraction * y, fraction * yaw])
-    # twist (vx, vy, w) with exp(twist) = increment, then exp(fraction * twist)
-    a, b = math.sin(yaw) / yaw, (1.0 - math.cos(yaw)) / yaw
+    a, b = _v_factors(yaw)
     det = a * a + b * b
     vx, vy = (a * x + b * y) / det, (-b * x + a * y) / det
-    w = fraction * yaw
-    a, b = math.sin(w) / w, (1.0 - math.cos(w)) / w
-    return np.array([fraction * (a * vx - b * vy), fraction * (b * vx + a * vy), w])
+    turn = fraction * yaw
+    a, b = _v_factors(turn)
+    return np.array([fraction * (a * vx - b * vy), fraction * (b * vx + a * vy), turn])
 
 
 def deskew_points(points, offsets, increment, dt: float) -> np.ndarray:
@@ -275,7 +286,7 @@ def match_curves(previous: list[PolyModel], current: list[PolyModel], prior,
 
 
 def align_curves(previous: list[PolyModel], current: list[PolyModel], pairs, initial,
-                 max_iterations: int = 40, tolerance: float = 1e-6, spacing: float = 0.05,
+                 max_iterations: int = 40, tolerance: float = 1e-5, spacing: float = 0.05,
                  max_distance: float = 0.3) -> AlignResult | None:
     """The SE(2) least squares between matched curves (thesis App. C.2.2).
 
@@ -288,8 +299,8 @@ def align_curves(previous: list[PolyModel], current: list[PolyModel], pairs, ini
     initial : array_like
         (3,) starting increment.
     max_iterations : int, default 40
-        Most projection-fit passes.
-    tolerance : float, default 1e-6
+        Most Gauss-Newton passes (0: only evaluate the fit at ``initial``).
+    tolerance : float, default 1e-5
         [m, rad] Stop when a pass changes the pose by less than this.
     spacing : float, default 0.05
         [m] Spacing of the samples along the current curves.
@@ -303,40 +314,102 @@ def align_curves(previous: list[PolyModel], current: list[PolyModel], pairs, ini
     """
     pose = np.asarray(initial, float).copy()
     samples = [current[j].sample(spacing) for _, j in pairs]
-    weights = [1.0 / (previous[i].mse + current[j].mse + 1e-4) for i, j in pairs]
+    counts = [len(points) for points in samples]
+    points_all = np.concatenate(samples)
+    owner = np.repeat(np.arange(len(pairs)), counts)
+    partner = np.repeat([i for i, _ in pairs], counts)
+    weight_all = np.repeat([1.0 / (previous[i].mse + current[j].mse + 1e-4) for i, j in pairs],
+                           counts)
+    bank = _CurveBank(previous)
+
+    def project(pose):
+        moved = transform(pose, points_all)
+        feet, normal, inside = bank.closest(moved, partner)
+        gap = np.hypot(*(feet - moved).T)
+        keep = inside & (gap <= max_distance)
+        squared = np.bincount(owner[keep], gap[keep] ** 2, minlength=len(pairs))
+        number = np.bincount(owner[keep], minlength=len(pairs))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pair_rms = np.where(number > 0, np.sqrt(squared / np.maximum(number, 1)), math.inf)
+        return (points_all[keep], feet[keep], weight_all[keep], normal[keep], moved[keep],
+                pair_rms)
+
+    def information_of(normals, moved, w):
+        jacobian = np.column_stack((normals, normals[:, 1] * moved[:, 0]
+                                    - normals[:, 0] * moved[:, 1]))
+        return jacobian, (jacobian * w[:, None]).T @ jacobian
+
     iterations = 0
-    for iterations in range(1, max_iterations + 2):  # noqa: B007 - the count is reported
-        sources, targets, w, normals, pair_rms = [], [], [], [], []
-        for (i, _), points, weight in zip(pairs, samples, weights, strict=True):
-            moved = transform(pose, points)
-            feet, normal, inside = previous[i].closest(moved)
-            gap = np.hypot(*(feet - moved).T)
-            keep = inside & (gap <= max_distance)
-            pair_rms.append(float(np.sqrt(np.mean(gap[keep] ** 2))) if keep.any() else math.inf)
-            sources.append(points[keep])
-            targets.append(feet[keep])
-            normals.append(np.column_stack((normal[keep], moved[keep])))
-            w.append(np.full(int(keep.sum()), weight))
-        source, target = np.concatenate(sources), np.concatenate(targets)
+    for iterations in range(1, max_iterations + 1):  # noqa: B007 - the count is reported
+        source, target, w, normals, moved, _ = project(pose)
         if len(source) < 3:
             return None
-        if iterations > max_iterations:
+        jacobian, hessian = information_of(normals, moved, w)
+        residual = np.sum(normals * (moved - target), axis=1)
+        damping = 1e-9 * max(float(np.trace(hessian)), 1e-12)
+        step = -np.linalg.solve(hessian + damping * np.eye(3), (jacobian * w[:, None]).T @ residual)
+        pose = compose(step, pose)
+        if max(abs(step[0]), abs(step[1]), abs(step[2])) < tolerance:
             break
-        updated = fit_rigid(source, target, np.concatenate(w))
-        change = max(abs(updated[0] - pose[0]), abs(updated[1] - pose[1]),
-                     abs(wrap_angle(updated[2] - pose[2])))
-        pose = updated
-        if change < tolerance:
-            # one more projection at the final pose for the statistics
-            max_iterations = iterations
-    moved = transform(pose, source)
+    source, target, w, normals, moved, pair_rms = project(pose)
+    if len(source) < 3:
+        return None
+    if max_iterations > 0:
+        # the SE(2) least squares on the converged point-to-curve pairs (a fixed point of it)
+        pose = fit_rigid(source, target, w)
+        source, target, w, normals, moved, pair_rms = project(pose)
+        if len(source) < 3:
+            return None
     rms = float(np.sqrt(np.mean(np.sum((moved - target) ** 2, axis=1))))
-    stacked, weight = np.concatenate(normals), np.concatenate(w)
-    n, p = stacked[:, :2], stacked[:, 2:]
-    jacobian = np.column_stack((n, n[:, 1] * p[:, 0] - n[:, 0] * p[:, 1]))
-    information = (jacobian * weight[:, None]).T @ jacobian
-    return AlignResult(pose=pose, rms=rms, pair_rms=np.array(pair_rms), samples=len(source),
+    _, information = information_of(normals, moved, w)
+    return AlignResult(pose=pose, rms=rms, pair_rms=pair_rms, samples=len(source),
                        information=information, iterations=iterations)
+
+
+class _CurveBank:
+    """Several curves evaluated at once: ``closest(points, index)`` projects point k onto
+    curve ``index[k]`` (the vectorised :meth:`PolyModel.closest`)."""
+
+    def __init__(self, curves: list[PolyModel]):
+        degree = max(curve.degree for curve in curves)
+        self.coefficients = np.zeros((len(curves), degree + 1))
+        for k, curve in enumerate(curves):
+            self.coefficients[k, :curve.degree + 1] = curve.coefficients
+        self.first = self.coefficients[:, 1:] * np.arange(1, degree + 1)
+        self.second = self.first[:, 1:] * np.arange(1, degree)
+        self.rotation = np.array([curve.frame.rotation for curve in curves])
+        self.centroid = np.array([curve.centroid for curve in curves])
+        self.u_min = np.array([curve.u_min for curve in curves])
+        self.u_max = np.array([curve.u_max for curve in curves])
+        self.slack = 1e-9 * (1.0 + self.u_max - self.u_min)
+
+    @staticmethod
+    def _horner(coefficients, u):
+        result = np.zeros_like(u)
+        for column in range(coefficients.shape[1] - 1, -1, -1):
+            result = result * u + coefficients[:, column]
+        return result
+
+    def closest(self, points, index):
+        rotation, centroid = self.rotation[index], self.centroid[index]
+        local = np.einsum("nij,ni->nj", rotation, points - centroid)
+        coefficients = self.coefficients[index]
+        first, second = self.first[index], self.second[index]
+        u = local[:, 0].copy()
+        for _ in range(3):
+            value, slope = self._horner(coefficients, u), self._horner(first, u)
+            curvature = self._horner(second, u)
+            gradient = (u - local[:, 0]) + (value - local[:, 1]) * slope
+            hessian = 1.0 + slope * slope + (value - local[:, 1]) * curvature
+            u = u - gradient / np.where(hessian > 0.1, hessian, 1.0)
+        low, high = self.u_min[index], self.u_max[index]
+        inside = (u >= low - self.slack[index]) & (u <= high + self.slack[index])
+        u = np.clip(u, low, high)
+        value, slope = self._horner(coefficients, u), self._horner(first, u)
+        feet = np.einsum("nij,nj->ni", rotation, np.column_stack((u, value))) + centroid
+        norm = np.sqrt(1.0 + slope * slope)
+        normals = np.einsum("nij,nj->ni", rotation, np.column_stack((-slope / norm, 1.0 / norm)))
+        return feet, normals, inside
 
 
 def _axis_gap(a: PolyModel, b: PolyModel) -> float:
@@ -445,16 +518,31 @@ class CurveOdometry(ThesisAlgorithm):
         raise NotImplementedError
 
     def _prepare(self, points, offsets, dt):
-        """The de-skewed (and subsampled) points of the current scan under the prior."""
+        """The (subsampled) points of the current scan de-skewed under the prior."""
         s = self.settings
-        prior = self.prior(dt) if dt else np.zeros(3)
-        if s.deskew and dt:
-            points = deskew_points(points, offsets, prior, dt)
         if len(points) > s.max_points:
             from forceinv.odometry.clustering import subsample
 
-            points = points[subsample(points, s.max_points)]
+            keep = subsample(points, s.max_points)
+            points = points[keep]
+            offsets = None if offsets is None else offsets[keep]
+        self._raw = (points, offsets if s.deskew else None)
+        prior = self.prior(dt) if dt else np.zeros(3)
+        if s.deskew and dt:
+            points = deskew_points(points, offsets, prior, dt)
         return points, prior
+
+    def _rebuild_reference(self, increment, dt) -> None:
+        """Rebuild this scan's curves de-skewed with the estimated increment: the reference of
+        the next pair, whose new scan is de-skewed with (nearly) the same motion."""
+        points, offsets = self._raw
+        if offsets is None or not dt:
+            return
+        self._curves = self._curves_of(self._reference(deskew_points(points, offsets,
+                                                                     increment, dt)))
+
+    def _reference(self, points):
+        return points
 
     def _curves_of(self, points) -> list[PolyModel]:
         s = self.settings
@@ -468,6 +556,11 @@ class CurveOdometry(ThesisAlgorithm):
         raise NotImplementedError
 
     def _estimate(self, points, offsets, dt):
+        increment = self._pair_estimate(points, offsets, dt)
+        self._rebuild_reference(increment, dt)
+        return increment
+
+    def _pair_estimate(self, points, offsets, dt):
         self.last_result = None
         points, prior = self._prepare(points, offsets, dt)
         curves = self._curves_of(points)
@@ -476,25 +569,32 @@ class CurveOdometry(ThesisAlgorithm):
         if dt is None:
             self.last_status = "first scan"
             return np.zeros(3)
-        prior = self._motion_prior(prior)
+        priors = self._motion_priors(prior)
         if not previous or not curves:
             self.last_status = "no curves: constant-velocity prior"
             return prior
         s = self.settings
-        pairs = match_curves(previous, curves, prior, s.max_match_distance, s.max_match_angle)
-        if len(pairs) < s.min_pairs:
-            self.last_status = f"{len(pairs)} matched curves: constant-velocity prior"
+        best, best_score, best_pairs = None, -math.inf, []
+        for start in priors:
+            pairs = match_curves(previous, curves, start, s.max_match_distance, s.max_match_angle)
+            if len(pairs) < s.min_pairs:
+                continue
+            result = self._solve(previous, curves, pairs, start)
+            if result is None:
+                continue
+            score = result.samples / (1.0 + (result.rms / 0.01) ** 2)
+            if score > best_score:
+                best, best_score, best_pairs = result, score, pairs
+        if best is None:
+            self.last_status = "too few matched curves: constant-velocity prior"
             return prior
-        result = self._solve(previous, curves, pairs, prior)
-        if result is None:
-            self.last_status = "SE(2) fit failed: constant-velocity prior"
-            return prior
-        self.last_status = f"{len(pairs)} matched curves, rms {result.rms:.3g} m"
-        self.last_result = result
-        return result.pose
+        self.last_status = f"{len(best_pairs)} matched curves, rms {best.rms:.3g} m"
+        self.last_result = best
+        return best.pose
 
-    def _motion_prior(self, prior):
-        return prior
+    def _motion_priors(self, prior) -> list[np.ndarray]:
+        """The starting increments tried for the match (the best fit wins)."""
+        return [prior]
 
 
 class PolyRansac(CurveOdometry):
@@ -516,10 +616,13 @@ class PolyRansac(CurveOdometry):
         return cluster_points(points, "dbscan", s.min_cluster_points, eps=s.eps,
                               min_samples=s.min_samples)
 
-    def _fit(self, previous, current, pairs, initial):
+    def _fit(self, previous, current, pairs, initial, iterations=None, spacing=None):
         s = self.settings
-        return align_curves(previous, current, pairs, initial, s.max_iterations,
-                            spacing=s.spacing, max_distance=max(s.max_match_distance, 0.1))
+        return align_curves(previous, current, pairs, initial,
+                            s.max_iterations if iterations is None else iterations,
+                            tolerance=1e-4 if iterations is not None else 1e-5,
+                            spacing=s.spacing if spacing is None else spacing,
+                            max_distance=max(s.max_match_distance, 0.1))
 
     def _solve(self, previous, current, pairs, prior):
         s = self.settings
@@ -534,11 +637,14 @@ class PolyRansac(CurveOdometry):
         sizes = np.array([current[j].support for _, j in pairs])
         best_support, best_set, best_pose = -1.0, None, prior
         for a, b in candidates:
-            hypothesis = self._fit(previous, current, [pairs[a], pairs[b]], prior)
+            # a rough hypothesis is enough to count its consensus
+            hypothesis = self._fit(previous, current, [pairs[a], pairs[b]], prior, 8,
+                                   2.0 * s.spacing)
             if hypothesis is None:
                 continue
             check = align_curves(previous, current, pairs, hypothesis.pose, 0,
-                                 spacing=s.spacing, max_distance=max(s.max_match_distance, 0.1))
+                                 spacing=2.0 * s.spacing,
+                                 max_distance=max(s.max_match_distance, 0.1))
             if check is None:
                 continue
             consensus = np.flatnonzero(check.pair_rms <= s.ransac_tolerance)
@@ -659,7 +765,6 @@ class PolyFitShi(CurveOdometry):
                                 s.min_cluster_points)
 
     def _estimate(self, points, offsets, dt):
-        self._tracked_prior = None
         increment = super()._estimate(points, offsets, dt)
         self._previous_points, self._previous_features = self._current_points, self._features
         return increment
@@ -669,22 +774,34 @@ class PolyFitShi(CurveOdometry):
         self._current_points = points
         return points, prior
 
-    def _motion_prior(self, prior):
+    def _reference(self, points):
+        self._current_points = points
+        return points
+
+    def _motion_priors(self, prior) -> list[np.ndarray]:
         from forceinv.odometry.clustering import track_features
 
         s = self.settings
         self.tracks = 0
         if self._previous_points is None or self._previous_features is None:
-            return prior
+            return [prior]
         if len(self._previous_features) < s.min_tracks:
-            return prior
+            return [prior]
         start, end = track_features(self._previous_points, self._current_points,
                                     self._previous_features, s.resolution, prior)
-        self.tracks = len(start)
         if len(start) < s.min_tracks:
-            return prior
-        # tracked features: previous-frame position ``start`` seen at ``end`` in the current one
-        return fit_rigid(end, start)
+            return [prior]
+        # a feature tracked from ``start`` (previous frame) to ``end`` (current frame): the
+        # increment maps end onto start; two trimming passes drop the tracks that slipped
+        keep = np.arange(len(start))
+        for _ in range(2):
+            tracked = fit_rigid(end[keep], start[keep])
+            error = np.hypot(*(transform(tracked, end) - start).T)
+            keep = np.flatnonzero(error <= max(3.0 * s.resolution, np.median(error[keep])))
+            if len(keep) < s.min_tracks:
+                return [prior]
+        self.tracks = len(keep)
+        return [prior, fit_rigid(end[keep], start[keep])]
 
     def _solve(self, previous, current, pairs, prior):
         s = self.settings

@@ -226,7 +226,7 @@ class TemporalClusterSettings:
         Fewest matched curves to estimate; fewer: the prior is the raw delta.
     window : int, default 5
         Length of the sliding median (thesis: 5).
-    max_track_extent : float, default 0.6
+    max_track_extent : float, default 0.35
         [m] Only clusters at most this large are tracked for the drift correction.
     min_track_points : int, default 4
         Fewest points of a tracked cluster.
@@ -234,7 +234,7 @@ class TemporalClusterSettings:
         [m] Hungarian assignment gate.
     min_hits : int, default 3
         Scans a track must have been seen before its velocity counts.
-    correction_gain : float, default 0.5
+    correction_gain : float, default 0.2
         Fraction of the drift velocity taken off each delta (0: no correction).
     max_points : int, default 4000
         Scans with more returns are randomly subsampled.
@@ -252,11 +252,11 @@ class TemporalClusterSettings:
     max_iterations: int = 40
     min_pairs: int = 2
     window: int = 5
-    max_track_extent: float = 0.6
+    max_track_extent: float = 0.35
     min_track_points: int = 4
     track_gate: float = 0.5
     min_hits: int = 3
-    correction_gain: float = 0.5
+    correction_gain: float = 0.2
     max_points: int = 4000
     deskew: bool = True
 
