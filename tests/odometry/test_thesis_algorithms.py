@@ -139,7 +139,7 @@ def test_deskewing_removes_the_motion_during_the_revolution(cls):
 def test_circulation_flux_moments_recover_a_motion_beyond_the_prior():
     segments, rng = room(), np.random.default_rng(13)
     start = np.array([0.2, 0.3, 0.0])
-    end = compose(start, np.array([0.35, -0.15, 0.3]))
+    end = compose(start, np.array([0.6, -0.3, 0.6]))  # 34 degrees in one revolution
     algorithm = CirculationFlux()
     algorithm.update(scan_at(segments, start, 0.0, rng))
     increment = algorithm.update(scan_at(segments, end, 0.1, rng))
@@ -147,6 +147,26 @@ def test_circulation_flux_moments_recover_a_motion_beyond_the_prior():
     assert "moments" in algorithm.last_status
     assert np.hypot(*(increment[:2] - truth[:2])) < 0.01
     assert abs(increment[2] - truth[2]) < np.radians(0.5)
+
+
+@pytest.mark.parametrize("cls", ALGORITHMS, ids=lambda c: c.name)
+def test_a_featureless_corridor_keeps_the_prior_along_its_axis(cls):
+    segments = np.array([(-40.0, 1.2, 40.0, 1.2), (-40.0, -1.2, 40.0, -1.2)])
+    rng = np.random.default_rng(15)
+    twist = np.array([0.15, 0.01, 0.01])
+    poses = [np.array([0.0, 0.2, 0.0])]
+    for _ in range(4):
+        poses.append(compose(poses[-1], twist))
+    algorithm = cls()
+    increments = [algorithm.update(scan_at(segments, pose, 0.1 * k, rng))
+                  for k, pose in enumerate(poses)]
+    # the axis is unobservable: the first increment keeps its zero prior there, the later
+    # ones that prior; never a jump
+    for k, increment in enumerate(increments[1:], start=1):
+        truth = relative(poses[k - 1], poses[k])
+        assert abs(increment[0]) < 0.2, increment
+        assert abs(increment[1] - truth[1]) < 0.015, (increment, truth)
+        assert abs(increment[2] - truth[2]) < np.radians(0.5), (increment, truth)
 
 
 @pytest.mark.parametrize("cls", ALGORITHMS, ids=lambda c: c.name)

@@ -24,8 +24,11 @@ formulas.  This module's reading:
    current vertex across the previous contour (the flux density of the
    displacement field through the boundary; the closest-point displacement
    carries no tangential part) is driven to zero by Gauss-Newton in SE(2), with
-   Huber weights.  The refinement starts from both the moment estimate and the
-   constant-velocity prior, and the one with the smaller residual wins.
+   Huber weights; a direction the contour does not constrain (a corridor's
+   axis) is not updated.  The refinement starts from both the moment estimate
+   and the constant-velocity prior; the moment start wins when its residual is
+   clearly smaller (:data:`MOMENT_MARGIN`), as after a motion the prior cannot
+   follow.
 
 ``deskew`` corrects the new scan with the prior and, once its increment is
 estimated, rebuilds it as the next reference with that estimate (both scans
@@ -45,12 +48,17 @@ from forceinv.odometry.polynomial import (
     ThesisAlgorithm,
     check_flag,
     check_setting,
+    degeneracy_aware_step,
     deskew_points,
     transform,
 )
 from forceinv.odometry.se2 import compose, wrap_angle
 
 __all__ = ["CirculationFlux", "CirculationFluxSettings", "ContourMoments", "contour_moments"]
+
+MOMENT_MARGIN = 0.5
+"""The refinement from the moment start replaces the one from the prior only when its mean
+squared residual is below this fraction of the prior's."""
 
 
 @dataclass(frozen=True)
@@ -266,8 +274,8 @@ class CirculationFlux(ThesisAlgorithm):
             magnitude = np.abs(residual)
             weight = np.where(magnitude <= s.huber, 1.0, s.huber / np.maximum(magnitude, 1e-12))
             jacobian = np.column_stack((n, n[:, 1] * p[:, 0] - n[:, 0] * p[:, 1]))
-            hessian = (jacobian * weight[:, None]).T @ jacobian + 1e-9 * np.eye(3)
-            step = -np.linalg.solve(hessian, (jacobian * weight[:, None]).T @ residual)
+            hessian = (jacobian * weight[:, None]).T @ jacobian
+            step = degeneracy_aware_step(hessian, (jacobian * weight[:, None]).T @ residual)
             cost = float(np.sum(weight * residual**2) / np.sum(weight))
             pose = compose(step, pose)
             if max(abs(step[0]), abs(step[1]), abs(step[2])) < s.tolerance:
@@ -277,9 +285,7 @@ class CirculationFlux(ThesisAlgorithm):
         keep = np.isfinite(distance)
         if np.count_nonzero(keep) < s.min_points:
             return pose, math.inf
-        inliers = np.minimum(distance[keep], s.max_correspondence)
-        cost = float(np.mean(np.minimum(inliers, 3 * s.huber) ** 2)
-                     + s.max_correspondence**2 * (1.0 - np.mean(keep)))
+        cost = float(np.mean(np.minimum(distance[keep], 3 * s.huber) ** 2))
         return pose, cost
 
     def _estimate(self, points, offsets, dt):
@@ -301,7 +307,10 @@ class CirculationFlux(ThesisAlgorithm):
         best_name, best_pose, best_cost = None, prior, math.inf
         for name, start in starts:
             pose, cost = self._refine(previous, contour.vertices, start)
-            if cost < best_cost:
+            # the moment start must be clearly better: along a corridor's axis both fit
+            # equally well and the prior is the better guess
+            margin = 1.0 if best_name is None else MOMENT_MARGIN
+            if cost < margin * best_cost:
                 best_name, best_pose, best_cost = name, pose, cost
         if best_name is None:
             self.last_status = "no overlap with the previous contour: constant-velocity prior"

@@ -17,7 +17,11 @@ that estimator's own residuals (the ICP's at its matched points with the
 normals of the previous scan, the curves' at their samples with the curve
 normals), so a direction that one estimator cannot see (along a straight
 wall) is taken from the other, and an estimator that fails (no curves, too
-few matches) drops out.  With both failing the increment is the constant-velocity prior.
+few matches) drops out.  When the two disagree beyond their uncertainty
+(squared Mahalanobis distance above :data:`CONSISTENCY_GATE`) one of them has
+found a wrong minimum; the one under which the two scans overlap better
+(:func:`overlap_residual`) is kept alone.  With both failing the increment is the
+constant-velocity prior.
 """
 
 from __future__ import annotations
@@ -37,7 +41,8 @@ from forceinv.odometry.polynomial import (
 )
 from forceinv.odometry.se2 import fit_rigid, wrap_angle
 
-__all__ = ["Fused", "FusedSettings", "PointIcp", "PointIcpSettings", "densify", "icp_information"]
+__all__ = ["Fused", "FusedSettings", "PointIcp", "PointIcpSettings", "densify", "icp_information",
+           "overlap_residual"]
 
 
 @dataclass(frozen=True)
@@ -137,6 +142,19 @@ def densify(points, spacing: float = 0.02, max_gap: float = 0.3) -> np.ndarray:
             fractions = np.arange(1, int(math.ceil(length / spacing))) * spacing / length
             extra.append(start + fractions[:, None] * edge)
     return np.concatenate(extra)
+
+
+CONSISTENCY_GATE = 16.27
+"""Squared Mahalanobis distance between the two halves' increments above which they are not
+fused (the chi-square 99.9 % point for 3 degrees of freedom)."""
+
+
+def overlap_residual(previous_points, current_points, increment, clip: float = 0.1) -> float:
+    """[m^2] Mean clipped squared distance of the current points, moved by ``increment``, to
+    the previous scan's surface (the common yardstick of the two halves)."""
+    tree = cKDTree(densify(previous_points))
+    distance, _ = tree.query(transform(increment, current_points))
+    return float(np.mean(np.minimum(distance, clip) ** 2))
 
 
 def _normals(points, tree, neighbours: int = 5) -> np.ndarray:
@@ -299,6 +317,19 @@ class Fused(ThesisAlgorithm):
             return x_poly
         x_poly = x_poly.copy()
         x_poly[2] = x_icp[2] + float(wrap_angle(x_poly[2] - x_icp[2]))
+        difference = x_icp - x_poly
+        covariance = (np.linalg.pinv(info_icp, rcond=1e-9, hermitian=True)
+                      + np.linalg.pinv(info_poly, rcond=1e-9, hermitian=True))
+        distance = float(difference @ np.linalg.pinv(covariance, rcond=1e-9, hermitian=True)
+                         @ difference)
+        if distance > CONSISTENCY_GATE:
+            # the halves disagree beyond their uncertainty: one of them is in a wrong minimum;
+            # keep the one under which the scans overlap better
+            icp_fit = overlap_residual(previous, points, x_icp)
+            poly_fit = overlap_residual(previous, points, x_poly)
+            self.last_status = (f"halves inconsistent (Mahalanobis^2 {distance:.3g}): "
+                                f"{'ICP' if icp_fit <= poly_fit else 'polynomial'} kept")
+            return x_icp if icp_fit <= poly_fit else x_poly
         total = info_icp + info_poly + 1e-9 * np.eye(3)
         fused = np.linalg.solve(total, info_icp @ x_icp + info_poly @ x_poly)
         fused[2] = float(wrap_angle(fused[2]))

@@ -41,8 +41,8 @@ Reading of the two names (the thesis lists them in C.2.4 without details):
 - **PolyFit-Shi**: clusters from Shi-Tomasi features (A.5.1): corners of the
   rasterised scan (:func:`forceinv.odometry.raster.shi_tomasi_features`) are
   tracked into the new scan by pyramidal Lucas-Kanade, whose trimmed rigid
-  motion is a second starting guess beside the constant-velocity prior (the
-  start whose curve fit has more samples at a lower residual wins); the scan
+  motion is a second starting guess beside the constant-velocity prior (it
+  wins when its curve fit has clearly more samples at a lower residual); the scan
   points near the features form the clusters; one weighted least-squares fit
   over all matched pairs (no RANSAC).
 """
@@ -71,6 +71,31 @@ def transform(pose, points) -> np.ndarray:
     c, s = math.cos(pose[2]), math.sin(pose[2])
     return np.column_stack((pose[0] + c * points[:, 0] - s * points[:, 1],
                             pose[1] + s * points[:, 0] + c * points[:, 1]))
+
+
+MAX_STEP = (0.25, 0.25, 0.15)
+"""Largest Gauss-Newton step [m, m, rad]: a longer one is shortened to this (trust region)."""
+DEGENERACY = 1e-3
+"""Directions whose information is below this fraction of the strongest are not updated."""
+
+
+def degeneracy_aware_step(hessian, gradient, relative: float = DEGENERACY) -> np.ndarray:
+    """The Gauss-Newton step ``-H^-1 g`` restricted to the well-constrained directions.
+
+    ``H`` is split into eigen-directions; those whose eigenvalue is below
+    ``relative`` times the largest (the axis of a straight corridor, say) get no
+    step, so the estimate keeps its starting value there instead of following
+    noise, and the step is scaled down to fit :data:`MAX_STEP`.
+    """
+    values, vectors = np.linalg.eigh(np.asarray(hessian, float))
+    top = float(values[-1])
+    if not top > 0:
+        return np.zeros(3)
+    kept = values > relative * top
+    coordinates = vectors.T @ np.asarray(gradient, float)
+    step = -vectors[:, kept] @ (coordinates[kept] / values[kept])
+    scale = max(1.0, *(abs(step[k]) / MAX_STEP[k] for k in range(3)))
+    return step / scale
 
 
 def _v_factors(angle: float) -> tuple[float, float]:
@@ -346,8 +371,7 @@ def align_curves(previous: list[PolyModel], current: list[PolyModel], pairs, ini
             return None
         jacobian, hessian = information_of(normals, moved, w)
         residual = np.sum(normals * (moved - target), axis=1)
-        damping = 1e-9 * max(float(np.trace(hessian)), 1e-12)
-        step = -np.linalg.solve(hessian + damping * np.eye(3), (jacobian * w[:, None]).T @ residual)
+        step = degeneracy_aware_step(hessian, (jacobian * w[:, None]).T @ residual)
         pose = compose(step, pose)
         if max(abs(step[0]), abs(step[1]), abs(step[2])) < tolerance:
             break
@@ -575,7 +599,7 @@ class CurveOdometry(ThesisAlgorithm):
             return prior
         s = self.settings
         best, best_score, best_pairs = None, -math.inf, []
-        for start in priors:
+        for number, start in enumerate(priors):
             pairs = match_curves(previous, curves, start, s.max_match_distance, s.max_match_angle)
             if len(pairs) < s.min_pairs:
                 continue
@@ -583,7 +607,9 @@ class CurveOdometry(ThesisAlgorithm):
             if result is None:
                 continue
             score = result.samples / (1.0 + (result.rms / 0.01) ** 2)
-            if score > best_score:
+            # another start must be clearly better than the prior: where the scans look
+            # alike (a corridor) every start fits equally and the prior is the better guess
+            if score > (best_score if best is None or number == 0 else 1.5 * best_score):
                 best, best_score, best_pairs = result, score, pairs
         if best is None:
             self.last_status = "too few matched curves: constant-velocity prior"
