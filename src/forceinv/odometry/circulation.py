@@ -199,17 +199,15 @@ class _Contour:
         edges = nxt - self.vertices
         lengths = np.hypot(edges[:, 0], edges[:, 1])
         surface = (lengths <= max_edge) & (lengths > 1e-9)
-        dense, normals = [], []
-        for start, edge, length in zip(self.vertices[surface], edges[surface], lengths[surface],
-                                       strict=True):
-            count = max(1, int(math.ceil(length / density)))
-            fractions = np.arange(count) / count
-            dense.append(start + fractions[:, None] * edge)
-            normal = np.array([edge[1], -edge[0]]) / length
-            normals.append(np.repeat(normal[None, :], count, axis=0))
-        if dense:
-            self.surface = np.concatenate(dense)
-            self.normals = np.concatenate(normals)
+        if surface.any():
+            starts, edge, length = self.vertices[surface], edges[surface], lengths[surface]
+            counts = np.maximum(1, np.ceil(length / density).astype(int))
+            owner = np.repeat(np.arange(len(counts)), counts)
+            first = np.cumsum(counts) - counts
+            fractions = (np.arange(owner.size) - first[owner]) / counts[owner]
+            self.surface = starts[owner] + fractions[:, None] * edge[owner]
+            unit = np.column_stack((edge[:, 1], -edge[:, 0])) / length[:, None]
+            self.normals = unit[owner]
         else:
             self.surface = self.vertices.copy()
             self.normals = np.zeros_like(self.vertices)

@@ -136,12 +136,15 @@ def densify(points, spacing: float = 0.02, max_gap: float = 0.3) -> np.ndarray:
     ordered = points[np.argsort(np.arctan2(points[:, 1], points[:, 0]), kind="stable")]
     edges = np.roll(ordered, -1, axis=0) - ordered
     lengths = np.hypot(edges[:, 0], edges[:, 1])
-    extra = [ordered]
-    for start, edge, length in zip(ordered, edges, lengths, strict=True):
-        if spacing < length <= max_gap:
-            fractions = np.arange(1, int(math.ceil(length / spacing))) * spacing / length
-            extra.append(start + fractions[:, None] * edge)
-    return np.concatenate(extra)
+    joined = (lengths > spacing) & (lengths <= max_gap)
+    if not joined.any():
+        return ordered
+    starts, edge, length = ordered[joined], edges[joined], lengths[joined]
+    counts = np.ceil(length / spacing).astype(int) - 1  # the points between the two ends
+    owner = np.repeat(np.arange(len(counts)), counts)
+    step = np.arange(owner.size) - (np.cumsum(counts) - counts)[owner] + 1
+    fractions = step * spacing / length[owner]
+    return np.concatenate((ordered, starts[owner] + fractions[:, None] * edge[owner]))
 
 
 CONSISTENCY_GATE = 16.27
