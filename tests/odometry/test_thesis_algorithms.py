@@ -6,10 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-try:
-    from . import _standins  # noqa: F401 - installs the core stand-ins where needed
+try:  # the core modules' stand-ins, until they are merged (tests/odometry/_standins.py)
+    from . import _standins  # noqa: F401
 except ImportError:
-    import _standins  # noqa: F401
+    try:
+        import _standins  # noqa: F401
+    except ImportError:
+        pass
 
 from forceinv.errors import OptionError
 from forceinv.odometry.circulation import CirculationFlux
@@ -191,3 +194,7 @@ def test_a_scan_without_returns_gives_the_prior_not_an_error(cls):
     step = algorithm.update(scan_at(segments, np.array([0.05, 0.0, 0.0]), 0.1, rng))
     blind = Scan(0.2, np.linspace(-np.pi, np.pi, BEAMS, endpoint=False), np.full(BEAMS, np.nan))
     np.testing.assert_allclose(algorithm.update(blind), step, atol=1e-9)
+    algorithm.reset()  # a blind first scan, then a normal one: no error either
+    np.testing.assert_array_equal(algorithm.update(Scan(0.3, blind.angles, blind.ranges)),
+                                  np.zeros(3))
+    algorithm.update(scan_at(segments, np.zeros(3), 0.4, rng))

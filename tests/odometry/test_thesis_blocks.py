@@ -5,10 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-try:
-    from . import _standins  # noqa: F401 - installs the core stand-ins where needed
+try:  # the core modules' stand-ins, until they are merged (tests/odometry/_standins.py)
+    from . import _standins  # noqa: F401
 except ImportError:
-    import _standins  # noqa: F401
+    try:
+        import _standins  # noqa: F401
+    except ImportError:
+        pass
 
 from forceinv.errors import OptionError
 from forceinv.odometry.circulation import contour_moments

@@ -478,7 +478,7 @@ class PolyRansacSettings:
     spacing : float, default 0.05
         [m] Sample spacing along the curves in the SE(2) fit.
     max_iterations : int, default 40
-        Most projection-fit passes of one SE(2) fit.
+        Most Gauss-Newton passes of one SE(2) fit.
     min_pairs : int, default 2
         Fewest matched pairs to estimate; fewer: the prior is returned.
     ransac_iterations : int, default 60
@@ -703,7 +703,7 @@ class PolyFitShiSettings:
     link_radius : float, default 0.2
         [m] Radius of the connected components that group those points.
     min_tracks : int, default 4
-        Fewest Lucas-Kanade tracks for the tracked prior (else constant velocity).
+        Fewest Lucas-Kanade tracks for the tracked start (else the prior alone).
     min_cluster_points : int, default 10
         Smallest cluster or corner-free piece that is fitted.
     degree : int, default 2
@@ -717,7 +717,7 @@ class PolyFitShiSettings:
     spacing : float, default 0.05
         [m] Sample spacing along the curves in the SE(2) fit.
     max_iterations : int, default 40
-        Most projection-fit passes of the SE(2) fit.
+        Most Gauss-Newton passes of the SE(2) fit.
     min_pairs : int, default 2
         Fewest matched pairs to estimate; fewer: the prior is returned.
     max_points : int, default 4000
@@ -791,6 +791,7 @@ class PolyFitShi(CurveOdometry):
                                 s.min_cluster_points)
 
     def _estimate(self, points, offsets, dt):
+        self._features = np.zeros((0, 2))
         increment = super()._estimate(points, offsets, dt)
         self._previous_points, self._previous_features = self._current_points, self._features
         return increment
@@ -834,10 +835,3 @@ class PolyFitShi(CurveOdometry):
         return align_curves(previous, current, pairs, prior, s.max_iterations,
                             spacing=s.spacing, max_distance=max(s.max_match_distance, 0.1))
 
-
-def compose_increments(increments) -> np.ndarray:
-    """(n + 1, 3) poses from the identity composed with each (3,) increment in turn."""
-    poses = [np.zeros(3)]
-    for increment in increments:
-        poses.append(compose(poses[-1], increment))
-    return np.array(poses)

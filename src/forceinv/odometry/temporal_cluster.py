@@ -221,7 +221,7 @@ class TemporalClusterSettings:
     spacing : float, default 0.05
         [m] Sample spacing along the curves in the SE(2) fit.
     max_iterations : int, default 40
-        Most projection-fit passes of the SE(2) fit.
+        Most Gauss-Newton passes of the SE(2) fit.
     min_pairs : int, default 2
         Fewest matched curves to estimate; fewer: the prior is the raw delta.
     window : int, default 5
