@@ -6,14 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-try:  # the core modules' stand-ins, until they are merged (tests/odometry/_standins.py)
-    from . import _standins  # noqa: F401
-except ImportError:
-    try:
-        import _standins  # noqa: F401
-    except ImportError:
-        pass
-
 from forceinv.errors import OptionError
 from forceinv.odometry.circulation import CirculationFlux
 from forceinv.odometry.fused import Fused
