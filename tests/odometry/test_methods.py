@@ -12,7 +12,6 @@ from forceinv.odometry import METHODS, estimate, make, method_class, methods, se
 
 from .synthetic import room_scan
 
-THESIS = {"poly_ransac", "polyfit_shi", "fused", "temporal_cluster", "circulation_flux"}
 PACKAGES = {"kiss_icp": "kiss_icp", "small_gicp": "small_gicp"}
 
 
@@ -43,8 +42,6 @@ def test_invalid_setting_values_raise(name, value):
 def _available(name: str) -> None:
     module = methods._REGISTRY[name].split(":")[0]
     if importlib.util.find_spec(module) is None:
-        if name in THESIS:
-            pytest.skip("module written by the odothesis helper")
         pytest.fail(f"{module} is missing")
     if name in PACKAGES and importlib.util.find_spec(PACKAGES[name]) is None:
         pytest.skip(f"the {PACKAGES[name]} package is not installed")
