@@ -49,7 +49,6 @@ Reading of the two names (the thesis lists them in C.2.4 without details):
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
@@ -58,6 +57,7 @@ import numpy as np
 
 from forceinv.errors import OptionError
 from forceinv.odometry.curves import HUBER_DELTA, PolyModel, curves_from_labels
+from forceinv.odometry.methods import OdometryAlgorithm
 from forceinv.odometry.se2 import compose, fit_rigid, wrap_angle
 
 __all__ = ["AlignResult", "PolyFitShi", "PolyRansac", "align_curves", "match_curves"]
@@ -145,16 +145,6 @@ def scan_points(scan) -> tuple[np.ndarray, np.ndarray | None]:
     return points, offsets
 
 
-def settings_from(cls, options: dict, label: str):
-    """``cls.Settings(**options)``; an unknown setting is an OptionError naming it."""
-    known = [item.name for item in dataclasses.fields(cls.Settings)]
-    unknown = sorted(set(options) - set(known))
-    if unknown:
-        raise OptionError(f"unknown setting {unknown[0]!r} of odometry method {label!r}; "
-                          f"known: {', '.join(sorted(known))}")
-    return cls.Settings(**options)
-
-
 def check_setting(label: str, name: str, value, low: float, high: float = math.inf, *,
                   integer: bool = False, low_open: bool = False):
     """One numeric setting checked into [low, high] (``(low, high]`` with ``low_open``)."""
@@ -178,24 +168,17 @@ def check_flag(label: str, name: str, value) -> bool:
     return bool(value)
 
 
-class ThesisAlgorithm:
-    """Common part of the thesis algorithms: settings, the motion prior and the contract.
+class ThesisAlgorithm(OdometryAlgorithm):
+    """Common part of the thesis algorithms: the motion prior and the time check.
 
-    Subclasses set ``Settings``, ``name`` and implement ``_estimate(points, offsets, prior,
-    dt) -> (3,)``; :meth:`update` de-skews nothing itself.
+    Subclasses set ``Settings``, ``name`` and implement ``_estimate(points, offsets, dt)
+    -> (3,)`` (:meth:`prior` gives the constant-velocity start); settings and the update
+    contract are :class:`~forceinv.odometry.methods.OdometryAlgorithm`'s.
     """
-
-    Settings: type = None
-    name = "odometry"
-    deskews = False
-
-    def __init__(self, **settings):
-        self.settings = settings_from(type(self), settings, self.name)
-        self.reset()
 
     def reset(self) -> None:
         """Forget every scan seen so far."""
-        self._previous_time = None
+        super().reset()
         self._increment = np.zeros(3)
         self._dt = None
         self.last_status = "first scan"
@@ -206,24 +189,9 @@ class ThesisAlgorithm:
             return np.zeros(3)
         return scale_increment(self._increment, dt / self._dt)
 
-    def update(self, scan) -> np.ndarray:
-        """The motion (x, y, yaw) from the previous scan to ``scan``, in the previous frame.
-
-        Parameters
-        ----------
-        scan : Scan
-            The next revolution (its time later than the previous one's).
-
-        Returns
-        -------
-        ndarray
-            (3,) increment; zeros for the first scan after :meth:`reset`.
-
-        Raises
-        ------
-        OptionError
-            When the scan's time is not later than the previous scan's.
-        """
+    def _update(self, scan) -> np.ndarray:
+        """The increment to ``scan`` (an OptionError when its time is not later than the
+        previous scan's)."""
         time = float(scan.time)
         if self._previous_time is not None and not time > self._previous_time:
             raise OptionError(f"scan times must increase: t={time:.6g} s follows "
@@ -233,7 +201,6 @@ class ThesisAlgorithm:
         increment = np.asarray(self._estimate(points, offsets, dt), float)
         if dt is not None:
             self._increment, self._dt = increment.copy(), dt
-        self._previous_time = time
         return increment
 
     def _estimate(self, points, offsets, dt):  # pragma: no cover - abstract
