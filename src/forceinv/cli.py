@@ -200,7 +200,7 @@ def _command(sub, name: str, help_text: str, description: str | None = None,
     return parser
 
 
-LONG_JOBS = ("run", "calibrate", "bench")
+LONG_JOBS = ("run", "calibrate", "bench", "hardware")
 """Subcommands whose progress goes to stderr (``-q/--quiet`` silences it)."""
 
 
@@ -291,6 +291,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a controller: list its --set options with types and defaults "
                           "(default: list every controller)")
     ctl.set_defaults(func=_cmd_controllers)
+
+    from forceinv.hardware import command as hardware_command
+
+    hardware_command.add_group(sub, _command, _add_quiet)
 
     bench = _command(sub, "bench", "benchmarks: model speed, solvers and the sweep suites")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")
