@@ -14,6 +14,7 @@ import argparse
 import importlib
 import json
 import math
+import os
 import shlex
 import signal
 import socket
@@ -25,16 +26,17 @@ from pathlib import Path
 
 from forceinv.errors import OptionError
 
-__all__ = ["add_group", "drive_arguments", "register_subcommand", "run_drive", "run_twin"]
+__all__ = ["add_group", "drive_arguments", "drive_command_line", "host_environment",
+           "register_subcommand", "run_drive", "run_twin", "twin_arguments"]
 
 GROUP_MODULES = ("forceinv.hardware.log_tools",)
 """Modules that add more ``forceinv hardware`` subcommands: each defines ``register(group)``
 (``group`` as passed to :func:`register_subcommand`); a module that is not installed is
 skipped."""
 
-HOST_START_ALLOWANCE_S = 60.0
-"""[s] Time the host loop of ``hardware twin --controller`` gets to start (imports, the
-controller's compilation) before the lap's own time limit starts counting."""
+HOST_START_TIMEOUT_S = 300.0
+"""[s] Time the host loop of ``hardware twin --controller`` gets to send its first command
+(imports, the controller's first compilation); the lap's time limit counts from then."""
 
 
 class _Group:
@@ -194,7 +196,7 @@ def twin_arguments(parser: argparse.ArgumentParser) -> None:
                         help="receiver failsafe timeout (default %(default)s)")
     parser.add_argument("--duration", type=float, default=None,
                         help="stop after this long [s] (default: without --controller until "
-                             "Ctrl-C, with it the lap's time limit)")
+                             "Ctrl-C; with it 3 lap times + 10 s from the host's first command)")
 
 
 def _version(text: str) -> tuple[int, int]:
@@ -301,6 +303,17 @@ def drive_command_line(args, serial: str, telemetry_port: int, natnet_port: int,
     return words
 
 
+def host_environment() -> dict:
+    """The environment of a host-loop subprocess: this one, with this forceinv first on the
+    import path (the host runs the same code as the simulator side)."""
+    import forceinv
+
+    env = dict(os.environ)
+    source = str(Path(forceinv.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [source, env.get("PYTHONPATH", "")]))
+    return env
+
+
 # ---------------------------------------------------------------------------- twin
 def run_twin(args) -> int:
     """``forceinv hardware twin``."""
@@ -323,7 +336,7 @@ def run_twin(args) -> int:
         resolve_vehicle(args.preset)
         path = build_path(args.path, args.speed)
         if duration is None:
-            duration = HOST_START_ALLOWANCE_S + 3.0 * reference_time(path) + 10.0
+            duration = 3.0 * reference_time(path) + 10.0
     start = start_observation(path, speed=0.0) if path is not None else None
     simulator = Simulator(telemetry_port, natnet_port, preset=args.preset,
                           sensors=not args.no_sensors, start=start, path=path,
@@ -349,7 +362,8 @@ def run_twin(args) -> int:
             command = drive_command_line(args, twin.serial_path, telemetry_port, natnet_port,
                                          host_out)
             with (out / "host_output.txt").open("wb") as log:
-                host = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
+                host = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
+                                        env=host_environment())
             threading.Thread(target=_stop_when_done, args=(host, simulator), daemon=True,
                              name="host-watch").start()
         bar = (Progress(args.laps, f"twin: {args.controller} on {args.path}", unit="lap")
@@ -359,7 +373,9 @@ def run_twin(args) -> int:
                 threading.Thread(target=_relay_stop, args=(stop, simulator), daemon=True,
                                  name="stop-relay").start()
                 stats = simulator.run(duration=duration,
-                                      progress=bar.set if bar is not None else None)
+                                      progress=bar.set if bar is not None else None,
+                                      from_first_command=host is not None,
+                                      command_timeout=HOST_START_TIMEOUT_S)
         finally:
             if bar is not None:
                 bar.close()

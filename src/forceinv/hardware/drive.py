@@ -172,8 +172,9 @@ def latency_stats(steps, writes) -> dict:
 
     Parameters
     ----------
-    steps : list of (arrival_ns, set_ns)
-        Per control step: the packet's arrival and a time just before the command was set.
+    steps : list of (arrival_ns, before_ns, after_ns)
+        Per control step: the packet's arrival and times just before and just after the
+        command was set (the driver stamps it in between).
     writes : iterable of WriteRecord
         The driver's writes.
 
@@ -187,12 +188,9 @@ def latency_stats(steps, writes) -> dict:
     records = sorted(writes, key=lambda w: w.set_ns)
     keys = [w.set_ns for w in records]
     latencies = []
-    for i, (arrival_ns, set_ns) in enumerate(steps):
-        j = bisect.bisect_left(keys, set_ns)
-        if j == len(keys):
-            continue
-        following = steps[i + 1][1] if i + 1 < len(steps) else None
-        if following is not None and keys[j] >= following:
+    for arrival_ns, before_ns, after_ns in steps:
+        j = bisect.bisect_left(keys, before_ns)
+        if j == len(keys) or keys[j] > after_ns:
             continue
         latencies.append((records[j].write_ns - arrival_ns) * 1e-6)
     if not latencies:
@@ -336,7 +334,7 @@ def drive(controller, vehicle, path, settings: DriveSettings, out, record=None,
             force = command.drive_force - command.brake * brake_force
             set_ns = time.monotonic_ns()
             driver.set(command.steer, force)
-            steps.append((newest.arrival_ns, set_ns))
+            steps.append((newest.arrival_ns, set_ns, time.monotonic_ns()))
             first_step_ns = first_step_ns or set_ns
             last_step_ns = set_ns
             throttle_us, steering_us = driver.command_us

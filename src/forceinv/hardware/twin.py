@@ -287,17 +287,27 @@ class Esc:
     of the :class:`PwmMap` gives the drive force.  Below it the ESC brakes until it has seen
     a neutral pulse after the brake (the receiver's arming sequence: brake pulse, one
     neutral frame, then the reverse command), then reverses with the table's (negative)
-    force; a forward pulse disarms reverse again.  The brake is a fraction of the car's
-    service brake growing linearly from the band's edge to full at 1000 us.
+    force; a forward pulse disarms reverse again.  While braking, the table's force at the
+    pulse (negative) is the service brake's force: ``brake = -force / brake_force_max``.
 
     Parameters
     ----------
     pwm_map : PwmMap
         The car's tables.
+    brake_force_max : float
+        [N] The car's service-brake force at ``brake = 1``.
+
+    Raises
+    ------
+    OptionError
+        When ``brake_force_max`` is not positive.
     """
 
-    def __init__(self, pwm_map: PwmMap):
+    def __init__(self, pwm_map: PwmMap, brake_force_max: float):
+        if not (math.isfinite(brake_force_max) and brake_force_max > 0):
+            raise OptionError(f"brake_force_max must be positive, got {brake_force_max!r}")
         self.pwm_map = pwm_map
+        self.brake_force_max = float(brake_force_max)
         self.reverse_armed = False
         self._braked = False
 
@@ -315,8 +325,8 @@ class Esc:
         if self.reverse_armed:
             return Command(float(steer), float(force))
         self._braked = True
-        brake = min(1.0, (low - throttle_us) / (low - 1000.0))
-        return Command(float(steer), 0.0, brake=max(0.0, brake))
+        brake = min(1.0, max(0.0, -float(force) / self.brake_force_max))
+        return Command(float(steer), 0.0, brake=brake)
 
 
 def _rotation(quat_wxyz) -> np.ndarray:
@@ -412,7 +422,7 @@ class Simulator:
         Reference for the true cross-track error and the lap; the run stops when the car
         has driven ``laps`` of it.
     laps : float, optional
-        Laps of ``path`` after which the run stops.
+        Laps of ``path`` after which the run stops (``math.inf``: never).
     seed : int, optional
         Seed of the sensor noise.
 
@@ -441,13 +451,15 @@ class Simulator:
         from forceinv.plants.mujoco.sensors import ImuConfig, SensorConfig
 
         for name, value in (("dt", dt), ("telemetry_hz", telemetry_hz),
-                            ("mocap_hz", mocap_hz), ("laps", laps)):
+                            ("mocap_hz", mocap_hz)):
             if not (math.isfinite(value) and value > 0):
                 raise OptionError(f"{name} must be positive, got {value!r}")
+        if not laps > 0:
+            raise OptionError(f"laps must be positive (inf: never stop on laps), got {laps!r}")
         self.vehicle = parameters.resolve(preset)
         self.pwm_map = PwmMap.from_preset(preset) if not Path(preset).is_file() \
             else PwmMap.from_file(preset)
-        self.esc = Esc(self.pwm_map)
+        self.esc = Esc(self.pwm_map, self.vehicle.brake_force_max)
         self.sensors_on = bool(sensors)
         config = (SensorConfig(imu=ImuConfig(rate=telemetry_hz), wheel_speeds=None, lidar=None,
                                seed=seed) if sensors else None)
@@ -515,7 +527,9 @@ class Simulator:
                    self.natnet_destination)
         self.stats.mocap_sent += 1
 
-    def run(self, duration: float | None = None, progress=None) -> SimulatorStats:
+    def run(self, duration: float | None = None, progress=None,
+            from_first_command: bool = False, command_timeout: float | None = None
+            ) -> SimulatorStats:
         """Step the car in real time until :meth:`stop`, ``duration`` or the lap's end.
 
         Parameters
@@ -524,6 +538,12 @@ class Simulator:
             [s] Longest run (default: until stopped or the lap is done).
         progress : callable, optional
             Called with the lap fraction driven (0..laps) now and then.
+        from_first_command : bool, optional
+            Count ``duration`` from the first non-neutral pulse (the host's start-up, such
+            as compiling its controller, does not eat into it).
+        command_timeout : float, optional
+            [s] With ``from_first_command``: stop when no non-neutral pulse came this long
+            after the start (``stop_reason`` ``"no_command"``).
 
         Returns
         -------
@@ -545,6 +565,7 @@ class Simulator:
         seq = frame = 0
         wall_start = time.monotonic()
         sim_start = plant.time
+        commanded_at = None
         stats.stop_reason = "stopped"
         while not self._stop.is_set():
             target = wall_start + (plant.time - sim_start)
@@ -593,7 +614,14 @@ class Simulator:
             if plant.upset:
                 stats.stop_reason = "upset"
                 break
-            if duration is not None and plant.time - sim_start >= duration:
+            if commanded_at is None and self.pulses != (NEUTRAL_US, NEUTRAL_US):
+                commanded_at = plant.time
+            if from_first_command and commanded_at is None:
+                if command_timeout is not None and plant.time - sim_start >= command_timeout:
+                    stats.stop_reason = "no_command"
+                    break
+            elif duration is not None and plant.time - (
+                    commanded_at if from_first_command else sim_start) >= duration:
                 stats.stop_reason = "duration"
                 break
         return stats
