@@ -28,6 +28,20 @@ def test_mocap_velocity_is_the_slope_of_the_positions():
         drive.MocapVelocity(window=1)
 
 
+def test_mocap_body_velocity_on_a_circle_has_no_lag_bias():
+    radius, speed, slip = 2.0, 2.0, 0.05  # nose turned in by the body slip angle
+    rate = speed / radius
+    filter_ = drive.MocapVelocity(window=6)
+    for k in range(12):
+        t = k / 120
+        angle = rate * t
+        filter_.add(t, radius * math.cos(angle), radius * math.sin(angle),
+                    angle + math.pi / 2 - slip)
+    v_x, v_y = filter_.body_velocity()
+    assert v_x == pytest.approx(speed * math.cos(slip), rel=1e-3)
+    assert v_y == pytest.approx(speed * math.sin(slip), rel=2e-2)
+
+
 @pytest.mark.parametrize("yaw", [0.0, 0.7, -2.5, math.pi - 1e-3])
 def test_yaw_of_quaternion(yaw):
     q = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))

@@ -37,7 +37,11 @@ def test_esc_forward_brake_then_reverse_after_a_neutral_frame():
     assert reverse.brake == 0 and reverse.drive_force == pytest.approx(PWM.throttle.to_value(1200))
     assert reverse.drive_force < 0
     assert esc.command(1490, 1500).drive_force == 0  # inside the band: motor off
+    assert esc.command(1510, 1500).drive_force == 0  # in the band, reverse still armed
     esc.command(1600, 1500)  # forward disarms reverse
+    # forward follows the table down to neutral (its calibrated soft start)
+    assert esc.command(1510, 1500).drive_force == pytest.approx(PWM.throttle.to_value(1510))
+    assert esc.command(1490, 1500).drive_force == 0
     assert not esc.reverse_armed and esc.command(1200, 1500).brake > 0
 
 
@@ -111,7 +115,7 @@ def test_simulator_streams_telemetry_and_true_pose_at_rest(sensors):
         simulator.close()
         listener.close()
         mocap.close()
-    assert stats.stop_reason == "duration" and stats.steps == pytest.approx(200, abs=1)
+    assert stats.stop_reason == "duration" and stats.steps == pytest.approx(240, abs=1)
     assert stats.telemetry_sent == pytest.approx(40, abs=2)
     assert stats.mocap_sent == pytest.approx(48, abs=2)
     packets = listener.drain()

@@ -383,6 +383,7 @@ def run_twin(args) -> int:
         if host is not None:
             host_status = _end_host(host)
         twin.stop()
+        _write_trace(out / "true_trajectory.csv", stats.trace)
         rows = read_twin_log(twin.log_path)
         events = failsafe_delays(rows)
         summary = {"lap_completed": stats.completed, "stop_reason": stats.stop_reason,
@@ -393,7 +394,8 @@ def run_twin(args) -> int:
                    "rx_failsafe_events": events["rx_failsafe_events"],
                    "rx_rejects": sum(r.event == "rx_reject" for r in rows),
                    "auth": not args.no_auth, "sensors": not args.no_sensors,
-                   "twin_log": str(twin.log_path)}
+                   "twin_log": str(twin.log_path),
+                   "true_trajectory": str(out / "true_trajectory.csv")}
         if host is not None:
             summary["host_exit_status"] = host_status
             summary["tx_neutral_after_host_s"] = events["tx_neutral_s"]
@@ -426,6 +428,15 @@ def run_twin(args) -> int:
         raise OptionError(f"the host loop failed (exit {summary['host_exit_status']}): see "
                           f"{out / 'host_output.txt'}")
     return 0
+
+
+def _write_trace(path: Path, trace) -> None:
+    """The simulator's true trajectory as CSV (time, pose, speed, cross-track error)."""
+    from forceinv.files import atomic_write_text
+
+    lines = ["time_s,x_m,y_m,yaw_rad,speed_mps,cte_m"]
+    lines += [",".join(f"{value:.6g}" for value in row) for row in trace]
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def _relay_stop(stop: threading.Event, simulator) -> None:

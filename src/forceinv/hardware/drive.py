@@ -6,7 +6,8 @@ controller sees is built from
 * x, y, yaw: the latest motion-capture pose of the car's rigid body (NatNet; the yaw of its
   quaternion about the vertical axis);
 * v_x, v_y: a least-squares line through the last few mocap positions (:class:`MocapVelocity`,
-  timed by the NatNet frame number at the mocap rate), rotated into the body frame;
+  timed by the NatNet frame number at the mocap rate), rotated into the body frame of the
+  mean heading over the same poses;
 * yaw_rate: the telemetry's gyroscope z (mean of the front and rear IMUs);
 * steer: the road-wheel angle of the last commanded steering pulse (the car reports no
   steering angle), so the controller sees what it asked for.
@@ -36,7 +37,7 @@ from forceinv.errors import OptionError
 from forceinv.interfaces import Observation
 
 __all__ = ["DriveSettings", "MocapVelocity", "build_host_controller", "drive", "latency_stats",
-           "yaw_of_quaternion"]
+           "warm_up", "yaw_of_quaternion"]
 
 
 @dataclass(frozen=True)
@@ -112,11 +113,12 @@ class MocapVelocity:
             raise OptionError(f"the velocity window needs two or more poses, got {window}")
         self._poses: collections.deque = collections.deque(maxlen=int(window))
 
-    def add(self, t: float, x: float, y: float) -> None:
-        """Add one pose at time ``t`` [s]; a time not after the last one is ignored."""
+    def add(self, t: float, x: float, y: float, yaw: float = 0.0) -> None:
+        """Add one pose at time ``t`` [s] (yaw [rad] for :meth:`body_velocity`); a time not
+        after the last one is ignored."""
         if self._poses and t <= self._poses[-1][0]:
             return
-        self._poses.append((t, x, y))
+        self._poses.append((t, x, y, math.cos(yaw), math.sin(yaw)))
 
     def velocity(self) -> tuple[float, float]:
         """(v_x, v_y) [m/s] in the world frame; zeros with fewer than two poses."""
@@ -127,6 +129,21 @@ class MocapVelocity:
         denominator = float(t @ t)
         return (float(t @ (data[:, 1] - data[:, 1].mean()) / denominator),
                 float(t @ (data[:, 2] - data[:, 2].mean()) / denominator))
+
+    def body_velocity(self) -> tuple[float, float]:
+        """(v_x, v_y) [m/s] in the body frame of the window's mean heading.
+
+        The fitted slope is the mean velocity over the window, so it is rotated by the mean
+        heading over the same window (not the newest one, which would turn it by the yaw
+        rate times half the window and bias v_y in every corner).
+        """
+        v_x, v_y = self.velocity()
+        if len(self._poses) < 2:
+            return v_x, v_y
+        data = np.array(self._poses)
+        heading = math.atan2(float(data[:, 4].mean()), float(data[:, 3].mean()))
+        c, s = math.cos(heading), math.sin(heading)
+        return c * v_x + s * v_y, -s * v_x + c * v_y
 
 
 def build_host_controller(controller: str, path: str, speed: float, preset: str = "f1tenth",
@@ -202,6 +219,23 @@ def latency_stats(steps, writes) -> dict:
             "latency_ms_max": float(values.max()), "latency_samples": int(values.size)}
 
 
+def warm_up(controller, vehicle, path, speeds=(0.0, 0.3, 1.0, 2.0, 4.0)) -> None:
+    """Step ``controller`` once at the path start at each of ``speeds`` [m/s], then reset it.
+
+    A controller's first steps load or compile its kernels (numba), and an inverse
+    controller switches kernels above its kinematic switch speed; doing that before the
+    car moves keeps the loop from stalling mid-drive with the last command on the wire.
+    """
+    point = path.at(0.0)
+    for speed in speeds:
+        controller.reset(path, vehicle)
+        controller.step(Observation(time=0.0, x=float(point.x), y=float(point.y),
+                                    yaw=float(point.heading), v_x=float(speed)))
+        controller.step(Observation(time=0.01, x=float(point.x), y=float(point.y),
+                                    yaw=float(point.heading), v_x=float(speed)))
+    controller.reset(path, vehicle)
+
+
 def _clean(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -270,6 +304,7 @@ def drive(controller, vehicle, path, settings: DriveSettings, out, record=None,
                                      callback=lambda _received: arrived.set())
         natnet_client = NatNetClient(settings.natnet_port, multicast=settings.natnet_multicast,
                                      version=settings.natnet_version)
+        warm_up(controller, vehicle, path)
         driver = SerialCarDriver(settings.serial, pwm_map=pwm_map)
         controller.reset(path, vehicle)
         projector = FrenetProjector(path)
@@ -294,7 +329,7 @@ def drive(controller, vehicle, path, settings: DriveSettings, out, record=None,
                 body = pose.body
                 recorder.mocap(body, pose.frame_number)
                 filter_.add(pose.frame_number / settings.mocap_hz, body.position[0],
-                            body.position[1])
+                            body.position[1], yaw_of_quaternion(*body.orientation))
             latest = listener.latest
             if settings.duration is not None and now - started >= settings.duration:
                 stop_reason = "duration"
@@ -321,13 +356,11 @@ def drive(controller, vehicle, path, settings: DriveSettings, out, record=None,
             newest = packets[-1]
             x, y = pose.body.position[0], pose.body.position[1]
             yaw = yaw_of_quaternion(*pose.body.orientation)
-            vx_world, vy_world = filter_.velocity()
-            c, s = math.cos(yaw), math.sin(yaw)
+            v_x, v_y = filter_.body_velocity()
             gyro_z = 0.5 * (float(newest.telemetry.front_gyro[2])
                             + float(newest.telemetry.rear_gyro[2]))
             observation = Observation(time=now - started, x=x, y=y, yaw=yaw,
-                                      v_x=c * vx_world + s * vy_world,
-                                      v_y=-s * vx_world + c * vy_world,
+                                      v_x=v_x, v_y=v_y,
                                       yaw_rate=gyro_z if math.isfinite(gyro_z) else 0.0,
                                       steer=steer)
             command, _info = controller.step(observation)

@@ -283,8 +283,10 @@ def failsafe_delays(rows, after: float | None = None) -> dict:
 class Esc:
     """A hobby ESC and servo behind the receiver's pulses: pulse widths -> :class:`Command`.
 
-    Inside the neutral band (1500 +- 20 us) the motor is off.  Above it, the throttle table
-    of the :class:`PwmMap` gives the drive force.  Below it the ESC brakes until it has seen
+    Above 1500 us the throttle table of the :class:`PwmMap` gives the drive force (the
+    table, a calibration of this ESC, holds its soft start near neutral); from 1480 to
+    1500 us (the lower half of the 1500 +- 20 us neutral band) the motor is off, and so is
+    it up to 1520 us while reverse is armed.  Below the band the ESC brakes until it has seen
     a neutral pulse after the brake (the receiver's arming sequence: brake pulse, one
     neutral frame, then the reverse command), then reverses with the table's (negative)
     force; a forward pulse disarms reverse again.  While braking, the table's force at the
@@ -315,9 +317,9 @@ class Esc:
         """The command of one PWM frame (updates the arming state)."""
         steer, force = self.pwm_map.to_command(throttle_us, steering_us)
         low, high = NEUTRAL_US - NEUTRAL_BAND_US, NEUTRAL_US + NEUTRAL_BAND_US
-        if throttle_us > high:
+        if throttle_us > high or (throttle_us > NEUTRAL_US and not self.reverse_armed):
             self.reverse_armed = self._braked = False
-            return Command(float(steer), float(force))
+            return Command(float(steer), max(0.0, float(force)))
         if throttle_us >= low:
             if self._braked:
                 self.reverse_armed = True
@@ -409,7 +411,8 @@ class Simulator:
         Telemetry from the simulated IMUs (with their noise model) or, when False,
         synthesised from the plant state (:func:`synthesised_imu`).
     dt : float, optional
-        [s] Plant step (real-time paced).
+        [s] Plant step (real-time paced); the default puts the 100 Hz telemetry and the
+        120 Hz mocap frames on whole steps.
     telemetry_hz, mocap_hz : float, optional
         Packet rates.
     body_id : int, optional
@@ -442,7 +445,7 @@ class Simulator:
     """
 
     def __init__(self, telemetry_port: int, natnet_port: int, preset: str = "f1tenth",
-                 host: str = "127.0.0.1", sensors: bool = True, dt: float = 0.002,
+                 host: str = "127.0.0.1", sensors: bool = True, dt: float = 1.0 / 600.0,
                  telemetry_hz: float = 100.0, mocap_hz: float = 120.0, body_id: int = 1,
                  natnet_version=(4, 1), start: Observation | None = None, path=None,
                  laps: float = 1.0, seed: int | None = 0):
