@@ -1,7 +1,8 @@
 """End to end on the twin: firmware twin + real-time MuJoCo car + ``forceinv hardware drive``.
 
 Everything goes through the real protocols on loopback (serial lines through the twin's pty,
-HMAC-authenticated UDP datagrams, PWM frames, 86-byte telemetry packets, NatNet frames).
+HMAC-authenticated UDP datagrams, PWM frames, 86-byte telemetry packets, NatNet frames, LD08
+packets through a second pty).
 The forged/replayed-datagram test (10 000 datagrams, none accepted) and the receiver's own
 100 ms failsafe (no valid datagram at all) are black-box tests of the twin executable in
 ``test_firmware_core.py`` (``test_twin_rejects_forged_and_replayed_datagrams``,
@@ -49,13 +50,13 @@ def test_a_lap_end_to_end_through_the_real_protocols(twin_exe, tmp_path, capsys)
     out = tmp_path / "session"
     status = cli.main(["-q", "hardware", "twin", "--controller", "curvature_feedback_inverse",
                        "--path", PATH, "--speed", str(SPEED), "--out", str(out),
-                       "--telemetry-port", "0", "--natnet-port", "0"])
+                       "--telemetry-port", "0", "--natnet-port", "0", "--lidar"])
     printed = capsys.readouterr().out
     assert status == 0, (out / "host_output.txt").read_text()
     summary = json.loads((out / "summary.json").read_text())
     print("\n" + printed)
     assert summary["lap_completed"] and summary["stop_reason"] == "completed"
-    assert summary["rms_cte_m"] < 0.4  # [m] true pose vs the path, on a 2 m circle
+    assert summary["rms_cte_m"] < 0.2  # [m] true pose vs the path, on a 2 m circle
     host = summary["host"]
     assert host["latency_samples"] > 300
     assert 0 < host["latency_ms_median"] < 50 and host["latency_ms_p99"] >= \
@@ -74,6 +75,12 @@ def test_a_lap_end_to_end_through_the_real_protocols(twin_exe, tmp_path, capsys)
     assert len(session["/telemetry"]) >= host["telemetry_received"] * 0.95
     assert len(session["/commands"]) == host["control_steps"]
     assert len(session["/mocap"]) > 0.5 * host["mocap_frames"]
+    # LD08 packets through the second pty, read back into scans of the walled room
+    assert summary["lidar_packets_sent"] > 0 and host["lidar_scans"] >= 10
+    scans = session["/scan"]
+    assert len(scans) == host["lidar_scans"]
+    ranges = [r for r in scans[-1][1]["ranges"] if r is not None]
+    assert len(ranges) > 100 and max(ranges) < 8.0 * 2 ** 0.5 / 2 + 0.5  # inside the room
 
 
 def test_sigkill_of_the_host_mid_lap_brings_the_car_to_neutral(twin_exe, tmp_path):

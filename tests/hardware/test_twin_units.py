@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import shutil
 import stat
+import threading
 import time
 
 import numpy as np
@@ -163,3 +164,53 @@ def test_simulator_rejects_bad_rates():
         twin.Simulator(1, 2, telemetry_hz=0)
     with pytest.raises(OptionError, match="brake_force_max"):
         twin.Esc(PWM, brake_force_max=0.0)
+
+
+def test_ld08_packets_round_trip_through_the_reader():
+    from forceinv.hardware.ld08 import LD08Reader, decode_packet
+
+    raw = np.radians(np.arange(360.0))
+    ranges = np.full(360, 2.5)
+    ranges[::7] = np.nan
+    packets = twin.ld08_packets(raw, ranges, 10.0, 1.234)
+    assert len(packets) == 30 and all(len(p) == 47 for p in packets)
+    first = decode_packet(packets[0])
+    assert first.speed == 3600 and first.start_angle == 0 and first.end_angle == 11
+    assert first.timestamp_ms == 1234
+    assert list(first.distances_mm[:2]) == [0, 2500] and list(first.confidences[:2]) == [0, 200]
+    reader = LD08Reader()
+    scans = []
+    for _ in range(3):
+        scans += reader.feed(b"".join(packets), time=0.0)
+    assert scans and np.nanmax(scans[-1].ranges) == pytest.approx(2.5)
+
+
+def test_simulator_streams_ld08_packets_of_the_room_through_a_pty():
+    import os
+
+    from forceinv.hardware.ld08 import LD08Reader
+
+    simulator = twin.Simulator(9, 9, sensors=False, lidar=True, room=(8.0, 6.0))
+    fd = os.open(simulator.lidar_path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY)
+    try:
+        reader = LD08Reader()
+        scans = []
+        runner = threading.Thread(target=simulator.run, kwargs={"duration": 0.45})
+        runner.start()
+        while runner.is_alive() or not scans:
+            try:
+                scans += reader.feed(os.read(fd, 4096), time=time.monotonic())
+            except BlockingIOError:
+                if not runner.is_alive():
+                    break
+                time.sleep(0.01)
+        runner.join()
+    finally:
+        os.close(fd)
+        simulator.close()
+    assert simulator.stats.lidar_packets >= 3 * 30 and scans
+    scan = scans[-1]
+    ahead = scan.ranges[np.argmin(np.abs(scan.angles))]
+    left = scan.ranges[np.argmin(np.abs(scan.angles - math.pi / 2))]
+    assert ahead == pytest.approx(4.0, abs=0.15)  # the car at the centre, facing +x
+    assert left == pytest.approx(3.0, abs=0.15)  # ISO: +90 deg is left (the 6 m side)

@@ -167,6 +167,9 @@ def drive_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start-timeout", type=float, default=60.0,
                         help="give up when no telemetry or mocap arrives within it [s] "
                              "(default %(default)s)")
+    parser.add_argument("--lidar", default=None,
+                        help="serial port of the LD08 LiDAR: its scans are recorded (default: "
+                             "no LiDAR)")
     parser.add_argument("--record", type=Path, default=None,
                         help="MCAP session file (default OUT/session.mcap)")
     parser.add_argument("--out", type=Path, required=True,
@@ -184,6 +187,12 @@ def twin_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-sensors", action="store_true",
                         help="synthesise the IMU readings from the plant state instead of the "
                              "simulated IMUs")
+    parser.add_argument("--lidar", action="store_true",
+                        help="carry the simulated LD08 (the car drives in a walled room) and "
+                             "stream its packets through a second pty")
+    parser.add_argument("--room", type=float, nargs=2, default=(8.0, 8.0),
+                        metavar=("LENGTH", "WIDTH"),
+                        help="the room of --lidar [m], centred on the origin (default 8 8)")
     parser.add_argument("--telemetry-port", type=int, default=5005,
                         help="host UDP port the telemetry goes to (0: a free one; default "
                              "%(default)s)")
@@ -256,7 +265,8 @@ def run_drive(args) -> int:
                              natnet_version=_version(args.natnet_version),
                              body_id=args.body_id, mocap_hz=args.mocap_hz,
                              stale_s=args.stale_ms / 1000.0, laps=args.laps,
-                             duration=args.duration, start_timeout=args.start_timeout)
+                             duration=args.duration, start_timeout=args.start_timeout,
+                             lidar=args.lidar)
     stop = threading.Event()
     bar = Progress(args.laps, f"{args.controller} on {args.path}", unit="lap") \
         if args.laps > 0 else None
@@ -287,13 +297,15 @@ def _print_summary(summary: dict, keys) -> None:
 
 
 def drive_command_line(args, serial: str, telemetry_port: int, natnet_port: int,
-                       out: Path) -> list[str]:
+                       out: Path, lidar: str | None = None) -> list[str]:
     """The ``forceinv hardware drive`` argv (with ``sys.executable``) matching a twin run."""
     words = [sys.executable, "-m", "forceinv.cli", "-q", "hardware", "drive",
              "--controller", args.controller, "--path", args.path, "--speed", str(args.speed),
              "--preset", args.preset, "--serial", serial,
              "--telemetry-port", str(telemetry_port), "--natnet-port", str(natnet_port),
              "--natnet-multicast", "none", "--laps", str(args.laps), "--out", str(out)]
+    if lidar is not None:
+        words += ["--lidar", lidar]
     if args.internal_model:
         words += ["--internal-model", args.internal_model]
     if args.faithful:
@@ -340,7 +352,8 @@ def run_twin(args) -> int:
     start = start_observation(path, speed=0.0) if path is not None else None
     simulator = Simulator(telemetry_port, natnet_port, preset=args.preset,
                           sensors=not args.no_sensors, start=start, path=path,
-                          laps=args.laps if args.laps > 0 else math.inf)
+                          laps=args.laps if args.laps > 0 else math.inf, lidar=args.lidar,
+                          room=tuple(args.room))
     twin = host = None
     stop = threading.Event()
     summary: dict = {}
@@ -349,6 +362,8 @@ def run_twin(args) -> int:
                             host_timeout_ms=args.host_timeout_ms,
                             rx_timeout_ms=args.rx_timeout_ms)
         print(f"serial {twin.serial_path}", flush=True)
+        if simulator.lidar_path is not None:
+            print(f"lidar {simulator.lidar_path}", flush=True)
         print(f"telemetry -> 127.0.0.1:{telemetry_port}, NatNet -> 127.0.0.1:{natnet_port} "
               f"(unicast), twin log {twin.log_path}", flush=True)
         if args.controller is None:
@@ -360,7 +375,7 @@ def run_twin(args) -> int:
         else:
             host_out = out / "host"
             command = drive_command_line(args, twin.serial_path, telemetry_port, natnet_port,
-                                         host_out)
+                                         host_out, lidar=simulator.lidar_path)
             with (out / "host_output.txt").open("wb") as log:
                 host = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
                                         env=host_environment())
@@ -390,6 +405,7 @@ def run_twin(args) -> int:
                    "rms_cte_m": simulator.rms_cte(), "sim_steps": stats.steps,
                    "telemetry_sent": stats.telemetry_sent, "mocap_sent": stats.mocap_sent,
                    "pwm_frames": stats.pwm_frames, "realtime_resyncs": stats.resyncs,
+                   "lidar_packets_sent": stats.lidar_packets,
                    "tx_failsafe_events": events["tx_failsafe_events"],
                    "rx_failsafe_events": events["rx_failsafe_events"],
                    "rx_rejects": sum(r.event == "rx_reject" for r in rows),

@@ -68,6 +68,9 @@ class DriveSettings:
         [s] Stop after this long (None: no limit).
     start_timeout : float
         [s] Give up when no telemetry or no mocap arrived within this time of the start.
+    lidar : str or None
+        Serial port of the LD08 LiDAR (its scans are recorded, not used by the controller);
+        None: no LiDAR.
     """
 
     serial: str
@@ -81,6 +84,7 @@ class DriveSettings:
     laps: float = 1.0
     duration: float | None = None
     start_timeout: float = 60.0
+    lidar: str | None = None
 
     def __post_init__(self):
         for name in ("mocap_hz", "stale_s", "start_timeout"):
@@ -236,6 +240,43 @@ def warm_up(controller, vehicle, path, speeds=(0.0, 0.3, 1.0, 2.0, 4.0)) -> None
     controller.reset(path, vehicle)
 
 
+class _LidarRecorder:
+    """A thread reading the LD08's serial port into :class:`LD08Reader` and the recorder."""
+
+    def __init__(self, port: str, recorder):
+        from forceinv.hardware.driver import _open_port
+        from forceinv.hardware.ld08 import LD08Reader
+
+        self.port = _open_port(port, 115200)  # the LD08 UART: 115 200 8N1
+        self.reader = LD08Reader()
+        self.recorder = recorder
+        self.scans = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="LD08", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self.port.read(4096)
+            except Exception:  # a vanished port ends the LiDAR stream, not the drive
+                return
+            if not data:
+                time.sleep(0.005)
+                continue
+            for scan in self.reader.feed(data, time=time.monotonic()):
+                self.scans += 1
+                self.recorder.scan(scan)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        try:
+            self.port.close()
+        except Exception:  # closing a vanished port is not an error worth raising here
+            pass
+
+
 def _clean(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -296,7 +337,7 @@ def drive(controller, vehicle, path, settings: DriveSettings, out, record=None,
     steps: list[tuple[int, int]] = []
     counts = collections.Counter()
     summary: dict = {}
-    listener = natnet_client = driver = recorder = None
+    listener = natnet_client = driver = recorder = lidar = None
     started = time.monotonic()
     try:
         recorder = Recorder(record)
@@ -304,6 +345,8 @@ def drive(controller, vehicle, path, settings: DriveSettings, out, record=None,
                                      callback=lambda _received: arrived.set())
         natnet_client = NatNetClient(settings.natnet_port, multicast=settings.natnet_multicast,
                                      version=settings.natnet_version)
+        if settings.lidar is not None:
+            lidar = _LidarRecorder(settings.lidar, recorder)
         warm_up(controller, vehicle, path)
         driver = SerialCarDriver(settings.serial, pwm_map=pwm_map)
         controller.reset(path, vehicle)
@@ -394,6 +437,10 @@ def drive(controller, vehicle, path, settings: DriveSettings, out, record=None,
             listener.close()
         if natnet_client is not None:
             natnet_client.close()
+        if lidar is not None:
+            lidar.close()
+            summary["lidar_scans"] = lidar.scans
+            summary["lidar_packets"] = lidar.reader.packets
         if driver is not None:
             span = ((last_step_ns - first_step_ns) * 1e-9
                     if steps and last_step_ns > first_step_ns else math.nan)

@@ -12,7 +12,8 @@ Two halves run on one machine (``docs/twin.md`` has the diagram):
   :class:`~forceinv.interfaces.Command` through the preset's :class:`PwmMap`; the simulator
   sends 86-byte telemetry packets (from the simulated IMUs, or synthesised from the plant
   state when the sensors are off) to the host's telemetry port and NatNet frames of the
-  car's true pose ("motion capture") to the host's NatNet data port, both on loopback.
+  car's true pose ("motion capture") to the host's NatNet data port, both on loopback, and,
+  with the LiDAR, LD08 packets through a second pseudo-terminal.
 
 The twin verifies the host's bytes, timing logic and failsafes; it does not verify radio
 links, a real ESC, real IMU noise or an ESP32's timing (``docs/twin.md``).
@@ -41,9 +42,9 @@ from forceinv.hardware.commands import NEUTRAL_US
 from forceinv.hardware.pwm import PwmMap
 from forceinv.interfaces import Command, Observation
 
-__all__ = ["Esc", "FirmwareTwin", "GRAVITY", "NEUTRAL_BAND_US", "Simulator", "TwinLogRow",
-           "failsafe_delays", "read_twin_log", "synthesised_imu", "twin_executable",
-           "write_key"]
+__all__ = ["Esc", "FirmwareTwin", "GRAVITY", "LD08_CONFIDENCE", "NEUTRAL_BAND_US", "Simulator",
+           "TwinLogRow", "failsafe_delays", "ld08_packets", "read_twin_log", "synthesised_imu",
+           "twin_executable", "write_key"]
 
 GRAVITY = 9.81
 """[m/s^2] Gravity of the synthesised accelerometer readings."""
@@ -378,6 +379,74 @@ def synthesised_imu(quat_wxyz, velocity_world, previous_velocity_world, dt: floa
     return specific, np.asarray(angular_velocity_body, float).copy()
 
 
+LD08_CONFIDENCE = 200
+"""Confidence byte of a valid simulated LD08 return (invalid returns: distance 0,
+confidence 0)."""
+
+
+def ld08_packets(raw_angles, raw_ranges, rate_hz: float, time_s: float) -> list[bytes]:
+    """A LiDAR revolution as LD08 packets (12 points each, in emission order).
+
+    Parameters
+    ----------
+    raw_angles : array_like
+        [rad] Clockwise from the sensor's forward mark, in [0, 2 pi) (the LD08's own
+        convention, :attr:`forceinv.plants.mujoco.lidar.LidarScan.raw_angles`).
+    raw_ranges : array_like
+        [m] Range of each beam; NaN for no return.
+    rate_hz : float
+        Revolutions per second (the packets' speed field is ``360 * rate_hz`` deg/s).
+    time_s : float
+        [s] Time of the revolution (the time stamp field, in ms modulo 65536).
+
+    Returns
+    -------
+    list of bytes
+        47-byte packets; trailing beams that do not fill a packet are left out.
+    """
+    from forceinv.hardware.ld08 import POINTS_PER_PACKET, encode_packet
+
+    angles = np.degrees(np.asarray(raw_angles, float))
+    ranges = np.asarray(raw_ranges, float)
+    valid = np.isfinite(ranges)
+    distances = np.where(valid, np.clip(np.nan_to_num(ranges) * 1000.0, 0, 65535), 0)
+    confidences = np.where(valid, LD08_CONFIDENCE, 0)
+    stamp = int(round(time_s * 1000.0))
+    packets = []
+    for start in range(0, len(angles) - POINTS_PER_PACKET + 1, POINTS_PER_PACKET):
+        chunk = slice(start, start + POINTS_PER_PACKET)
+        packets.append(encode_packet(360.0 * rate_hz, angles[start] % 360.0,
+                                     angles[start + POINTS_PER_PACKET - 1] % 360.0, stamp,
+                                     distances[chunk], confidences[chunk]))
+    return packets
+
+
+class _LidarPort:
+    """A pseudo-terminal the simulated LD08 writes to (the host opens the slave)."""
+
+    def __init__(self):
+        import tty
+
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        self.path = os.ttyname(self._slave)
+        os.set_blocking(self.master, False)
+        self.dropped = 0
+
+    def write(self, data: bytes) -> None:
+        try:
+            os.write(self.master, data)
+        except (BlockingIOError, OSError):  # nobody reads and the buffer is full: dropped
+            self.dropped += 1
+
+    def close(self) -> None:
+        for fd in (self.master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
 @dataclass
 class SimulatorStats:
     """What a :class:`Simulator` run did (counters and the true trajectory)."""
@@ -385,6 +454,7 @@ class SimulatorStats:
     steps: int = 0
     telemetry_sent: int = 0
     mocap_sent: int = 0
+    lidar_packets: int = 0
     pwm_frames: int = 0
     resyncs: int = 0
     behind_max_s: float = 0.0
@@ -428,11 +498,18 @@ class Simulator:
         Laps of ``path`` after which the run stops (``math.inf``: never).
     seed : int, optional
         Seed of the sensor noise.
+    lidar : bool, optional
+        Carry the simulated LD08 and stream its revolutions as LD08 packets through a
+        pseudo-terminal (:attr:`lidar_path`); the car then drives in a walled room.
+    room : (float, float), optional
+        [m] Length and width of that room, centred on the origin.
 
     Attributes
     ----------
     pwm_port : int
         The bound port receiving the twin's pulse widths.
+    lidar_path : str or None
+        The LiDAR's pty slave (None without ``lidar``).
     stats : SimulatorStats
         Counters and the true trajectory.
     pulses : tuple of int
@@ -448,10 +525,11 @@ class Simulator:
                  host: str = "127.0.0.1", sensors: bool = True, dt: float = 1.0 / 600.0,
                  telemetry_hz: float = 100.0, mocap_hz: float = 120.0, body_id: int = 1,
                  natnet_version=(4, 1), start: Observation | None = None, path=None,
-                 laps: float = 1.0, seed: int | None = 0):
+                 laps: float = 1.0, seed: int | None = 0, lidar: bool = False,
+                 room=(8.0, 8.0)):
         from forceinv import params as parameters
         from forceinv.plants.mujoco import MujocoPlant
-        from forceinv.plants.mujoco.sensors import ImuConfig, SensorConfig
+        from forceinv.plants.mujoco.sensors import ImuConfig, LidarConfig, SensorConfig
 
         for name, value in (("dt", dt), ("telemetry_hz", telemetry_hz),
                             ("mocap_hz", mocap_hz)):
@@ -464,9 +542,16 @@ class Simulator:
             else PwmMap.from_file(preset)
         self.esc = Esc(self.pwm_map, self.vehicle.brake_force_max)
         self.sensors_on = bool(sensors)
-        config = (SensorConfig(imu=ImuConfig(rate=telemetry_hz), wheel_speeds=None, lidar=None,
-                               seed=seed) if sensors else None)
-        self.plant = MujocoPlant(self.vehicle, dt=dt, sensors=config)
+        config = None
+        if sensors or lidar:
+            config = SensorConfig(imu=ImuConfig(rate=telemetry_hz) if sensors else None,
+                                  wheel_speeds=None, lidar=LidarConfig() if lidar else None,
+                                  seed=seed)
+        self.plant = MujocoPlant(self.vehicle, dt=dt, sensors=config,
+                                 arena=("room", *room) if lidar else None)
+        self._lidar = _LidarPort() if lidar else None
+        self.lidar_path = self._lidar.path if lidar else None
+        self.lidar_rate = config.lidar.rate if lidar else None
         self.dt = dt
         self.telemetry_period = 1.0 / telemetry_hz
         self.mocap_period = 1.0 / mocap_hz
@@ -587,9 +672,16 @@ class Simulator:
                 break
             stats.steps += 1
             _, quat, velocity, omega = _chassis(plant)
+            readings = plant.sensors.pop() if plant.sensors is not None else None
+            if self._lidar is not None:
+                for scan in readings.lidar:
+                    for packet in ld08_packets(scan.raw_angles, scan.raw_ranges,
+                                               self.lidar_rate, scan.time):
+                        self._lidar.write(packet)
+                        stats.lidar_packets += 1
             if self.sensors_on:
                 front = rear = None
-                for reading in plant.sensors.pop().imu:
+                for reading in readings.imu:
                     pair = (reading.accel, reading.gyro)
                     if reading.name == "front":
                         front = pair
@@ -655,9 +747,11 @@ class Simulator:
         return float(np.sqrt(np.mean(np.square(values)))) if values else math.nan
 
     def close(self) -> None:
-        """Close the sockets."""
+        """Close the sockets (and the LiDAR's pty)."""
         self._pwm.close()
         self._out.close()
+        if self._lidar is not None:
+            self._lidar.close()
 
     def __enter__(self) -> Simulator:
         return self
