@@ -494,8 +494,8 @@ TEST(telemetry_layout_and_crc) {
   // 1.0f little endian is 00 00 80 3f
   CHECK_EQ(hex(packet, 4), std::string("0000803f"));
   const std::uint16_t crc = fw::crc16CcittFalse(packet, 84);
-  CHECK_EQ(packet[84], static_cast<std::uint8_t>(crc & 0xFF));
-  CHECK_EQ(packet[85], static_cast<std::uint8_t>(crc >> 8));
+  CHECK_EQ(packet[84], static_cast<std::uint8_t>(crc >> 8));  // CRC high byte first
+  CHECK_EQ(packet[85], static_cast<std::uint8_t>(crc & 0xFF));
   float back[fw::kTelemetryFloats];
   CHECK(fw::unpackTelemetry(packet, sizeof(packet), back));
   CHECK(std::memcmp(back, values, sizeof(values)) == 0);
@@ -551,11 +551,15 @@ TEST(transmitter_host_failsafe) {
   CHECK_EQ(lines, 1);
   CHECK_EQ(rejects, 1);
   CHECK(tx.currentCommand(1000) == (fw::Command{1700, 1300}));
+  std::uint32_t deadline = 0;
+  CHECK(tx.failsafeDeadline(&deadline));  // the caller wakes then to send neutral at once
+  CHECK_EQ(deadline, 1200u);
   CHECK(tx.currentCommand(1199) == (fw::Command{1700, 1300}));
   CHECK(!tx.takeFailsafeEntered(1199));
   feed(tx, "nonsense\n", 1150);  // a rejected line does not feed the watchdog
   CHECK(tx.currentCommand(1200) == fw::kNeutralCommand);
   CHECK(tx.takeFailsafeEntered(1200));
+  CHECK(!tx.failsafeDeadline(&deadline));  // expired: nothing pending
   CHECK(!tx.takeFailsafeEntered(1210));
   feed(tx, "1600,1500\n", 1300);
   CHECK(tx.currentCommand(1300) == (fw::Command{1600, 1500}));

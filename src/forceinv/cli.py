@@ -129,6 +129,9 @@ def _bench_commands():
     from forceinv.bench import env_speed
 
     commands["env"] = (env_speed, env_speed.run)
+    from forceinv.bench import odometry
+
+    commands["odometry"] = (odometry, odometry.run)
     commands.update({name: (suite, suite.run) for name, suite in SUITES.items()})
     try:
         from forceinv.bench import solvers
@@ -258,6 +261,12 @@ def build_parser() -> argparse.ArgumentParser:
     calibration_command.add_arguments(cal)
     _add_quiet(cal)
     cal.set_defaults(func=calibration_command.run)
+
+    from forceinv.hardware.log_tools import add_log_commands  # the lead merges this group
+
+    hwg = _command(sub, "hardware", "the hardware pipeline: session logs")
+    add_log_commands(hwg.add_subparsers(dest="hardware_command", required=True,
+                                        metavar="ACTION"))
 
     from forceinv.bench import report
 
