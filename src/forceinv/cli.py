@@ -203,7 +203,7 @@ def _command(sub, name: str, help_text: str, description: str | None = None,
     return parser
 
 
-LONG_JOBS = ("run", "calibrate", "bench", "hardware")
+LONG_JOBS = ("run", "calibrate", "bench")
 """Subcommands whose progress goes to stderr (``-q/--quiet`` silences it)."""
 
 
@@ -262,11 +262,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_quiet(cal)
     cal.set_defaults(func=calibration_command.run)
 
-    from forceinv.hardware.log_tools import add_log_commands  # the lead merges this group
+    from forceinv.hardware import command as hardware_command
 
-    hwg = _command(sub, "hardware", "the hardware pipeline: session logs")
-    add_log_commands(hwg.add_subparsers(dest="hardware_command", required=True,
-                                        metavar="ACTION"))
+    hardware_command.add_group(sub, _command)
 
     from forceinv.bench import report
 
@@ -300,10 +298,6 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a controller: list its --set options with types and defaults "
                           "(default: list every controller)")
     ctl.set_defaults(func=_cmd_controllers)
-
-    from forceinv.hardware import command as hardware_command
-
-    hardware_command.add_group(sub, _command, _add_quiet)
 
     bench = _command(sub, "bench", "benchmarks: model speed, solvers and the sweep suites")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="BENCHMARK")

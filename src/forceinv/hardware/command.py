@@ -1,4 +1,5 @@
-"""`forceinv hardware ...`: the hardware command group (twin and drive here).
+"""`forceinv hardware ...`: the hardware command group (twin and drive here; record, inspect
+and replay in :mod:`forceinv.hardware.log_tools`).
 
 ``forceinv hardware twin`` runs the firmware twin and the real-time MuJoCo car on loopback;
 with ``--controller`` it also starts ``forceinv hardware drive`` against it in a subprocess,
@@ -11,7 +12,6 @@ port and a NatNet stream (a real car, or the twin).  See ``docs/twin.md``.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import math
 import os
@@ -27,91 +27,50 @@ from pathlib import Path
 from forceinv.errors import OptionError
 
 __all__ = ["add_group", "drive_arguments", "drive_command_line", "host_environment",
-           "register_subcommand", "run_drive", "run_twin", "twin_arguments"]
-
-GROUP_MODULES = ("forceinv.hardware.log_tools",)
-"""Modules that add more ``forceinv hardware`` subcommands: each defines ``register(group)``
-(``group`` as passed to :func:`register_subcommand`); a module that is not installed is
-skipped."""
+           "run_drive", "run_twin", "twin_arguments"]
 
 HOST_START_TIMEOUT_S = 300.0
 """[s] Time the host loop of ``hardware twin --controller`` gets to send its first command
 (imports, the controller's first compilation); the lap's time limit counts from then."""
 
 
-class _Group:
-    """The ``hardware`` subparsers with the CLI's parser factory and quiet flag helper."""
-
-    def __init__(self, subparsers, make_command, add_quiet):
-        self.subparsers = subparsers
-        self.make_command = make_command
-        self.add_quiet = add_quiet
-
-
-def register_subcommand(group: _Group, name: str, help_text: str, add_arguments, run,
-                        long_job: bool = True) -> argparse.ArgumentParser:
-    """Add ``forceinv hardware NAME``.
-
-    Parameters
-    ----------
-    group : object
-        What :func:`add_group` passes to each registering module.
-    name, help_text : str
-        The subcommand and its one-line help.
-    add_arguments : callable
-        ``add_arguments(parser)`` declares its options.
-    run : callable
-        ``run(args) -> int``, its implementation.
-    long_job : bool, optional
-        Give it ``-q/--quiet`` (progress on stderr).
-
-    Returns
-    -------
-    argparse.ArgumentParser
-    """
-    parser = group.make_command(group.subparsers, name, help_text)
+def _subcommand(subparsers, make_command, name: str, help_text: str, add_arguments,
+                run) -> argparse.ArgumentParser:
+    parser = make_command(subparsers, name, help_text)
     add_arguments(parser)
-    if long_job:
-        group.add_quiet(parser)
     parser.set_defaults(func=run)
     return parser
 
 
-def add_group(sub, make_command, add_quiet) -> _Group:
-    """Create ``forceinv hardware`` and register its subcommands.
+def add_group(sub, make_command):
+    """Create ``forceinv hardware`` with its subcommands.
+
+    ``twin`` and ``drive`` are defined here; ``record``, ``inspect`` and ``replay`` come from
+    :func:`forceinv.hardware.log_tools.add_log_commands`.
 
     Parameters
     ----------
     sub : argparse subparsers
         The top-level ``forceinv`` subparsers.
     make_command : callable
-        The CLI's ``_command(sub, name, help_text)`` factory.
-    add_quiet : callable
-        The CLI's ``-q/--quiet`` helper.
+        The CLI's ``_command(sub, name, help_text)`` parser factory.
 
     Returns
     -------
-    object
-        The group (pass it to :func:`register_subcommand`).
+    argparse subparsers
+        The group's subcommand action (more subcommands may be added to it).
     """
+    from forceinv.hardware.log_tools import add_log_commands
+
     parser = make_command(sub, "hardware", "the car's hardware pipeline: software-in-the-loop "
-                          "twin, host control loop, logs")
-    group = _Group(parser.add_subparsers(dest="hardware_command", required=True,
-                                         metavar="ACTION"), make_command, add_quiet)
-    register_subcommand(group, "twin", "software in the loop: the firmware twin and the "
-                        "real-time MuJoCo car on loopback (with --controller: a lap end to end)",
-                        twin_arguments, run_twin)
-    register_subcommand(group, "drive", "drive the car (or the twin) with a forceinv "
-                        "controller over serial, telemetry and NatNet", drive_arguments,
-                        run_drive)
-    for module_name in GROUP_MODULES:
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name != module_name:
-                raise
-            continue
-        module.register(group)
+                          "twin, host control loop, session logs")
+    group = parser.add_subparsers(dest="hardware_command", required=True, metavar="ACTION")
+    _subcommand(group, make_command, "twin", "software in the loop: the firmware twin and the "
+                "real-time MuJoCo car on loopback (with --controller: a lap end to end)",
+                twin_arguments, run_twin)
+    _subcommand(group, make_command, "drive", "drive the car (or the twin) with a forceinv "
+                "controller over serial, telemetry and NatNet", drive_arguments, run_drive)
+    add_log_commands(group)
     return group
 
 

@@ -338,6 +338,7 @@ def drive(controller, vehicle, path, settings: DriveSettings, out, record=None,
     counts = collections.Counter()
     summary: dict = {}
     listener = natnet_client = driver = recorder = lidar = None
+    warm_up(controller, vehicle, path)  # before any stream is opened: it may compile
     started = time.monotonic()
     try:
         recorder = Recorder(record)
@@ -347,7 +348,6 @@ def drive(controller, vehicle, path, settings: DriveSettings, out, record=None,
                                      version=settings.natnet_version)
         if settings.lidar is not None:
             lidar = _LidarRecorder(settings.lidar, recorder)
-        warm_up(controller, vehicle, path)
         driver = SerialCarDriver(settings.serial, pwm_map=pwm_map)
         controller.reset(path, vehicle)
         projector = FrenetProjector(path)
