@@ -262,11 +262,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_quiet(cal)
     cal.set_defaults(func=calibration_command.run)
 
-    from forceinv.hardware.log_tools import add_log_commands  # the lead merges this group
+    from forceinv.hardware import command as hardware_command
 
-    hwg = _command(sub, "hardware", "the hardware pipeline: session logs")
-    add_log_commands(hwg.add_subparsers(dest="hardware_command", required=True,
-                                        metavar="ACTION"))
+    hardware_command.add_group(sub, _command)
 
     from forceinv.bench import report
 
