@@ -24,8 +24,11 @@ FORBIDDEN = {
     "shell=True": re.compile(r"shell\s*=\s*True"),
 }
 
-ALLOWED: set[tuple[str, str]] = set()
-"""(module path relative to src/forceinv, token) pairs reviewed in docs/security.md: none."""
+ALLOWED: set[tuple[str, str]] = {
+    ("hardware/twin.py", "subprocess"),  # cmake on firmware/, then build/firmware/forceinv_twin
+    ("hardware/command.py", "subprocess"),  # the host loop: sys.executable -m forceinv.cli
+}
+"""(module path relative to src/forceinv, token) pairs reviewed in docs/security.md."""
 
 
 def test_the_package_runs_no_code_from_data_and_starts_no_shell():
