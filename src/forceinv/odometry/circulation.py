@@ -47,7 +47,7 @@ from scipy.spatial import cKDTree
 from forceinv.odometry.polynomial import (
     ThesisAlgorithm,
     check_flag,
-    check_setting,
+    check_settings,
     degeneracy_aware_step,
     deskew_points,
     transform,
@@ -175,18 +175,13 @@ class CirculationFluxSettings:
 
     def __post_init__(self) -> None:
         label = "circulation_flux"
-        set_ = object.__setattr__
-        for name, low, high, integer, low_open in (
-                ("max_edge", 0.0, math.inf, False, True), ("density", 0.0, math.inf, False, True),
-                ("min_anisotropy", 0.0, 1.0, False, False),
-                ("max_correspondence", 0.0, math.inf, False, True),
-                ("huber", 0.0, math.inf, False, True),
-                ("max_iterations", 1, math.inf, True, False),
-                ("tolerance", 0.0, math.inf, False, True),
-                ("min_points", 3, math.inf, True, False)):
-            set_(self, name, check_setting(label, name, getattr(self, name), low, high,
-                                           integer=integer, low_open=low_open))
-        set_(self, "deskew", check_flag(label, "deskew", self.deskew))
+        check_settings(self, label, (
+            ("max_edge", 0.0, math.inf, False, True), ("density", 0.0, math.inf, False, True),
+            ("min_anisotropy", 0.0, 1.0, False, False),
+            ("max_correspondence", 0.0, math.inf, False, True),
+            ("huber", 0.0, math.inf, False, True), ("max_iterations", 1, math.inf, True, False),
+            ("tolerance", 0.0, math.inf, False, True), ("min_points", 3, math.inf, True, False)))
+        object.__setattr__(self, "deskew", check_flag(label, "deskew", self.deskew))
 
 
 class _Contour:

@@ -36,7 +36,7 @@ from forceinv.odometry.polynomial import (
     PolyRansac,
     ThesisAlgorithm,
     check_flag,
-    check_setting,
+    check_settings,
     transform,
 )
 from forceinv.odometry.se2 import fit_rigid, wrap_angle
@@ -71,14 +71,10 @@ class PointIcpSettings:
 
     def __post_init__(self) -> None:
         label = "fused icp"
-        set_ = object.__setattr__
-        for name, low, high, integer, low_open in (
-                ("max_iterations", 1, math.inf, True, False),
-                ("tolerance", 0.0, math.inf, False, True),
-                ("max_correspondence", 0.0, math.inf, False, True),
-                ("trim", 0.0, 1.0, False, True), ("min_points", 3, math.inf, True, False)):
-            set_(self, name, check_setting(label, name, getattr(self, name), low, high,
-                                           integer=integer, low_open=low_open))
+        check_settings(self, label, (
+            ("max_iterations", 1, math.inf, True, False), ("tolerance", 0.0, math.inf, False, True),
+            ("max_correspondence", 0.0, math.inf, False, True), ("trim", 0.0, 1.0, False, True),
+            ("min_points", 3, math.inf, True, False)))
 
 
 class PointIcp(ThesisAlgorithm):
@@ -238,13 +234,11 @@ class FusedSettings:
 
     def __post_init__(self) -> None:
         label = "fused"
-        set_ = object.__setattr__
-        for name, low, integer in (("max_correspondence", 0.0, False), ("eps", 0.0, False),
-                                   ("min_cluster_points", 4, True), ("degree", 1, True),
-                                   ("max_match_distance", 0.0, False)):
-            set_(self, name, check_setting(label, name, getattr(self, name), low,
-                                           integer=integer, low_open=not integer))
-        set_(self, "deskew", check_flag(label, "deskew", self.deskew))
+        check_settings(self, label, (
+            ("max_correspondence", 0.0, math.inf, False, True), ("eps", 0.0, math.inf, False, True),
+            ("min_cluster_points", 4, math.inf, True, False), ("degree", 1, math.inf, True, False),
+            ("max_match_distance", 0.0, math.inf, False, True)))
+        object.__setattr__(self, "deskew", check_flag(label, "deskew", self.deskew))
 
 
 def _make_icp(settings: FusedSettings):

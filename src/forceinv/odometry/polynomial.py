@@ -161,6 +161,17 @@ def check_setting(label: str, name: str, value, low: float, high: float = math.i
     return number
 
 
+def check_settings(settings, label: str, rules) -> None:
+    """Check the numeric fields of a frozen settings object and store them normalised.
+
+    Each rule is ``(name, low, high, integer, low_open)`` for :func:`check_setting`.
+    """
+    for name, low, high, integer, low_open in rules:
+        object.__setattr__(settings, name, check_setting(label, name, getattr(settings, name),
+                                                         low, high, integer=integer,
+                                                         low_open=low_open))
+
+
 def check_flag(label: str, name: str, value) -> bool:
     """One boolean setting."""
     if not isinstance(value, bool | np.bool_):
@@ -410,16 +421,14 @@ def _axis_gap(a: PolyModel, b: PolyModel) -> float:
 # ----------------------------------------------------------------------------- Poly-RANSAC
 
 def _check_curve_settings(s, label: str) -> None:
-    set_ = object.__setattr__
-    for name, low, integer, low_open in (
-            ("degree", 1, True, False), ("min_cluster_points", 4, True, False),
-            ("split_tolerance", 0.0, False, True), ("max_match_distance", 0.0, False, True),
-            ("max_match_angle", 0.0, False, True), ("spacing", 0.0, False, True),
-            ("max_iterations", 1, True, False), ("min_pairs", 1, True, False),
-            ("max_points", 10, True, False)):
-        set_(s, name, check_setting(label, name, getattr(s, name), low, integer=integer,
-                                    low_open=low_open))
-    set_(s, "deskew", check_flag(label, "deskew", s.deskew))
+    check_settings(s, label, (
+        ("degree", 1, math.inf, True, False), ("min_cluster_points", 4, math.inf, True, False),
+        ("split_tolerance", 0.0, math.inf, False, True),
+        ("max_match_distance", 0.0, math.inf, False, True),
+        ("max_match_angle", 0.0, math.inf, False, True), ("spacing", 0.0, math.inf, False, True),
+        ("max_iterations", 1, math.inf, True, False), ("min_pairs", 1, math.inf, True, False),
+        ("max_points", 10, math.inf, True, False)))
+    object.__setattr__(s, "deskew", check_flag(label, "deskew", s.deskew))
 
 
 @dataclass(frozen=True)
@@ -479,15 +488,10 @@ class PolyRansacSettings:
     def __post_init__(self) -> None:
         label = "poly_ransac"
         _check_curve_settings(self, label)
-        set_ = object.__setattr__
-        set_(self, "eps", check_setting(label, "eps", self.eps, 0.0, low_open=True))
-        set_(self, "min_samples", check_setting(label, "min_samples", self.min_samples, 1,
-                                                integer=True))
-        set_(self, "ransac_iterations", check_setting(label, "ransac_iterations",
-                                                      self.ransac_iterations, 1, integer=True))
-        set_(self, "ransac_tolerance", check_setting(label, "ransac_tolerance",
-                                                     self.ransac_tolerance, 0.0, low_open=True))
-        set_(self, "seed", check_setting(label, "seed", self.seed, 0, integer=True))
+        check_settings(self, label, (
+            ("eps", 0.0, math.inf, False, True), ("min_samples", 1, math.inf, True, False),
+            ("ransac_iterations", 1, math.inf, True, False),
+            ("ransac_tolerance", 0.0, math.inf, False, True), ("seed", 0, math.inf, True, False)))
 
 
 class CurveOdometry(ThesisAlgorithm):
@@ -714,17 +718,12 @@ class PolyFitShiSettings:
     def __post_init__(self) -> None:
         label = "polyfit_shi"
         _check_curve_settings(self, label)
-        set_ = object.__setattr__
-        for name, low, integer, low_open, high in (
-                ("resolution", 0.0, False, True, math.inf), ("max_corners", 1, True, False,
-                                                             math.inf),
-                ("quality", 0.0, False, True, 1.0),
-                ("min_feature_distance", 0.0, False, False, math.inf),
-                ("feature_radius", 0.0, False, True, math.inf),
-                ("link_radius", 0.0, False, True, math.inf),
-                ("min_tracks", 2, True, False, math.inf)):
-            set_(self, name, check_setting(label, name, getattr(self, name), low, high,
-                                           integer=integer, low_open=low_open))
+        check_settings(self, label, (
+            ("resolution", 0.0, math.inf, False, True), ("max_corners", 1, math.inf, True, False),
+            ("quality", 0.0, 1.0, False, True),
+            ("min_feature_distance", 0.0, math.inf, False, False),
+            ("feature_radius", 0.0, math.inf, False, True),
+            ("link_radius", 0.0, math.inf, False, True), ("min_tracks", 2, math.inf, True, False)))
 
 
 class PolyFitShi(CurveOdometry):

@@ -43,7 +43,7 @@ from forceinv.odometry.polynomial import (
     CurveOdometry,
     _check_curve_settings,
     align_curves,
-    check_setting,
+    check_settings,
     transform,
 )
 from forceinv.odometry.se2 import compose
@@ -263,16 +263,12 @@ class TemporalClusterSettings:
     def __post_init__(self) -> None:
         label = "temporal_cluster"
         _check_curve_settings(self, label)
-        set_ = object.__setattr__
-        for name, low, high, integer, low_open in (
-                ("radius", 0.0, math.inf, False, True), ("window", 1, math.inf, True, False),
-                ("max_track_extent", 0.0, math.inf, False, True),
-                ("min_track_points", 1, math.inf, True, False),
-                ("track_gate", 0.0, math.inf, False, True),
-                ("min_hits", 1, math.inf, True, False),
-                ("correction_gain", 0.0, 1.0, False, False)):
-            set_(self, name, check_setting(label, name, getattr(self, name), low, high,
-                                           integer=integer, low_open=low_open))
+        check_settings(self, label, (
+            ("radius", 0.0, math.inf, False, True), ("window", 1, math.inf, True, False),
+            ("max_track_extent", 0.0, math.inf, False, True),
+            ("min_track_points", 1, math.inf, True, False),
+            ("track_gate", 0.0, math.inf, False, True), ("min_hits", 1, math.inf, True, False),
+            ("correction_gain", 0.0, 1.0, False, False)))
 
 
 class TemporalCluster(CurveOdometry):
