@@ -286,6 +286,13 @@ def build_parser() -> argparse.ArgumentParser:
     mjcf_command.add_arguments(mjc)
     mjc.set_defaults(func=mjcf_command.run)
 
+    from forceinv import analyze_command
+
+    ana = _command(sub, "analyze", "linearisation, controllability and slip relations at an "
+                   "operating point", description=analyze_command.__doc__, raw=True)
+    analyze_command.add_arguments(ana)
+    ana.set_defaults(func=analyze_command.run)
+
     from forceinv.bench import tracks_command
 
     trk = _command(sub, "tracks", "list the shipped circuits and path generators (--path NAME)")
