@@ -287,9 +287,11 @@ def build_parser() -> argparse.ArgumentParser:
     mjc.set_defaults(func=mjcf_command.run)
 
     from forceinv import analyze_command
+    from forceinv.cli_options import plain_text
 
     ana = _command(sub, "analyze", "linearisation, controllability and slip relations at an "
-                   "operating point", description=analyze_command.__doc__, raw=True)
+                   "operating point", description=plain_text(analyze_command.__doc__ or ""),
+                   raw=True)
     analyze_command.add_arguments(ana)
     ana.set_defaults(func=analyze_command.run)
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import inspect
 import math
+import re
 
 import numpy as np
 import pytest
@@ -309,3 +311,24 @@ def test_the_low_speed_guard():
         analysis.course_rate(10.0, 0.0, 0.0, math.nan)
     with pytest.raises(ModelInputError, match="broadcastable"):
         analysis.course_rate([1.0, 2.0], [1.0, 2.0, 3.0], 0.0, 0.0)
+
+
+# ----------------------------------------------------------------------------- documentation
+def _documented(function) -> list[str]:
+    doc = inspect.getdoc(function) or ""
+    section = doc.split("Parameters\n----------\n", 1)[-1].split("\n\n", 1)[0]
+    names = []
+    for line in section.splitlines():
+        if line and not line[0].isspace():
+            names.append(line.split(" :", 1)[0])
+    return names
+
+
+@pytest.mark.parametrize("name", [name for name in analysis.__all__
+                                  if inspect.isfunction(getattr(analysis, name))])
+def test_every_parameter_is_documented(name):
+    function = getattr(analysis, name)
+    documented = _documented(function)
+    documented_sections = re.findall(r"^(\w[\w ]*)\n-+$", inspect.getdoc(function), re.M)
+    assert documented == list(inspect.signature(function).parameters), name
+    assert documented_sections[:2] == ["Parameters", "Returns"] and "Raises" in documented_sections
