@@ -25,7 +25,9 @@ from forceinv.vehicle import analysis, dynamic
 
 __all__ = ["OperatingPoint", "add_arguments", "analyze", "format_text", "operating_point", "run"]
 
-EQUATIONS = {"kinematic": "eq. 3-4", "dynamic": "eq. 3; B exact, A by central differences"}
+HOW = {"kinematic": ("eq. 3-4", "eq. 3-4"),
+       "dynamic": ("eq. 3, central differences", "eq. 3, the exact input partials")}
+"""How A and B are obtained, per model, for the text."""
 MODEL_TITLES = {"kinematic": "kinematic bicycle at the rear axle (eq. 1-2, dv/dt = a)",
                 "dynamic": "dynamic single track with Fiala tires (eq. 11-32)"}
 
@@ -233,9 +235,9 @@ def format_text(result: dict) -> list[str]:
                 "model runs its kinematic relaxation branch, not the tire model"]
                if result["model"] == "dynamic" and point["speed"] < point["switch_speed"]
                else []),
-             "", f"A = df/dx ({EQUATIONS[result['model']]}):"]
+             "", f"A = df/dx ({HOW[result['model']][0]}):"]
     lines += _matrix_lines(result["A"], states, states)
-    lines += ["", f"B = df/du ({EQUATIONS[result['model']]}; columns in command order):"]
+    lines += ["", f"B = df/du ({HOW[result['model']][1]}; columns in command order):"]
     lines += _matrix_lines(result["B"], states, commands)
     lines += ["", f"controllability matrix C = [B, AB, ..., A^{ctrl['states'] - 1}B] (eq. 5): "
               f"rank {ctrl['rank']} of {ctrl['states']} "

@@ -136,13 +136,19 @@ def test_kinematic_rank_drops_to_two_at_standstill_losing_heading_and_lateral_po
 
 
 def test_kinematic_rank_loss_is_approached_continuously_as_speed_goes_to_zero():
-    """The weakest directions fade in proportion to v (steer column v sec^2 / L)."""
-    smallest = []
+    """The steer column v sec^2 / L fades with v: the raw singular values of heading and
+    lateral position shrink in proportion to v; the rescaled test normalises the steer
+    column, so there only the lateral direction (reached through A's v entries) fades."""
+    raw, scaled = [], []
     for v in (1e-2, 1e-3, 1e-4):
         A, B = analysis.kinematic_linearization(SEDAN, [0, 0, 0.2, v], [0.0, 0.1])
-        smallest.append(analysis.controllability(A, B).scaled_singular_values[-1])
-    assert smallest[1] / smallest[0] == pytest.approx(0.1, rel=1e-2)
-    assert smallest[2] / smallest[1] == pytest.approx(0.1, rel=1e-2)
+        report = analysis.controllability(A, B)
+        raw.append(report.singular_values[-2:])
+        scaled.append(report.scaled_singular_values[-2:])
+    for finer, coarser in zip(raw[1:], raw[:-1], strict=True):
+        np.testing.assert_allclose(finer / coarser, [0.1, 0.1], rtol=1e-2)
+    for finer, coarser in zip(scaled[1:], scaled[:-1], strict=True):
+        np.testing.assert_allclose(finer / coarser, [1.0, 0.1], rtol=1e-2)
 
 
 def test_controllability_of_small_known_systems():

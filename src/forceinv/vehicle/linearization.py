@@ -223,7 +223,8 @@ class ControllabilityReport:
         The relative rank tolerance used.
     lost_directions : numpy.ndarray
         (n - rank) x n: an orthonormal basis of the state directions C does
-        not reach (its left singular vectors beyond the rank).
+        not reach (its left singular vectors beyond the rank), each signed
+        so that its largest entry is positive.
     state_names : tuple of str
         The states' names, for :meth:`lost_share` and printing.
     """
@@ -329,8 +330,10 @@ def controllability(A, B, state_names=None, rtol: float = RANK_RTOL) -> Controll
     if scaled_values[0] > 0.0:
         scaled_values = scaled_values / scaled_values[0]
     rank = int(np.count_nonzero(scaled_values > rtol))
+    lost = left[:, rank:].T.copy()
+    for direction in lost:  # each with its largest entry positive, for readable printing
+        direction *= math.copysign(1.0, direction[np.argmax(np.abs(direction))])
     return ControllabilityReport(matrix=matrix,
                                  singular_values=_padded_singular_values(matrix, n),
                                  scaled_singular_values=scaled_values, rank=rank,
-                                 rtol=float(rtol), lost_directions=left[:, rank:].T.copy(),
-                                 state_names=names)
+                                 rtol=float(rtol), lost_directions=lost, state_names=names)
