@@ -4,7 +4,10 @@ Sessions are the synthetic MuJoCo ones of :mod:`forceinv.odometry.sessions`
 (driven once and cached as ``OUT/sessions/<name>.npz``; ``--quick``: four
 shorter ones), or the recorded ones in ``--sessions DIR`` (``*.npz`` in that
 layout, or ``<name>_scans.csv`` with ``<name>_truth.csv``: see
-:func:`forceinv.odometry.sessions.load_csv_session`).
+:func:`forceinv.odometry.sessions.load_csv_session`; hardware recordings ``*.mcap`` and
+the thesis' ``lidar_stream_log<TS>.csv`` with ``Telemetry_<TS>.csv``, whose truth is a
+motion capture body (``--body-id``) carrying the LiDAR at ``--lidar-offset``: see
+:mod:`forceinv.odometry.recorded`).
 
 Each method runs on each session from the first scan (pose = identity); the
 metrics are those of App. C.2.4 (:func:`forceinv.odometry.evaluate`): ATE
@@ -61,8 +64,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(name[key=value,...]); default: all, plus "
                              f"{', '.join(VARIANTS)}")
     parser.add_argument("--sessions", type=Path, default=None, metavar="DIR",
-                        help="recorded sessions (*.npz, <name>_scans.csv + <name>_truth.csv) "
+                        help="recorded sessions (*.npz, <name>_scans.csv + <name>_truth.csv, "
+                             "*.mcap, lidar_stream_log<TS>.csv + Telemetry_<TS>.csv) "
                              "instead of the synthetic ones")
+    parser.add_argument("--body-id", type=int, default=None,
+                        help="motion capture rigid body of the recorded sessions' ground truth "
+                             "(default: the first one seen)")
+    parser.add_argument("--lidar-offset", default=None, metavar="X,Y,YAW_DEG",
+                        help="the LiDAR's mount on that rigid body: x, y [m] and yaw [deg] "
+                             "(default: the MCAP session's lidar_mount metadata, else 0,0,0)")
     parser.add_argument("--names", default=None,
                         help="comma-separated synthetic session names (default: all, or the "
                              "quick ones)")
@@ -328,11 +338,13 @@ def _pin_one_cpu():
 
 
 def run_benchmark(methods: list, out: Path, *, quick: bool = False, session_dir=None,
-                  names=None, figures: bool = True, command: str = "forceinv bench odometry"
-                  ) -> dict:
+                  names=None, figures: bool = True, command: str = "forceinv bench odometry",
+                  body_id: int | None = None, lidar_mount=None) -> dict:
     """Run ``methods`` on the sessions and write the outputs (module docstring); the summary.
 
     ``methods``: names, or (label, name, settings) tuples as :func:`parse_methods` gives.
+    ``body_id`` and ``lidar_mount`` (x [m], y [m], yaw [rad]) are passed to
+    :func:`forceinv.odometry.sessions.load_sessions` for recorded sessions.
     """
     from forceinv.odometry import METHODS
     from forceinv.odometry import sessions as sessions_module
@@ -346,7 +358,8 @@ def run_benchmark(methods: list, out: Path, *, quick: bool = False, session_dir=
     labels = [label for label, _, _ in specs]
     out.mkdir(parents=True, exist_ok=True)
     if session_dir is not None:
-        sessions = sessions_module.load_sessions(session_dir)
+        sessions = sessions_module.load_sessions(session_dir, body_id=body_id,
+                                                 mount=lidar_mount)
     else:
         count = len(sessions_module.session_specs(quick, names))
         with Progress(count, "odometry sessions", unit="session") as progress:
@@ -392,12 +405,25 @@ def run(args) -> int:
     parts = ["forceinv bench odometry"] + (["--quick"] if args.quick else [])
     if args.sessions is not None:
         parts.append(f"--sessions {args.sessions}")
+    mount = None
+    if args.lidar_offset is not None:
+        from forceinv.odometry.recorded import parse_lidar_offset
+
+        mount = parse_lidar_offset(args.lidar_offset)
+    if (args.body_id is not None or mount is not None) and args.sessions is None:
+        raise OptionError("--body-id and --lidar-offset apply to recorded sessions: give "
+                          "--sessions DIR")
+    if args.body_id is not None:
+        parts.append(f"--body-id {args.body_id}")
+    if mount is not None:
+        parts.append(f"--lidar-offset {args.lidar_offset}")
     if names:
         parts.append(f"--names {','.join(names)}")
     labels = ",".join(label for label, _, _ in methods)
     command = " ".join(parts + [f"--methods '{labels}'", f"--out {args.out}"])
     summary = run_benchmark(methods, args.out, quick=args.quick, session_dir=args.sessions,
-                            names=names, figures=not args.no_figures, command=command)
+                            names=names, figures=not args.no_figures, command=command,
+                            body_id=args.body_id, lidar_mount=mount)
     print(f"LiDAR odometry, {len(summary['sessions'])} sessions (Table 16 layout; drift on the "
           "non-degenerate sessions; CPU ms/scan: median on one core)")
     print(table_text(summary["table"]), end="")

@@ -474,14 +474,21 @@ def load_csv_session(scans_file, truth_file, name: str | None = None) -> Session
                    False, {"source": str(scans_file)})
 
 
-def load_sessions(folder) -> list[Session]:
-    """Every session in ``folder``: ``*.npz`` files and ``<name>_scans.csv`` + ``<name>_truth.csv``.
+def load_sessions(folder, *, body_id: int | None = None, mount=None) -> list[Session]:
+    """Every session in ``folder``: ``*.npz`` files, ``<name>_scans.csv`` + ``<name>_truth.csv``,
+    recorder sessions ``*.mcap`` and the thesis' ``lidar_stream_log<TS>.csv`` with its
+    ``Telemetry_<TS>.csv`` (:mod:`forceinv.odometry.recorded`).
+
+    ``body_id`` and ``mount`` (the LiDAR's (x [m], y [m], yaw [rad]) on the rigid body) apply
+    to the recorded sessions (MCAP and thesis CSV), whose truth is a motion capture body.
 
     Raises
     ------
     ScanError
         When the folder does not exist or holds no session (or a file is malformed).
     """
+    from forceinv.odometry import recorded
+
     folder = FilePath(folder)
     if not folder.is_dir():
         raise ScanError(f"session folder {folder} does not exist")
@@ -491,7 +498,13 @@ def load_sessions(folder) -> list[Session]:
         if not truth_file.exists():
             raise ScanError(f"{scans_file} has no ground truth {truth_file.name} beside it")
         sessions.append(load_csv_session(scans_file, truth_file))
+    for file in sorted(folder.glob("*.mcap")):
+        sessions.append(recorded.load_mcap_session(file, body_id=body_id, mount=mount))
+    for lidar_log in sorted(folder.glob("lidar_stream_log*.csv")):
+        sessions.append(recorded.load_thesis_session(
+            lidar_log, recorded.thesis_mocap_file(lidar_log), body_id=body_id, mount=mount))
     if not sessions:
-        raise ScanError(f"no sessions in {folder}: expected *.npz files or "
-                        "<name>_scans.csv with <name>_truth.csv")
+        raise ScanError(f"no sessions in {folder}: expected *.npz files, "
+                        "<name>_scans.csv with <name>_truth.csv, *.mcap recordings or "
+                        "lidar_stream_log<TS>.csv with Telemetry_<TS>.csv")
     return sessions
