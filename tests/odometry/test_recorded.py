@@ -138,6 +138,8 @@ def test_the_mount_option_replaces_the_recorded_one_and_a_body_is_chosen(recordi
     times = np.array([s.time for s in chassis.scans])
     np.testing.assert_allclose(chassis.truth.interpolate(times).poses[:, :2],
                                body_pose(scan_times())[:, :2], atol=1.5e-3)
+    bare = recorded.load_mcap_session(file, beam_offsets=False)
+    assert all(s.offsets is None for s in bare.scans) and bare.meta["beam_offsets"] is False
     other = recorded.load_mcap_session(file, body_id=7, mount=(0.0, 0.0, 0.0))
     assert other.meta["body_id"] == 7
     np.testing.assert_allclose(other.truth.x, 3.0)
@@ -217,6 +219,9 @@ def test_the_cli_exits_2_naming_the_problem(tmp_path, capsys):
     assert cli.main([*argv, "--lidar-offset", "1,2"]) == 2
     assert "--lidar-offset" in capsys.readouterr().err
     assert cli.main(["bench", "odometry", "--body-id", "1", "--out", str(tmp_path / "o"),
+                     "--quiet"]) == 2
+    assert "--sessions" in capsys.readouterr().err
+    assert cli.main(["bench", "odometry", "--no-beam-offsets", "--out", str(tmp_path / "o"),
                      "--quiet"]) == 2
     assert "--sessions" in capsys.readouterr().err
     (tmp_path / "lidar_stream_log_x.csv").write_text(

@@ -73,6 +73,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lidar-offset", default=None, metavar="X,Y,YAW_DEG",
                         help="the LiDAR's mount on that rigid body: x, y [m] and yaw [deg] "
                              "(default: the MCAP session's lidar_mount metadata, else 0,0,0)")
+    parser.add_argument("--no-beam-offsets", action="store_true",
+                        help="drop the MCAP scans' beam offsets (revolutions taken at one "
+                             "instant, as the twin's LD08: nothing to de-skew)")
     parser.add_argument("--names", default=None,
                         help="comma-separated synthetic session names (default: all, or the "
                              "quick ones)")
@@ -339,12 +342,13 @@ def _pin_one_cpu():
 
 def run_benchmark(methods: list, out: Path, *, quick: bool = False, session_dir=None,
                   names=None, figures: bool = True, command: str = "forceinv bench odometry",
-                  body_id: int | None = None, lidar_mount=None) -> dict:
+                  body_id: int | None = None, lidar_mount=None, beam_offsets: bool = True
+                  ) -> dict:
     """Run ``methods`` on the sessions and write the outputs (module docstring); the summary.
 
     ``methods``: names, or (label, name, settings) tuples as :func:`parse_methods` gives.
-    ``body_id`` and ``lidar_mount`` (x [m], y [m], yaw [rad]) are passed to
-    :func:`forceinv.odometry.sessions.load_sessions` for recorded sessions.
+    ``body_id``, ``lidar_mount`` (x [m], y [m], yaw [rad]) and ``beam_offsets`` are passed
+    to :func:`forceinv.odometry.sessions.load_sessions` for recorded sessions.
     """
     from forceinv.odometry import METHODS
     from forceinv.odometry import sessions as sessions_module
@@ -359,7 +363,7 @@ def run_benchmark(methods: list, out: Path, *, quick: bool = False, session_dir=
     out.mkdir(parents=True, exist_ok=True)
     if session_dir is not None:
         sessions = sessions_module.load_sessions(session_dir, body_id=body_id,
-                                                 mount=lidar_mount)
+                                                 mount=lidar_mount, beam_offsets=beam_offsets)
     else:
         count = len(sessions_module.session_specs(quick, names))
         with Progress(count, "odometry sessions", unit="session") as progress:
@@ -410,20 +414,24 @@ def run(args) -> int:
         from forceinv.odometry.recorded import parse_lidar_offset
 
         mount = parse_lidar_offset(args.lidar_offset)
-    if (args.body_id is not None or mount is not None) and args.sessions is None:
-        raise OptionError("--body-id and --lidar-offset apply to recorded sessions: give "
-                          "--sessions DIR")
+    if ((args.body_id is not None or mount is not None or args.no_beam_offsets)
+            and args.sessions is None):
+        raise OptionError("--body-id, --lidar-offset and --no-beam-offsets apply to recorded "
+                          "sessions: give --sessions DIR")
     if args.body_id is not None:
         parts.append(f"--body-id {args.body_id}")
     if mount is not None:
         parts.append(f"--lidar-offset {args.lidar_offset}")
+    if args.no_beam_offsets:
+        parts.append("--no-beam-offsets")
     if names:
         parts.append(f"--names {','.join(names)}")
     labels = ",".join(label for label, _, _ in methods)
     command = " ".join(parts + [f"--methods '{labels}'", f"--out {args.out}"])
     summary = run_benchmark(methods, args.out, quick=args.quick, session_dir=args.sessions,
                             names=names, figures=not args.no_figures, command=command,
-                            body_id=args.body_id, lidar_mount=mount)
+                            body_id=args.body_id, lidar_mount=mount,
+                            beam_offsets=not args.no_beam_offsets)
     print(f"LiDAR odometry, {len(summary['sessions'])} sessions (Table 16 layout; drift on the "
           "non-degenerate sessions; CPU ms/scan: median on one core)")
     print(table_text(summary["table"]), end="")

@@ -212,7 +212,8 @@ def _mount_from_metadata(metadata: dict, source: str):
 
 
 def load_mcap_session(path, *, body_id: int | None = None, mount=None,
-                      scan_clock_offset_s: float | None = None, name: str | None = None):
+                      beam_offsets: bool = True, scan_clock_offset_s: float | None = None,
+                      name: str | None = None):
     """A :class:`~forceinv.odometry.sessions.Session` from a recorder's MCAP file.
 
     Parameters
@@ -224,6 +225,10 @@ def load_mcap_session(path, *, body_id: int | None = None, mount=None,
     mount : (x, y, yaw), optional
         The LiDAR's pose in the body frame [m, m, rad] (default: the session's
         :data:`MOUNT_METADATA` record, else none).
+    beam_offsets : bool, default True
+        Keep the beams' recorded ``offsets``; False drops them, for a recording whose
+        revolutions were taken at one instant although the stream reports a rotation (the
+        twin's LD08, see ``docs/twin.md``).
     scan_clock_offset_s : float, optional
         [s] The write clock minus the scans' clock (default: measured, module docstring).
     name : str, optional
@@ -264,7 +269,7 @@ def load_mcap_session(path, *, body_id: int | None = None, mount=None,
             intensities = (_array(intensities, "intensities")
                            if intensities is not None and len(intensities) == len(angles)
                            else None)
-            offsets = message.get("offsets")
+            offsets = message.get("offsets") if beam_offsets else None
             offsets = (_array(offsets, "offsets") if offsets is not None else None)
             if offsets is not None and np.isnan(offsets).any():
                 offsets = None
@@ -316,7 +321,7 @@ def load_mcap_session(path, *, body_id: int | None = None, mount=None,
     _check_overlap(scans, truth, source)
     meta = {"source": source, "format": "mcap", "body_id": chosen,
             "lidar_mount": list(mount), "lidar_mount_from": mount_from,
-            "scan_clock_offset_s": offset,
+            "scan_clock_offset_s": offset, "beam_offsets": bool(beam_offsets),
             "mocap_frames_timed_by_number": 0 if timed is None else timed[1],
             "mocap_frames": len(valid), "mocap_invalid_frames": len(rows) - len(valid)}
     return Session(name or path.stem, scans, truth, False, meta)

@@ -474,13 +474,16 @@ def load_csv_session(scans_file, truth_file, name: str | None = None) -> Session
                    False, {"source": str(scans_file)})
 
 
-def load_sessions(folder, *, body_id: int | None = None, mount=None) -> list[Session]:
+def load_sessions(folder, *, body_id: int | None = None, mount=None,
+                  beam_offsets: bool = True) -> list[Session]:
     """Every session in ``folder``: ``*.npz`` files, ``<name>_scans.csv`` + ``<name>_truth.csv``,
     recorder sessions ``*.mcap`` and the thesis' ``lidar_stream_log<TS>.csv`` with its
     ``Telemetry_<TS>.csv`` (:mod:`forceinv.odometry.recorded`).
 
     ``body_id`` and ``mount`` (the LiDAR's (x [m], y [m], yaw [rad]) on the rigid body) apply
-    to the recorded sessions (MCAP and thesis CSV), whose truth is a motion capture body.
+    to the recorded sessions (MCAP and thesis CSV), whose truth is a motion capture body;
+    ``beam_offsets=False`` drops the MCAP scans' beam offsets
+    (:func:`~forceinv.odometry.recorded.load_mcap_session`).
 
     Raises
     ------
@@ -499,7 +502,8 @@ def load_sessions(folder, *, body_id: int | None = None, mount=None) -> list[Ses
             raise ScanError(f"{scans_file} has no ground truth {truth_file.name} beside it")
         sessions.append(load_csv_session(scans_file, truth_file))
     for file in sorted(folder.glob("*.mcap")):
-        sessions.append(recorded.load_mcap_session(file, body_id=body_id, mount=mount))
+        sessions.append(recorded.load_mcap_session(file, body_id=body_id, mount=mount,
+                                                   beam_offsets=beam_offsets))
     for lidar_log in sorted(folder.glob("lidar_stream_log*.csv")):
         sessions.append(recorded.load_thesis_session(
             lidar_log, recorded.thesis_mocap_file(lidar_log), body_id=body_id, mount=mount))
