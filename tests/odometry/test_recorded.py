@@ -241,6 +241,7 @@ def test_the_scan_clock_offset_follows_the_recording_program():
     assert recorded.scan_clock_offset(times, written) == pytest.approx(1.7e9 + 3e-4, abs=1e-6)
 
 
-def test_load_sessions_still_reads_npz_and_csv_and_names_what_it_expects(tmp_path):
-    with pytest.raises(ScanError, match=r"\*\.mcap recordings"):
+def test_an_empty_session_folder_names_every_layout_it_reads(tmp_path):
+    with pytest.raises(ScanError, match=r"\*\.npz files, .*_scans\.csv.*\*\.mcap recordings or "
+                       r"lidar_stream_log<TS>\.csv with Telemetry_<TS>\.csv"):
         sessions.load_sessions(tmp_path)

@@ -152,7 +152,7 @@ def _mocap_frame_times(log_seconds: np.ndarray, frames):
     Returns the times and the number of frames stamped from the line (the others keep
     their write time), or None when the frame numbers cannot time the stream.
     """
-    if frames is None or len(log_seconds) < 10:
+    if len(log_seconds) < 10:
         return None
     frames = np.asarray(frames, float)
     if not np.all(np.isfinite(frames)) or np.any(np.diff(frames) <= 0):
@@ -172,7 +172,21 @@ def _mocap_frame_times(log_seconds: np.ndarray, frames):
 
 
 def scan_clock_offset(scan_times, write_seconds) -> float:
-    """[s] The write clock minus the scans' clock (module docstring)."""
+    """[s] The write clock minus the scans' clock (module docstring).
+
+    Parameters
+    ----------
+    scan_times : array_like
+        [s] The scans' ``time``, in recording order.
+    write_seconds : array_like
+        [s] Their MCAP log times.
+
+    Returns
+    -------
+    float
+        0 when the scans are on the write clock, else the median of each scan's write time
+        minus the next scan's ``time``.
+    """
     scan_times = np.asarray(scan_times, float)
     write_seconds = np.asarray(write_seconds, float)
     if abs(float(np.median(write_seconds - scan_times))) < SAME_CLOCK_S:
@@ -289,8 +303,9 @@ def load_mcap_session(path, *, body_id: int | None = None, mount=None,
               if scan_clock_offset_s is None else float(scan_clock_offset_s))
 
     mocap = channels.get("/mocap", [])
-    chosen = _choose_body([m.get("id", -1) for _, m in mocap], body_id, source)
-    rows = [(stamp, m) for stamp, m in mocap if int(m.get("id", -1)) == chosen]
+    ids = [-1 if m.get("id") is None else int(m["id"]) for _, m in mocap]
+    chosen = _choose_body(ids, body_id, source)
+    rows = [row for row, i in zip(mocap, ids, strict=True) if i == chosen]
     valid = []
     for stamp, m in rows:
         position = _array(m.get("position") or [math.nan] * 3, "position")
