@@ -303,8 +303,8 @@ def load_mcap_session(path, *, body_id: int | None = None, mount=None,
               if scan_clock_offset_s is None else float(scan_clock_offset_s))
 
     mocap = channels.get("/mocap", [])
-    ids = [-1 if m.get("id") is None else int(m["id"]) for _, m in mocap]
-    chosen = _choose_body(ids, body_id, source)
+    ids = [None if m.get("id") is None else int(m["id"]) for _, m in mocap]
+    chosen = _choose_body([i for i in ids if i is not None], body_id, source)
     rows = [row for row, i in zip(mocap, ids, strict=True) if i == chosen]
     valid = []
     for stamp, m in rows:
