@@ -4,14 +4,20 @@ Usage::
 
     python benchmarks/estimation_cte.py --estimator none --out est_none.csv
     python benchmarks/estimation_cte.py --estimator ekf --out est_ekf.csv
-    python benchmarks/estimation_cte.py --table est_none.csv est_ekf.csv
+    python benchmarks/estimation_cte.py --estimator ekf --mocap-rate 0 --out est_imu.csv
+    python benchmarks/estimation_cte.py --estimator ekf --mocap-rate 0 \
+        --odometry 'svd_icp[metric=line]' --arena-width 3 --out est_lidar.csv
+    python benchmarks/estimation_cte.py --table est_none.csv est_ekf.csv est_imu.csv est_lidar.csv
 
 Each run is ``forceinv run --plant mujoco --controller CONTROLLER --path P
 --speed V [--estimator ekf]`` for the 4 x 4 grid (ellipse, circle, figure8,
 slalom at 4, 5.5, 7 and 8.5 m/s), one row per run appended to ``--out`` as it
 finishes (a rerun skips the runs already there); ``--mocap-rate 0`` drops the
-motion-capture fixes (IMUs and wheel speeds alone: dead reckoning).  ``--table`` prints the
-per-run RMS CTE side by side with the difference and the estimate's errors.
+motion-capture fixes (IMUs and wheel speeds alone: dead reckoning); ``--odometry METHOD``
+adds the LiDAR and feeds its odometry increments to the EKF, in walls ``--arena-width`` m
+either side of the path (default 3 m with ``--odometry``).  ``--table`` prints the per-run
+RMS CTE of each file side by side (the first file the reference), with the estimate's
+position error and the divergences.
 """
 
 from __future__ import annotations
@@ -41,9 +47,10 @@ def _rms(values) -> float:
 
 
 def run_one(controller: str, path: str, speed: float, estimator: str, internal: str,
-            settings: EstimatorSettings | None = None) -> dict:
+            settings: EstimatorSettings | None = None, **spec_options) -> dict:
     extra = {} if estimator == "none" else {"estimator": estimator}
-    spec = RunSpec(controller, path, speed, internal_model=internal, plant="mujoco", **extra)
+    spec = RunSpec(controller, path, speed, internal_model=internal, plant="mujoco", **extra,
+                   **spec_options)
     resolved = resolve(spec)
     if settings is not None and estimator != "none":
         inner = resolved.controller.controller
@@ -67,25 +74,40 @@ def run_one(controller: str, path: str, speed: float, estimator: str, internal: 
 
 
 def table(files) -> None:
-    rows = {}
+    """Per run: RMS CTE of each file (diverged runs marked ``*``), the estimate's RMS position
+    error of each estimating file, then per file the mean RMS CTE, its mean difference to
+    the first file over the runs both completed, and the divergences."""
+    tables = []
     for file in files:
         with open(file, newline="") as handle:
-            for row in csv.DictReader(handle):
-                rows.setdefault((row["path"], float(row["speed"])), {})[row["estimator"]] = row
-    print(f"{'path':<9}{'speed':>6}  {'CTE none':>9}{'CTE ekf':>9}{'delta':>8}"
-          f"{'pos err':>9}{'yaw err':>9}  diverged (none/ekf)")
-    deltas = []
-    for (path, speed), by in sorted(rows.items()):
-        base, est = by.get("none"), by.get("ekf")
-        if base is None or est is None:
-            continue
-        b, e = float(base["rms_cte"]), float(est["rms_cte"])
-        deltas.append(e - b)
-        print(f"{path:<9}{speed:>6.1f}  {b:>9.3f}{e:>9.3f}{e - b:>+8.3f}"
-              f"{float(est['est_rms_position']):>9.3f}{float(est['est_rms_yaw_deg']):>9.2f}"
-              f"  {base['diverged']}/{est['diverged']}")
-    if deltas:
-        print(f"mean delta RMS CTE {np.mean(deltas):+.4f} m over {len(deltas)} runs")
+            tables.append({(r["path"], float(r["speed"])): r for r in csv.DictReader(handle)})
+    names = [Path(file).stem for file in files]
+    width = max(10, *(len(n) + 1 for n in names))
+    print(f"{'path':<9}{'speed':>6}" + "".join(f"{n:>{width}}" for n in names)
+          + "   position error [m] (estimating files)")
+    keys = sorted(set().union(*tables))
+    for key in keys:
+        cells, errors = [], []
+        for rows in tables:
+            row = rows.get(key)
+            if row is None:
+                cells.append(f"{'-':>{width}}")
+                continue
+            mark = "*" if row["diverged"] == "True" else " "
+            cells.append(f"{float(row['rms_cte']):>{width - 1}.3f}{mark}")
+            if row["estimator"] != "none":
+                errors.append(f"{float(row['est_rms_position']):.3f}")
+        print(f"{key[0]:<9}{key[1]:>6.1f}" + "".join(cells) + "   " + " ".join(errors))
+    print("* diverged")
+    for name, rows in zip(names, tables, strict=True):
+        ok = [k for k in keys if k in rows and rows[k]["diverged"] != "True"]
+        both = [k for k in ok if k in tables[0] and tables[0][k]["diverged"] != "True"]
+        mean = np.mean([float(rows[k]["rms_cte"]) for k in ok]) if ok else math.nan
+        delta = (np.mean([float(rows[k]["rms_cte"]) - float(tables[0][k]["rms_cte"])
+                          for k in both]) if both else math.nan)
+        diverged = sum(rows[k]["diverged"] == "True" for k in rows)
+        print(f"{name}: mean RMS CTE {mean:.3f} m over {len(ok)} completed runs, "
+              f"{delta:+.3f} m vs {names[0]} over {len(both)}, diverged {diverged}/{len(rows)}")
 
 
 def main() -> None:
@@ -96,6 +118,10 @@ def main() -> None:
                         help="default: the controller's own on MuJoCo (enhanced_calibrated)")
     parser.add_argument("--mocap-rate", type=float, default=20.0,
                         help="[Hz] motion-capture pose updates (0: none, IMU and wheels only)")
+    parser.add_argument("--odometry", default=None, metavar="METHOD",
+                        help="feed the EKF LiDAR odometry of METHOD (e.g. 'svd_icp[metric=line]')")
+    parser.add_argument("--arena-width", type=float, default=None, metavar="M",
+                        help="walls M metres either side of the path (default 3 with --odometry)")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--table", nargs="+", default=None, metavar="CSV")
     args = parser.parse_args()
@@ -110,10 +136,17 @@ def main() -> None:
         with open(args.out, newline="") as handle:
             done = {(r["path"], float(r["speed"])) for r in csv.DictReader(handle)}
     todo = [(p, v) for p in PATHS for v in SPEEDS if (p, v) not in done]
+    options = {}
+    if args.estimator != "none":
+        options["mocap_rate"] = args.mocap_rate
+    if args.odometry:
+        options["odometry"] = args.odometry
+    width = args.arena_width if args.arena_width is not None else (3.0 if args.odometry else None)
+    if width is not None:
+        options["arena_width"] = width
     bar = Progress(len(todo), f"estimator {args.estimator}", unit="run")
     for path, speed in todo:
-        settings = EstimatorSettings(mocap_rate=args.mocap_rate or None)
-        row = run_one(args.controller, path, speed, args.estimator, internal, settings)
+        row = run_one(args.controller, path, speed, args.estimator, internal, **options)
         new = not args.out.exists()
         with open(args.out, "a", newline="") as handle:
             writer = csv.DictWriter(handle, FIELDS)

@@ -60,6 +60,9 @@ class RunSpec:
     distance: float | None = None
     options: tuple = field(default_factory=tuple)
     estimator: str = "none"
+    odometry: str | None = None
+    mocap_rate: float | None = None
+    arena_width: float | None = None
 
     def __post_init__(self):
         if not (
@@ -82,6 +85,24 @@ class RunSpec:
         if self.estimator != "none" and self.plant != "mujoco":
             raise OptionError(f"estimator={self.estimator!r} needs the MuJoCo plant's sensors "
                               "(plant='mujoco')")
+        if self.odometry is not None:
+            if self.estimator == "none":
+                raise OptionError(f"odometry={self.odometry!r} feeds the EKF: it needs "
+                                  "estimator='ekf'")
+            odometry_method(self.odometry)
+        if self.mocap_rate is not None:
+            rate = self.mocap_rate
+            if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate >= 0):
+                raise OptionError(f"invalid mocap_rate={rate!r}: must be >= 0 Hz (0: none)")
+            if self.estimator == "none":
+                raise OptionError("mocap_rate feeds the EKF: it needs estimator='ekf'")
+        if self.arena_width is not None:
+            width = self.arena_width
+            if not (isinstance(width, (int, float)) and math.isfinite(width) and width > 0):
+                raise OptionError(f"invalid arena_width={width!r}: must be > 0 m")
+            if self.plant != "mujoco":
+                raise OptionError("arena_width puts walls in the MuJoCo scene: it needs "
+                                  "plant='mujoco'")
         if self.plant_mu is not None and not (math.isfinite(self.plant_mu) and self.plant_mu > 0):
             raise OptionError(f"invalid plant_mu={self.plant_mu!r}: must be > 0")
         if not (math.isfinite(self.start_speed)
@@ -105,6 +126,9 @@ class RunSpec:
         fields = asdict(self)
         if fields["estimator"] == "none":  # the key of runs without one, as before it existed
             del fields["estimator"]
+        for name in ("odometry", "mocap_rate", "arena_width"):  # likewise, when unset
+            if fields[name] is None:
+                del fields[name]
         return json.dumps(fields, sort_keys=True, default=list)
 
     def labels(self) -> dict:
@@ -248,13 +272,82 @@ def make_controller(spec: RunSpec, vehicle: VehicleParams) -> control.Controller
     return build_controller(spec, vehicle)[0]
 
 
-def make_plant(spec: RunSpec, vehicle: VehicleParams) -> Plant:
-    """The spec's plant (the model plant with its seed, or MuJoCo) with its friction."""
+def odometry_method(text: str) -> tuple[str, dict]:
+    """``"svd_icp[metric=line]"`` -> ("svd_icp", {"metric": "line"}), the name checked.
+
+    Raises
+    ------
+    OptionError
+        For a list, malformed brackets or a name not in :data:`forceinv.odometry.METHODS`.
+    """
+    from forceinv.bench.odometry import parse_methods
+    from forceinv.odometry import METHODS
+
+    methods = parse_methods(str(text))
+    if len(methods) != 1 or methods[0][1] not in METHODS:
+        raise OptionError(f"invalid odometry={text!r}: give one of {', '.join(METHODS)}, "
+                          "optionally with settings in brackets (svd_icp[metric=line])")
+    return methods[0][1], methods[0][2]
+
+
+def corridor_arena(path: paths.Path, half_width: float):
+    """Walls along both sides of ``path``, ``half_width`` [m] from its centre line.
+
+    Where a boundary runs inside the corridor of another part of the path (a
+    figure-8's crossing), it is cut open, so the walls never block the path.
+    """
+    from scipy.spatial import cKDTree
+
+    from forceinv.plants.mujoco.arena import Arena, _chain, simplify
+
+    thickness = 0.2
+    centre = np.column_stack((path.x, path.y))
+    step = max(float(np.median(np.hypot(*np.diff(centre, axis=0).T))), 1e-3)
+    if step > 0.1 * half_width:  # resample so the cut follows the corridor closely
+        s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(centre, axis=0).T))))
+        fine = np.linspace(0.0, s[-1], int(s[-1] / (0.1 * half_width)) + 2)
+        centre = np.column_stack((np.interp(fine, s, centre[:, 0]),
+                                  np.interp(fine, s, centre[:, 1])))
+    heading = np.unwrap(np.arctan2(*np.gradient(centre, axis=0)[:, ::-1].T))
+    normal = np.column_stack((-np.sin(heading), np.cos(heading)))
+    tree = cKDTree(centre)
+    walls, lines = [], []
+    for side in (1.0, -1.0):
+        line = centre + side * half_width * normal
+        keep = tree.query(line)[0] >= 0.97 * half_width
+        if keep.all() and path.closed:
+            pieces, closed = [line], True
+        else:
+            cuts = np.flatnonzero(np.diff(keep.astype(int))) + 1
+            pieces = [p for p, k in zip(np.split(line, cuts), np.split(keep, cuts), strict=True)
+                      if k[0] and len(p) >= 2]
+            closed = False
+        for piece in pieces:
+            piece = simplify(piece, 0.02, closed)
+            lines.append((piece, closed))
+            walls += _chain(piece, closed, side * 0.5 * thickness, thickness)
+    return Arena(tuple(walls), (), thickness, None, f"corridor {2 * half_width:g} m",
+                 tuple(lines))
+
+
+def make_plant(spec: RunSpec, vehicle: VehicleParams, path: paths.Path | None = None) -> Plant:
+    """The spec's plant (the model plant with its seed, or MuJoCo) with its friction.
+
+    On MuJoCo, ``spec.estimator`` adds the sensors (with ``spec.odometry`` the
+    LiDAR) and ``spec.arena_width`` walls along ``path`` (default: the spec's
+    reference path), see :func:`corridor_arena`.
+    """
     if spec.plant == "mujoco":
-        from forceinv.plants.mujoco import MujocoPlant, SensorConfig
-        sensors = None if spec.estimator == "none" else SensorConfig(lidar=None, seed=spec.seed)
+        from forceinv.plants.mujoco import LidarConfig, MujocoPlant, SensorConfig
+        sensors = None if spec.estimator == "none" else SensorConfig(
+            lidar=LidarConfig() if spec.odometry else None, seed=spec.seed)
+        arena = None
+        if spec.arena_width is not None:
+            path = path if path is not None else build_path(spec.path, spec.speed,
+                                                            spec.distance)
+            arena = corridor_arena(path, spec.arena_width)
         return MujocoPlant(vehicle, mu=1.0 if spec.plant_mu is None else spec.plant_mu,
-                           sensors=sensors)
+                           sensors=sensors, arena=arena)
     plant_params = vehicle if spec.plant_mu is None else vehicle.replace(mu=spec.plant_mu)
     return ModelPlant(plant_params, seed=spec.seed)
 
@@ -360,10 +453,16 @@ def resolve(spec: RunSpec) -> ResolvedRun:
     prepared = FrontEnd(vehicle, enabled=spec.mode == "default").prepare(
         original, start_speed=spec.start_speed)
     controller, internal = build_controller(spec, vehicle)
-    plant = make_plant(spec, vehicle)
+    plant = make_plant(spec, vehicle, original)
     if spec.estimator == "ekf":
         from forceinv.estimation import EstimatingController, EstimatorSettings
-        controller = EstimatingController(controller, plant, EstimatorSettings(seed=spec.seed))
+        options = {}
+        if spec.mocap_rate is not None:
+            options["mocap_rate"] = spec.mocap_rate or None
+        if spec.odometry is not None:
+            options["odometry"], options["odometry_settings"] = odometry_method(spec.odometry)
+        controller = EstimatingController(controller, plant,
+                                          EstimatorSettings(seed=spec.seed, **options))
     return ResolvedRun(spec=spec, vehicle=vehicle, original=original, prepared=prepared,
                        internal_model=internal, controller=controller, plant=plant)
 

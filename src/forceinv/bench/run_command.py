@@ -42,6 +42,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
              "the log keeps the true state, with the estimate's errors as info columns) "
              "(default %(default)s)")
     parser.add_argument(
+        "--odometry", default=None, metavar="METHOD",
+        help="with --estimator ekf: feed the EKF LiDAR-odometry increments of METHOD "
+             "(forceinv.odometry.METHODS, settings in brackets: 'svd_icp[metric=line]'); the "
+             "car then carries its LiDAR (give it walls: --arena-width)")
+    parser.add_argument(
+        "--mocap-rate", type=float, default=None, metavar="HZ",
+        help="with --estimator ekf: motion-capture pose updates per second (0: none; "
+             "default 20)")
+    parser.add_argument(
+        "--arena-width", type=float, default=None, metavar="M",
+        help="with --plant mujoco: walls along both sides of the path, M metres from its "
+             "centre line (touching one ends the run as diverged)")
+    parser.add_argument(
         "--internal-model",
         default=None,
         help="kinematic, kinematic_friction, dynamic, enhanced, enhanced_calibrated or a TOML "
@@ -87,6 +100,9 @@ def run(args) -> int:
         start_speed=args.start_speed,
         options=options,
         estimator=args.estimator,
+        odometry=getattr(args, "odometry", None),
+        mocap_rate=getattr(args, "mocap_rate", None),
+        arena_width=getattr(args, "arena_width", None),
     )
     row, trajectory, prepared = execute(spec, progress=True)
     out.mkdir(parents=True, exist_ok=True)

@@ -25,7 +25,17 @@
   that pose (``apriltag`` noise model);
 * optional motion-capture poses at ``mocap_rate``: the plant's ground-truth
   pose plus white Gaussian noise of the EKF's own ``mocap`` noise model
-  (the thesis' OptiTrack, which the simulator does not otherwise have).
+  (the thesis' OptiTrack, which the simulator does not otherwise have);
+* optional LiDAR odometry (``odometry``, a :data:`forceinv.odometry.METHODS`
+  name): each revolution goes through the scan-matching algorithm, whose
+  increment ``S = (dx, dy, dpsi)`` (the sensor's motion since the previous
+  revolution, in the previous sensor frame) becomes the CG's increment
+  ``B = M S M^-1`` through the mount ``M = (x, y, yaw)`` of the LiDAR on the
+  chassis, and updates the EKF's stochastic-cloning increment update
+  (:meth:`.PlanarEkf.update_odometry`, noise ``EkfSettings.odometry``: standard
+  deviations growing with the increment, gated as the other updates).  A
+  revolution the algorithm could not match (no returns) re-anchors the clone
+  without an update.
 
 Between samples the EKF is advanced with the last input held, so each
 update and each output belongs to its own time stamp.
@@ -69,6 +79,11 @@ class EstimatorSettings:
     kinematic_cutoff : float, default 1.0
         [Hz] Low-pass cut-off of the estimated velocity's rate, the CG
         acceleration the attitude filters take off the specific force.
+    odometry : str or None, default None
+        LiDAR-odometry algorithm fed with the plant's LiDAR revolutions (a
+        :data:`forceinv.odometry.METHODS` name; None: no LiDAR odometry).
+    odometry_settings : mapping, default {}
+        Settings of that algorithm (``forceinv.odometry.make(odometry, **settings)``).
     """
 
     attitude: AttitudeSettings = field(
@@ -80,6 +95,8 @@ class EstimatorSettings:
     apriltags: bool = True
     seed: int | None = 0
     kinematic_cutoff: float = 1.0
+    odometry: str | None = None
+    odometry_settings: tuple = ()
 
     def __post_init__(self) -> None:
         for name, cls in (("attitude", AttitudeSettings), ("fusion", FusionSettings),
@@ -98,6 +115,46 @@ class EstimatorSettings:
         cutoff = self.kinematic_cutoff
         if not (isinstance(cutoff, (int, float)) and math.isfinite(cutoff) and cutoff > 0):
             raise OptionError(f"invalid estimator.kinematic_cutoff={cutoff!r}: must be > 0")
+        if self.odometry is not None:
+            from forceinv.odometry import METHODS
+            if self.odometry not in METHODS:
+                raise OptionError(f"invalid estimator.odometry={self.odometry!r}: choose one of "
+                                  f"{', '.join(METHODS)} (or None)")
+        options = self.odometry_settings
+        items = options.items() if isinstance(options, dict) else options
+        try:
+            items = tuple(sorted((str(k), v) for k, v in items))
+        except (TypeError, ValueError):
+            raise OptionError(f"invalid estimator.odometry_settings={options!r}: expected a "
+                              "mapping") from None
+        if items and self.odometry is None:
+            raise OptionError("estimator.odometry_settings given without estimator.odometry")
+        object.__setattr__(self, "odometry_settings", items)
+
+
+def mount_increment(increment, mount) -> np.ndarray:
+    """The CG's planar increment from a sensor's, ``B = M S M^-1``.
+
+    Parameters
+    ----------
+    increment : (dx, dy, dpsi)
+        The sensor's motion since the previous sample, in the previous sensor frame.
+    mount : (x, y, yaw)
+        [m, m, rad] The sensor's pose in the chassis frame, from the CG.
+
+    Returns
+    -------
+    ndarray
+        ``(dx, dy, dpsi)`` of the CG, in the previous chassis frame.
+    """
+    dx, dy, dpsi = (float(v) for v in increment)
+    mx, my, myaw = (float(v) for v in mount)
+    c, s = math.cos(myaw), math.sin(myaw)
+    # M S: the sensor's new pose in the old chassis frame
+    px, py = mx + c * dx - s * dy, my + s * dx + c * dy
+    # (M S) M^-1: take the mount off again, at the new heading myaw + dpsi - myaw = dpsi
+    cb, sb = math.cos(dpsi), math.sin(dpsi)
+    return np.array([px - (cb * mx - sb * my), py - (sb * mx + cb * my), dpsi])
 
 
 class SensorEstimator:
@@ -113,11 +170,19 @@ class SensorEstimator:
     cg_to_front : float
         [m] CG to front axle (for the steered front wheel speeds).
     settings : EstimatorSettings or None, default None
+    lidar_mount : (x, y, yaw) or None, default None
+        [m, m, rad] The LiDAR's pose in the chassis frame, from the CG
+        (needed with ``settings.odometry``).
     """
 
     def __init__(self, imu_mounts: dict, wheel_radius: float, cg_to_front: float,
-                 settings: EstimatorSettings | None = None):
+                 settings: EstimatorSettings | None = None, lidar_mount=None):
         self.settings = settings or EstimatorSettings()
+        if self.settings.odometry is not None and lidar_mount is None:
+            raise OptionError(f"LiDAR odometry ({self.settings.odometry}) needs a LiDAR: "
+                              "give its mount (a plant with a LiDAR)")
+        self.lidar_mount = None if lidar_mount is None else tuple(float(v) for v in lidar_mount)
+        self.odometry = None
         x_f, x_r = float(imu_mounts["front"][0]), float(imu_mounts["rear"][0])
         if not x_f > x_r:
             raise OptionError(f"the front IMU (x={x_f}) must be ahead of the rear one (x={x_r})")
@@ -141,6 +206,10 @@ class SensorEstimator:
         self.fused_yaw = observation.yaw
         self._velocity = np.array([observation.v_x, observation.v_y], float)
         self._velocity_rate = np.zeros(2)
+        self._scans = 0
+        if s.odometry is not None:
+            from forceinv.odometry import make
+            self.odometry = make(s.odometry, **dict(s.odometry_settings))
 
     def _advance(self, time: float) -> None:
         dt = time - self.ekf.time
@@ -187,6 +256,21 @@ class SensorEstimator:
                                      front=radius * 0.5 * (fl + fr), steer=steer,
                                      cg_to_front=self.cg_to_front)
 
+    def _lidar(self, scan) -> None:
+        from forceinv.odometry import Scan
+
+        self._advance(scan.time)
+        algorithm = self.odometry
+        skipped = getattr(algorithm, "skipped", 0)
+        increment = algorithm.update(Scan.from_lidar(scan))
+        first = self._scans == 0
+        self._scans += 1
+        if first or getattr(algorithm, "skipped", 0) != skipped \
+                or not np.all(np.isfinite(increment)):
+            self.ekf.clone_pose()  # the first revolution, or one without a match: re-anchor
+            return
+        self.ekf.update_odometry(mount_increment(increment, self.lidar_mount))
+
     def process(self, readings, truth: Observation) -> Observation:
         """Take the readings since the last call and return the estimate at ``truth.time``.
 
@@ -204,12 +288,16 @@ class SensorEstimator:
             events += [(w.time, 1, w) for w in readings.wheel_speeds]
         if self.settings.apriltags:
             events += [(f.time, 2, f) for f in readings.camera if f.pose is not None]
+        if self.odometry is not None:
+            events += [(scan.time, 3, scan) for scan in readings.lidar]
         events.sort(key=lambda e: (e[0], e[1]))
         for time, kind, payload in events:
             if kind == 0:
                 self._imu(*payload)
             elif kind == 1:
                 self._wheels(payload, truth.steer)
+            elif kind == 3:
+                self._lidar(payload)
             else:
                 self._advance(time)
                 self.ekf.update_pose(np.asarray(payload.pose, float)[:3], kind="apriltag")
@@ -244,6 +332,10 @@ class SensorEstimator:
         out["estimate_yaw_std"] = float(math.sqrt(P[2, 2]))
         out["estimate_fused_imu_yaw"] = float(self.fused_yaw)
         out["estimate_rejected"] = self.ekf.rejected
+        if self.odometry is not None:
+            stats = self.ekf.stats.get("lidar_odometry")
+            out["estimate_odometry_accepted"] = 0 if stats is None else stats.accepted
+            out["estimate_odometry_rejected"] = 0 if stats is None else stats.rejected
         return out
 
 
@@ -262,7 +354,8 @@ class EstimatingController:
     controller : Controller
         The controller to drive.
     plant : MujocoPlant
-        A plant with IMUs (and wheel speeds, if used): ``plant.sensors``.
+        A plant with IMUs (and wheel speeds, if used; a LiDAR with
+        ``settings.odometry``): ``plant.sensors``.
     settings : EstimatorSettings or None, default None
     """
 
@@ -270,11 +363,18 @@ class EstimatingController:
         sensors = getattr(plant, "sensors", None)
         if sensors is None or sensors.config.imu is None:
             raise OptionError("the EKF estimator needs a plant with IMUs (MuJoCo with sensors)")
+        lidar = sensors.config.lidar
+        mount = None
+        if lidar is not None:
+            x, y, _ = lidar.mount(plant.params)
+            mount = (x, y, lidar.yaw)
+        if settings is not None and settings.odometry is not None and lidar is None:
+            raise OptionError(f"LiDAR odometry ({settings.odometry}) needs a plant with a LiDAR")
         self.controller = controller
         self.plant = plant
         self.estimator = SensorEstimator(sensors.config.imu.mounts(plant.params),
                                          plant.geometry.wheel_radius,
-                                         plant.params.cg_to_front, settings)
+                                         plant.params.cg_to_front, settings, lidar_mount=mount)
 
     def __getattr__(self, name):
         if name == "controller":  # not set yet (a copy being built): no recursion
