@@ -32,10 +32,14 @@
   revolution, in the previous sensor frame) becomes the CG's increment
   ``B = M S M^-1`` through the mount ``M = (x, y, yaw)`` of the LiDAR on the
   chassis, and updates the EKF's stochastic-cloning increment update
-  (:meth:`.PlanarEkf.update_odometry`, noise ``EkfSettings.odometry``: standard
-  deviations growing with the increment, gated as the other updates).  A
-  revolution the algorithm could not match (no returns) re-anchors the clone
-  without an update.
+  (:meth:`.PlanarEkf.update_odometry`), gated as the other updates.  Its
+  covariance (:class:`ScanPairNoise`) is the motion-scaled ``EkfSettings.odometry``
+  plus, with ``odometry_information``, the inverse of the scan pair's
+  point-to-line information (:func:`forceinv.odometry.fused.icp_information`),
+  carried to the CG through the mount: a direction the walls do not
+  constrain (along a straight corridor) gets a large variance, so the EKF
+  takes it from the wheels instead of the matcher's prior.  A revolution the
+  algorithm could not match (no returns) re-anchors the clone without an update.
 
 Between samples the EKF is advanced with the last input held, so each
 update and each output belongs to its own time stamp.
@@ -50,7 +54,7 @@ import numpy as np
 
 from forceinv.errors import OptionError
 from forceinv.estimation.attitude import AttitudeFilter, AttitudeSettings
-from forceinv.estimation.ekf import EkfSettings, PlanarEkf, level_acceleration
+from forceinv.estimation.ekf import EkfSettings, OdometryNoise, PlanarEkf, level_acceleration
 from forceinv.estimation.fusion import DualImuYaw, FusionSettings, circular_mean, wrap_angle
 from forceinv.interfaces import Observation
 
@@ -84,6 +88,13 @@ class EstimatorSettings:
         :data:`forceinv.odometry.METHODS` name; None: no LiDAR odometry).
     odometry_settings : mapping, default {}
         Settings of that algorithm (``forceinv.odometry.make(odometry, **settings)``).
+    odometry_noise : OdometryNoise or None, default OdometryNoise(0.01, 0.002, 0.01, 0.01)
+        Motion-scaled noise of one LiDAR-odometry increment of the CG (the scan
+        matcher of a 10 Hz LiDAR between walls is far more precise per
+        revolution than the EKF's generic ``ekf.odometry``, which None selects).
+    odometry_information : bool, default True
+        Add the inverse of the scan pair's information to the increment covariance
+        (:class:`ScanPairNoise`); False: the motion-scaled model alone.
     """
 
     attitude: AttitudeSettings = field(
@@ -97,8 +108,16 @@ class EstimatorSettings:
     kinematic_cutoff: float = 1.0
     odometry: str | None = None
     odometry_settings: tuple = ()
+    odometry_noise: OdometryNoise | None = field(
+        default_factory=lambda: OdometryNoise(0.005, 0.001, 0.01, 0.01))
+    odometry_information: bool = True
 
     def __post_init__(self) -> None:
+        if isinstance(self.odometry_noise, dict):
+            object.__setattr__(self, "odometry_noise", OdometryNoise(**self.odometry_noise))
+        if not isinstance(self.odometry_noise, OdometryNoise | None):
+            raise OptionError(f"invalid estimator.odometry_noise={self.odometry_noise!r}: "
+                              "expected an OdometryNoise or None")
         for name, cls in (("attitude", AttitudeSettings), ("fusion", FusionSettings),
                           ("ekf", EkfSettings)):
             value = getattr(self, name)
@@ -157,6 +176,55 @@ def mount_increment(increment, mount) -> np.ndarray:
     return np.array([px - (cb * mx - sb * my), py - (sb * mx + cb * my), dpsi])
 
 
+def _mount_jacobian(increment, mount) -> np.ndarray:
+    """d mount_increment / d increment (3 x 3), by central differences."""
+    jacobian = np.empty((3, 3))
+    for k in range(3):
+        step = np.zeros(3)
+        step[k] = 1e-6
+        jacobian[:, k] = (mount_increment(np.asarray(increment) + step, mount)
+                          - mount_increment(np.asarray(increment) - step, mount)) / 2e-6
+    return jacobian
+
+
+@dataclass(frozen=True)
+class ScanPairNoise:
+    """Covariance of one LiDAR-odometry increment of the CG (the EKF's odometry noise).
+
+    ``R = C(z) + J Lambda^-1 J^T``: ``C`` the motion-scaled
+    :class:`~forceinv.estimation.ekf.OdometryNoise` of the CG increment ``z``
+    (the floor: residuals of neighbouring returns are not independent, so
+    ``Lambda^-1`` alone would be far too confident where the walls constrain
+    the motion), ``Lambda`` the point-to-line information
+    ``sum J_i^T J_i / sigma^2`` of the sensor increment on the scan pair and
+    ``J`` the mount's Jacobian.  Eigenvalues of ``Lambda`` are floored at
+    ``1e-9`` (a direction without information gets a variance of order 1e9).
+
+    Parameters
+    ----------
+    motion : OdometryNoise
+        The motion-scaled part.
+    information : ndarray or None
+        (3, 3) information of the sensor increment (None: ``C`` alone).
+    jacobian : ndarray or None
+        (3, 3) d(CG increment) / d(sensor increment).
+    """
+
+    motion: object
+    information: np.ndarray | None = None
+    jacobian: np.ndarray | None = None
+
+    def covariance(self, increment) -> np.ndarray:
+        """The (3, 3) covariance of the CG increment ``increment``."""
+        R = self.motion.covariance(increment)
+        if self.information is None:
+            return R
+        values, vectors = np.linalg.eigh(0.5 * (self.information + self.information.T))
+        sensor = vectors @ np.diag(1.0 / np.maximum(values, 1e-9)) @ vectors.T
+        J = np.eye(3) if self.jacobian is None else self.jacobian
+        return R + J @ sensor @ J.T
+
+
 class SensorEstimator:
     """The state of the MuJoCo car from its sensors (module docstring).
 
@@ -207,6 +275,7 @@ class SensorEstimator:
         self._velocity = np.array([observation.v_x, observation.v_y], float)
         self._velocity_rate = np.zeros(2)
         self._scans = 0
+        self._previous_points = None
         if s.odometry is not None:
             from forceinv.odometry import make
             self.odometry = make(s.odometry, **dict(s.odometry_settings))
@@ -265,11 +334,22 @@ class SensorEstimator:
         increment = algorithm.update(Scan.from_lidar(scan))
         first = self._scans == 0
         self._scans += 1
+        previous, points = self._previous_points, scan.points("sensor")
+        self._previous_points = points
         if first or getattr(algorithm, "skipped", 0) != skipped \
                 or not np.all(np.isfinite(increment)):
             self.ekf.clone_pose()  # the first revolution, or one without a match: re-anchor
             return
-        self.ekf.update_odometry(mount_increment(increment, self.lidar_mount))
+        increment = np.asarray(increment, float)
+        information = jacobian = None
+        if self.settings.odometry_information:
+            from forceinv.odometry.fused import icp_information
+
+            information = icp_information(previous, points, increment)
+            jacobian = _mount_jacobian(increment, self.lidar_mount)
+        motion = self.settings.odometry_noise or self.settings.ekf.odometry
+        noise = ScanPairNoise(motion, information, jacobian)
+        self.ekf.update_odometry(mount_increment(increment, self.lidar_mount), noise)
 
     def process(self, readings, truth: Observation) -> Observation:
         """Take the readings since the last call and return the estimate at ``truth.time``.
