@@ -149,6 +149,9 @@ class EstimatorSettings:
         if items and self.odometry is None:
             raise OptionError("estimator.odometry_settings given without estimator.odometry")
         object.__setattr__(self, "odometry_settings", items)
+        if self.odometry is not None:
+            from forceinv.odometry import make
+            make(self.odometry, **dict(items))  # an unknown or bad setting fails here, named
 
 
 def mount_increment(increment, mount) -> np.ndarray:
