@@ -38,7 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--estimator", default="none", choices=["none", "ekf"],
         help="what the controller sees: the true state (none) or the EKF estimate from the "
-             "MuJoCo car's IMUs, wheel speeds and motion capture (ekf; needs --plant mujoco; "
+             "MuJoCo car's IMUs, wheel speeds, motion capture and, with --odometry, LiDAR "
+             "odometry (ekf; needs --plant mujoco; "
              "the log keeps the true state, with the estimate's errors as info columns) "
              "(default %(default)s)")
     parser.add_argument(

@@ -33,7 +33,7 @@
   ``B = M S M^-1`` through the mount ``M = (x, y, yaw)`` of the LiDAR on the
   chassis, and updates the EKF's stochastic-cloning increment update
   (:meth:`.PlanarEkf.update_odometry`), gated as the other updates.  Its
-  covariance (:class:`ScanPairNoise`) is the motion-scaled ``EkfSettings.odometry``
+  covariance (:class:`ScanPairNoise`) is the motion-scaled ``odometry_noise``
   plus, with ``odometry_information``, the inverse of the scan pair's
   point-to-line information (:func:`forceinv.odometry.fused.icp_information`),
   carried to the CG through the mount: a direction the walls do not
@@ -88,7 +88,7 @@ class EstimatorSettings:
         :data:`forceinv.odometry.METHODS` name; None: no LiDAR odometry).
     odometry_settings : mapping, default {}
         Settings of that algorithm (``forceinv.odometry.make(odometry, **settings)``).
-    odometry_noise : OdometryNoise or None, default OdometryNoise(0.01, 0.002, 0.01, 0.01)
+    odometry_noise : OdometryNoise or None, default OdometryNoise(0.005, 0.001, 0.01, 0.01)
         Motion-scaled noise of one LiDAR-odometry increment of the CG (the scan
         matcher of a 10 Hz LiDAR between walls is far more precise per
         revolution than the EKF's generic ``ekf.odometry``, which None selects).
