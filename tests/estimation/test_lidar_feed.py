@@ -111,6 +111,7 @@ def test_lidar_odometry_bounds_the_drift_without_motion_capture(slalom_runs):
     ({"odometry": "svd_icp,kiss_icp"}, "invalid odometry"),
     ({"odometry": "svd_icp[metric]"}, "expected key=value"),
     ({"odometry": "svd_icp", "estimator": "none"}, "needs estimator='ekf'"),
+    ({"odometry": "svd_icp"}, "needs walls"),
     ({"mocap_rate": -1.0}, "invalid mocap_rate=-1.0"),
     ({"mocap_rate": math.nan}, "invalid mocap_rate"),
     ({"mocap_rate": 5.0, "estimator": "none"}, "needs estimator='ekf'"),

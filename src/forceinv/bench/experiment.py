@@ -90,6 +90,9 @@ class RunSpec:
                 raise OptionError(f"odometry={self.odometry!r} feeds the EKF: it needs "
                                   "estimator='ekf'")
             odometry_method(self.odometry)
+            if self.arena_width is None:
+                raise OptionError(f"odometry={self.odometry!r} needs walls for the LiDAR to see: "
+                                  "give arena_width (forceinv run --arena-width M)")
         if self.mocap_rate is not None:
             rate = self.mocap_rate
             if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate >= 0):

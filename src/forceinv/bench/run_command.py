@@ -46,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--odometry", default=None, metavar="METHOD",
         help="with --estimator ekf: feed the EKF LiDAR-odometry increments of METHOD "
              "(forceinv.odometry.METHODS, settings in brackets: 'svd_icp[metric=line]'); the "
-             "car then carries its LiDAR (give it walls: --arena-width)")
+             "car then carries its LiDAR; needs --arena-width, walls for it to see)")
     parser.add_argument(
         "--mocap-rate", type=float, default=None, metavar="HZ",
         help="with --estimator ekf: motion-capture pose updates per second (0: none; "
