@@ -38,9 +38,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--estimator", default="none", choices=["none", "ekf"],
         help="what the controller sees: the true state (none) or the EKF estimate from the "
-             "MuJoCo car's IMUs, wheel speeds and motion capture (ekf; needs --plant mujoco; "
+             "MuJoCo car's IMUs, wheel speeds, motion capture and, with --odometry, LiDAR "
+             "odometry (ekf; needs --plant mujoco; "
              "the log keeps the true state, with the estimate's errors as info columns) "
              "(default %(default)s)")
+    parser.add_argument(
+        "--odometry", default=None, metavar="METHOD",
+        help="with --estimator ekf: feed the EKF LiDAR-odometry increments of METHOD "
+             "(forceinv.odometry.METHODS, settings in brackets: 'svd_icp[metric=line]'); the "
+             "car then carries its LiDAR; needs --arena-width, walls for it to see)")
+    parser.add_argument(
+        "--mocap-rate", type=float, default=None, metavar="HZ",
+        help="with --estimator ekf: motion-capture pose updates per second (0: none; "
+             "default 20)")
+    parser.add_argument(
+        "--arena-width", type=float, default=None, metavar="M",
+        help="with --plant mujoco: walls along both sides of the path, M metres from its "
+             "centre line (touching one ends the run as diverged)")
     parser.add_argument(
         "--internal-model",
         default=None,
@@ -87,6 +101,9 @@ def run(args) -> int:
         start_speed=args.start_speed,
         options=options,
         estimator=args.estimator,
+        odometry=getattr(args, "odometry", None),
+        mocap_rate=getattr(args, "mocap_rate", None),
+        arena_width=getattr(args, "arena_width", None),
     )
     row, trajectory, prepared = execute(spec, progress=True)
     out.mkdir(parents=True, exist_ok=True)
