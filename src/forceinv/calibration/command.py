@@ -76,10 +76,16 @@ def run(args) -> int:
     result = pipeline.calibrate(preset, args.plant, args.tire, args.plant_mu, reduced=args.reduced,
                                 staged=not args.joint,
                                 progress=None if args.quiet else progress)
-    text = pipeline.description(result, preset_name, str(out))
-    parameters.save(result.params, out, description=text)
+    return write_result(result, out, pipeline.description(result, preset_name, str(out)),
+                        f"calibration of preset {preset_name} against {result.plant}")
+
+
+def write_result(result, out: Path, description: str, headline: str) -> int:
+    """Save a calibration result as a parameter file (checked by loading it back) and print
+    its table, notes and held-out error; the exit status 0."""
+    parameters.save(result.params, out, description=description)
     parameters.load(out)  # the file must round-trip
-    print(f"calibration of preset {preset_name} against {result.plant}")
+    print(headline)
     print(result.table())
     for note in result.notes:
         print(f"note: {note}")

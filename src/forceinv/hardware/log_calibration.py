@@ -347,17 +347,7 @@ def run(args) -> int:
 
     result = calibrate_from_log(args.log, preset, pwm=args.preset, staged=not args.joint,
                                 progress=progress)
-    parameters.save(result.params, out, description=log_description(result, preset_name,
-                                                                     str(out)))
-    parameters.load(out)  # the file must round-trip
-    print(f"calibration of preset {preset_name} from {result.plant}")
-    print(result.table())
-    for note in result.notes:
-        print(f"note: {note}")
-    if not result.success:
-        print(f"warning: the optimiser did not converge ({result.message})")
-    if result.heldout_after is not None:
-        print(f"held-out normalised RMSE: {result.heldout_before.normalized:.4f} (preset) -> "
-              f"{result.heldout_after.normalized:.4f} (calibrated)")
-    print(f"wrote {out}")
-    return 0
+    from forceinv.calibration.command import write_result
+
+    return write_result(result, out, log_description(result, preset_name, str(out)),
+                        f"calibration of preset {preset_name} from {result.plant}")
