@@ -113,6 +113,9 @@ class InverseController(Controller):
         self.fallback = make("stanley")
         self._in_fallback = False
         self._u_previous: np.ndarray | None = None
+        self._restart_from_zero = False
+        self.last_warm_start: np.ndarray | None = None
+        """The start point the last solve was given (None: the tire-law guess)."""
         self._state_builder = ModelStateBuilder(self.model)
         self.speed_loop.reset()
         self._hold_integral = False
@@ -174,11 +177,19 @@ class InverseController(Controller):
         :class:`~forceinv.inverse.Solver` of :meth:`reset` (the controller's
         method, iteration budget, tolerance and weights, drive force within the
         acceleration range); ``weights`` overrides the weights for this solve.
+        Where a failed solve restarts is ``InverseSettings.retry_start``: the
+        tire-law guess in the same step (default) or, the thesis' rule (sec. 5.2),
+        u = 0 on the next step.
         """
         state = self.model_state(observation)
         target = [a_x, a_y, yaw_accel]
-        result = self._solver.solve(state, target, warm_start=self._u_previous, weights=weights)
-        if self._u_previous is not None and result.reason == "unreachable":
+        thesis_restart = self.inverse.retry_start == "zero"
+        warm_start = self._u_previous
+        if thesis_restart and self._restart_from_zero:
+            warm_start = np.zeros(2)  # the thesis: reinitialise from zero after a failed solve
+        self.last_warm_start = None if warm_start is None else np.array(warm_start)
+        result = self._solver.solve(state, target, warm_start=warm_start, weights=weights)
+        if not thesis_restart and self._u_previous is not None and result.reason == "unreachable":
             # A warm start left past the front tire's peak (e.g. at full lock after a
             # curvature flip) can hold LM in a local minimum on the input box for good:
             # try the tire-law guess too and keep the better point.  Only then: the
@@ -194,6 +205,7 @@ class InverseController(Controller):
             if steer != result.steer:
                 result = result.with_steer(steer)
         self._u_previous = np.array(result.u) if result.reason != "low_speed" else None
+        self._restart_from_zero = not result.feasible and result.reason != "low_speed"
         self._hold_integral = (not result.feasible) or result.friction_usage > INTEGRATOR_HOLD_USAGE
         return result
 

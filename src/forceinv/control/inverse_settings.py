@@ -43,6 +43,11 @@ class InverseSettings(Settings):
     peak_guard: bool = flag(True)
     """A solve that cannot meet its demand never steers past the front axle's force peak
     (:func:`forceinv.inverse.peak_guard.limit_front_slip`); False: the raw compromise."""
+    retry_start: str = choice("guess", ("guess", "zero"))
+    """Where a failed solve restarts: ``"guess"`` (ours) retries an ``unreachable`` warm-started
+    solve in the same step from the tire-law guess and keeps the better point; ``"zero"`` (the
+    thesis, sec. 5.2 "Feasibility") starts the next step's solve from u = 0 after any
+    infeasible solve, with no retry in the step."""
 
     @property
     def weights(self) -> tuple[float, float, float]:
@@ -114,6 +119,10 @@ class LookaheadSettings(Settings):
     """Subtract the correction a car exactly on the path would get (see ``correction``)."""
     reference: str = choice("course", ("course", "front_axle"))
     """Errors of the CG against its course (ours) or of the front axle and yaw (eq. 89)."""
+    accel_lookahead_gain: float = number(0.0, minimum=-math.inf)
+    """K_la of the acceleration-level correction of eq. (82), a_y += K_la e_la / T_look^2, with
+    e_la the cross-track error [m] of the position projected T_look ahead along the course
+    (positive right of the path; ``debias`` applies); 0: off (only the steer-level eq. 90)."""
 
 
 @dataclass(frozen=True)
@@ -122,6 +131,10 @@ class PredictionSettings(Settings):
 
     dt: float = number(0.004, strict=True)
     """Prediction step [s] (the control period)."""
+    lookahead_index: str = choice("arc_length", ("arc_length", "step"))
+    """The lookahead point: ``"arc_length"`` walks L_d metres of arc length ahead (eq. 87);
+    ``"step"`` (sec. 6.2) takes reference sample j = min(k + round(T_look / dt), N - 2), k the
+    nearest sample: the thesis' form for a reference sampled once per control period."""
 
 
 @dataclass(frozen=True)
@@ -132,3 +145,6 @@ class FullStateSettings(Settings):
     """Step [s] over which the reference's yaw rate is anticipated (the control period)."""
     yaw_time_constant: float = number(0.1, strict=True)
     """Time constant [s] of the yaw-rate tracking."""
+    anticipation: bool = flag(True)
+    """Add the yaw-rate anticipation (v_k+1 kappa_k+1 - v_k kappa_k) / dt of eq. (96) to the
+    yaw-acceleration demand; False: yaw-rate tracking only."""
