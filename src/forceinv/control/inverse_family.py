@@ -91,8 +91,7 @@ class LookaheadInverse(InverseController):
         in steady cornering; ``"front_axle"`` is the thesis' front axle and yaw.
         """
         settings = self.lookahead
-        distance = max(settings.lookahead_min, v_x * settings.t_look)
-        point = self.cg.ahead(distance)
+        point, distance = self.lookahead_point(v_x)
         heading = yaw
         if settings.reference == "course" and math.hypot(v_x, v_y) > 1e-6:
             heading = yaw + math.atan2(v_y, v_x)  # direction of travel of the CG
@@ -103,17 +102,63 @@ class LookaheadInverse(InverseController):
                                                float(foot.heading), distance)
         return correction, distance
 
+    def lookahead_point(self, v_x):
+        """The lookahead point and distance L_d = max(L_d,min, v_x T_look) ahead, eq. (87)."""
+        distance = max(self.lookahead.lookahead_min, v_x * self.lookahead.t_look)
+        return self.cg.ahead(distance), distance
+
+    def lookahead_error(self, x, y, yaw, v_x, v_y=0.0):
+        """e_la of eq. (82): the cross-track error [m] of the CG projected T_look ahead.
+
+        The CG is moved v_x T_look along its direction of travel (``reference="course"``)
+        or its yaw (``"front_axle"``) and its offset from the tangent at the lookahead
+        point is taken, positive right of the path (where the correction steers left,
+        +a_y in ISO axes).  With ``debias`` the error of a car on the path at the foot
+        point, heading along it, is subtracted, as in :meth:`correction`.
+        """
+        settings = self.lookahead
+        point, _ = self.lookahead_point(v_x)
+        projection = v_x * settings.t_look
+        heading = yaw
+        if settings.reference == "course" and math.hypot(v_x, v_y) > 1e-6:
+            heading = yaw + math.atan2(v_y, v_x)
+        error = -lateral_offset(point, x + projection * math.cos(heading),
+                                y + projection * math.sin(heading))
+        if settings.debias:
+            foot = self.cg.ahead(0.0)
+            error += lateral_offset(point, float(foot.x) + projection * math.cos(foot.heading),
+                                    float(foot.y) + projection * math.sin(foot.heading))
+        return error
+
+    def accel_correction(self, observation) -> tuple[float, float]:
+        """(delta a_y, e_la): the acceleration-level lookahead correction of eq. (82),
+        delta a_y = K_la e_la / T_look^2 with K_la = ``accel_lookahead_gain``."""
+        settings = self.lookahead
+        error = self.lookahead_error(observation.x, observation.y, observation.yaw,
+                                     observation.v_x, observation.v_y)
+        return settings.accel_lookahead_gain * error / settings.t_look ** 2, error
+
     def feedforward(self, observation):
         state = self.cg.update(observation)
         a_x, a_y = self.path_demand(observation, state.curvature, state.v_ref)
+        if self.lookahead.accel_lookahead_gain != 0.0:  # eq. (82), off by default
+            delta_a_y, error = self.accel_correction(observation)
+            a_y += delta_a_y
+            self._accel_info = {"lookahead_error": error, "accel_correction": delta_a_y,
+                                "demand_a_y": a_y}
         return state, a_x, a_y, self.solve(observation, a_x, a_y)
+
+    def reset(self, path, params):
+        super().reset(path, params)
+        self._accel_info: dict = {}
 
     def inverse_step(self, observation):
         state, a_x, a_y, result = self.feedforward(observation)
         correction, distance = self.correction(observation.x, observation.y, observation.yaw,
                                                observation.v_x, observation.v_y)
         info = self.solver_info(result)
-        info.update(cte=state.cross_track_error, steer_correction=correction, lookahead=distance)
+        info.update(cte=state.cross_track_error, steer_correction=correction, lookahead=distance,
+                    **self._accel_info)
         return Command(result.steer + correction, result.drive_force), info
 
 
@@ -127,9 +172,33 @@ class PredictiveLookaheadInverse(LookaheadInverse):
                  speed: SpeedLoopSettings | None = None,
                  lookahead: LookaheadSettings | None = None,
                  prediction: PredictionSettings | None = None, **options):
-        """As :class:`LookaheadInverse`; ``prediction``: :class:`PredictionSettings` (dt)."""
+        """As :class:`LookaheadInverse`; ``prediction``: :class:`PredictionSettings` (dt,
+        lookahead_index)."""
         super().__init__(inverse=inverse, speed=speed, lookahead=lookahead,
                          prediction=prediction, **options)
+
+    def lookahead_point(self, v_x):
+        """The lookahead point: L_d ahead along the arc (eq. 87, default) or, with
+        ``lookahead_index="step"``, reference sample j = min(k + round(T_look / dt), N - 2)
+        (sec. 6.2; k the sample nearest the foot point, a closed path wraps), at distance
+        max(L_d,min, s_j - s)."""
+        if self.prediction.lookahead_index == "arc_length":
+            return super().lookahead_point(v_x)
+        path, state = self.path, self.cg.state
+        count = len(path.s)
+        lap = path.length if path.closed else 0.0
+        local = state.s % lap if path.closed and lap > 0.0 else state.s
+        nearest = int(np.clip(np.searchsorted(path.s, local), 1, count - 1))
+        if local - path.s[nearest - 1] < path.s[nearest] - local:
+            nearest -= 1
+        index = nearest + round(self.lookahead.t_look / self.prediction.dt)
+        if path.closed:
+            laps, index = divmod(index, count)
+            s_ahead = path.s[index] + laps * lap
+        else:
+            s_ahead = path.s[min(index, count - 2)]
+        distance = max(self.lookahead.lookahead_min, float(s_ahead - local))
+        return path.at(float(s_ahead)), distance
 
     def inverse_step(self, observation):
         state, a_x, a_y, result = self.feedforward(observation)
@@ -140,7 +209,8 @@ class PredictiveLookaheadInverse(LookaheadInverse):
         correction, distance = self.correction(predicted[0], predicted[1], predicted[2],
                                                max(predicted[3], 0.0), predicted[4])
         info = self.solver_info(result)
-        info.update(cte=state.cross_track_error, steer_correction=correction, lookahead=distance)
+        info.update(cte=state.cross_track_error, steer_correction=correction, lookahead=distance,
+                    **self._accel_info)
         return Command(result.steer + correction, result.drive_force), info
 
 
@@ -371,6 +441,8 @@ class FullStateLMInverse(InverseController):
         yaw_rate_ref = v_ref * state.curvature
         yaw_rate_next = float(ahead.v_ref) * float(ahead.curvature)
         anticipation = (yaw_rate_next - yaw_rate_ref) / dt           # eq. (96)
+        if not self.targets.anticipation:
+            anticipation = 0.0
         yaw_accel = anticipation + ((yaw_rate_ref - observation.yaw_rate)
                                     / self.targets.yaw_time_constant)
         a_y = observation.v_x * yaw_rate_ref
