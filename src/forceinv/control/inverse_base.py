@@ -6,17 +6,19 @@ The internal model (thesis Table 12) is resolved by
 ``enhanced_calibrated``) or an :class:`~forceinv.internal_model.InternalModel`,
 with ``internal_params`` for what the controller believes about the car (a
 mismatched or calibrated parameter set, an assumed mu; a preset name or a TOML
-file work too).  The solve is :func:`forceinv.inverse.solve` (scaled LM by
+file work too). The solve is :func:`forceinv.inverse.solve` (scaled LM by
 default), warm-started from the previous solution (and, when that solve ends
 on the input box without meeting its demand, also from the tire-law guess,
-keeping the better point), with the drive-force box limited to the vehicle's
-acceleration range.  The yaw channel is left free (weight 0) unless a
-controller demands a yaw acceleration of its own: a zero yaw-acceleration
-demand in a transient is not achievable together with the lateral demand
-(three equations, two inputs), so with the thesis weight 0.2 the solve
-trades lateral accuracy for it and reports the step as infeasible.  Below
-``fallback_speed`` (default :data:`forceinv.inverse.MIN_SPEED`) the inverse
-declines and the controller falls back to Stanley (sec. 5.2, 8.1).
+keeping the better point; ``retry_start="zero"`` is the thesis' rule instead,
+sec. 5.2: after a failed solve the next step starts from u = 0), with the
+drive-force box limited to the vehicle's acceleration range. The yaw channel
+is left free (weight 0) unless a controller demands a yaw acceleration of its
+own: a zero yaw-acceleration demand in a transient is not achievable together
+with the lateral demand (three equations, two inputs), so with the thesis
+weight 0.2 the solve trades lateral accuracy for it and reports the step as
+infeasible. Below ``fallback_speed`` (default
+:data:`forceinv.inverse.MIN_SPEED`) the inverse declines and the controller
+falls back to Stanley (sec. 5.2, 8.1).
 
 Options come as settings objects (:class:`InverseSettings`,
 :class:`SpeedLoopSettings`, and each controller's own group) or as flat

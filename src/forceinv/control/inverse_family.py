@@ -4,15 +4,23 @@
   nearest point, yaw acceleration 0 (sec. 5.2).  No path feedback: it drifts
   under model error, the thesis' central architectural finding.
 * ``lookahead_inverse``: the body-acceleration inverse plus the lookahead
-  steer correction of eq. (87)-(90) (T_look 1.0 s, K_la 1.0, L_d,min 0.5 m).
+  steer correction of eq. (87)-(90) (T_look 1.0 s, K_la 1.0, L_d,min 0.5 m);
+  ``accel_lookahead_gain`` > 0 adds the acceleration-level correction of
+  eq. (82) to the lateral demand.
 * ``predictive_lookahead_inverse``: the same correction evaluated from the
-  state predicted one step ahead under the feedforward command (sec. 6.2).
+  state predicted one step ahead under the feedforward command (sec. 6.2);
+  ``lookahead_index="step"`` takes the thesis' sample index k + T_look/dt
+  instead of walking L_d along the arc.
 * ``curvature_feedback_inverse``: the inverse's steer as curvature
   feedforward plus the gated, low-pass filtered curvature PD correction of
   eq. (91)-(94) (K_p,phi 0.8, K_d,phi 0.10, K_p,e 0.6, K_d,e 0.15,
   v_mid 0.7 m/s, k_sigma 0.25 m/s, alpha 0.85).
 * ``full_state_lm_inverse``: targets the next-step body velocities of the
-  reference with yaw-rate anticipation, eq. (84)/(96).
+  reference with yaw-rate anticipation, eq. (84)/(96) (``anticipation=False``
+  drops the eq. (96) term).
+
+Every one takes ``retry_start="zero"`` for the thesis' restart from u = 0 after
+a failed solve (default ``"guess"``: our same-step retry from the tire-law guess).
 
 All compute the drive force jointly with the steer in the same solve.  Their
 options are settings objects (:mod:`forceinv.control.inverse_settings`):
