@@ -66,7 +66,10 @@ def test_random_bytes_only_raise_protocol_error(data):
         try:
             decode_packet(candidate)
         except ProtocolError:
-            pass
+            continue
+        # accepted: only a whole packet with its header and a matching CRC-8
+        assert len(candidate) == 47 and candidate[:2] == b"\x54\x2c"
+        assert crc8_ld08(candidate[:46]) == candidate[46]
 
 
 def rotating_stream(packets: int, step: float = 0.8, start: float = 0.0):
