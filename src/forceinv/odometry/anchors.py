@@ -115,7 +115,6 @@ class KissIcp(OdometryAlgorithm):
         self._kiss = _require("kiss_icp.kiss_icp", "odometry")
         self._config_module = _require("kiss_icp.config", "odometry")
         super().__init__(**settings)
-        self.deskews = self.settings.deskew
 
     def reset(self) -> None:
         super().reset()

@@ -227,10 +227,6 @@ class CirculationFlux(ThesisAlgorithm):
     name = "circulation_flux"
     deskews = True
 
-    def __init__(self, **settings):
-        super().__init__(**settings)
-        self.deskews = self.settings.deskew
-
     def reset(self) -> None:
         super().reset()
         self._contour = None

@@ -263,10 +263,6 @@ class Fused(ThesisAlgorithm):
     name = "fused"
     deskews = True
 
-    def __init__(self, **settings):
-        super().__init__(**settings)
-        self.deskews = self.settings.deskew
-
     def reset(self) -> None:
         super().reset()
         s = self.settings

@@ -495,10 +495,6 @@ class _FrameToFrameIcp(OdometryAlgorithm):
     Settings = IcpSettings
     deskews = True
 
-    def __init__(self, **settings):
-        super().__init__(**settings)
-        self.deskews = self.settings.deskew
-
     def reset(self) -> None:
         super().reset()
         self._tree = None  # the local map: the last keyframes, in the odometry frame

@@ -110,7 +110,8 @@ class OdometryAlgorithm:
     """Base class of the registered algorithms: settings handling and the update contract.
 
     Subclasses define ``Settings`` (a frozen dataclass), ``name``, ``deskews``
-    and ``_update(scan) -> (3,)``; ``reset()`` forgets the previous scans.
+    and ``_update(scan) -> (3,)``; ``reset()`` forgets the previous scans.  A
+    ``deskew`` field of the settings sets ``deskews``.
     """
 
     Settings: type = None
@@ -119,6 +120,8 @@ class OdometryAlgorithm:
 
     def __init__(self, **settings):
         self.settings = settings_of(type(self), settings, self.name)
+        # an algorithm with a ``deskew`` setting de-skews exactly when it is on
+        self.deskews = bool(getattr(self.settings, "deskew", type(self).deskews))
         self.reset()
 
     def reset(self) -> None:

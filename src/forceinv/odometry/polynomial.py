@@ -499,10 +499,6 @@ class CurveOdometry(ThesisAlgorithm):
 
     deskews = True
 
-    def __init__(self, **settings):
-        super().__init__(**settings)
-        self.deskews = self.settings.deskew
-
     def reset(self) -> None:
         super().reset()
         self._curves = None
